@@ -1,0 +1,50 @@
+# One-command setup, tests and the quickstart pipeline. Works on a fresh machine with Python 3.10+.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+TORCH_VERSION ?= 2.13.0
+EXTRAS ?= sim,libero,lang,dev
+QUICKSTART_DIR ?= data/quickstart
+STAMP := $(VENV)/.prise-installed
+
+# Measured on 2 CPU cores: without this, CPU training spends a third of its time in page faults.
+export GLIBC_TUNABLES := glibc.malloc.mmap_threshold=2147483648:glibc.malloc.trim_threshold=4294967296
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+export HF_HUB_OFFLINE := 1
+export TOKENIZERS_PARALLELISM := false
+
+.PHONY: setup test quickstart lint format bench clean
+
+setup: $(STAMP)
+
+# Torch goes first, in its own pip call, so nothing pulls a multi-GB CUDA build later.
+# The stamp makes a second `make setup` a no-op until pyproject.toml changes.
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -c "import torch" 2>/dev/null || $(BIN)/pip install --quiet torch==$(TORCH_VERSION)
+	$(BIN)/pip install --quiet -e ".[$(EXTRAS)]"
+	@touch $(STAMP)
+
+test: setup
+	$(BIN)/python -m pytest -q -ra
+
+quickstart: setup
+	$(BIN)/prise-data metaworld --tasks reach-v3,drawer-close-v3 --demos 5 --obs state --out $(QUICKSTART_DIR)
+	$(BIN)/prise-data inspect $(QUICKSTART_DIR)
+
+lint: setup
+	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
+
+format: setup
+	$(BIN)/ruff check --fix src tests bench
+	$(BIN)/ruff format src tests bench
+
+bench: setup
+	$(BIN)/python bench/data.py
+
+clean:
+	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache

@@ -1,0 +1,209 @@
+"""`DemoDataModule`: LIBERO HDF5 and generated MetaWorld demos through one reader."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import h5py
+import lightning.pytorch as pl
+import numpy as np
+from torch.utils.data import DataLoader
+
+from prise.data.augmentation import WindowAugmentation
+from prise.data.demo_dataset import DemoEpisodeDataset, DemoWindowDataset, EpisodeRef
+from prise.data.demo_file import language_of, read_json_attr
+from prise.data.demo_reader import DemoReader
+from prise.data.suites import resolve_task_files
+from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
+
+
+def split_episodes(
+    num_episodes: int, val_fraction: float, seed: int, task: str
+) -> tuple[list[int], list[int]]:
+    """Disjoint train/val episode indices of one task; at least one episode stays in train."""
+    if not 0.0 <= val_fraction < 1.0:
+        raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+    order = np.random.default_rng([seed, zlib.crc32(task.encode())]).permutation(num_episodes)
+    n_val = min(int(round(val_fraction * num_episodes)), num_episodes - 1)
+    return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
+
+
+class DemoDataModule(pl.LightningDataModule):
+    """Training windows from one ``{task}_demo.hdf5`` file per task, in LIBERO's layout.
+
+    Real LIBERO-90 / LIBERO-10 downloads and files made by ``prise-data metaworld`` load alike.
+    The train/val split is by episode, per task. Image augmentation runs on the training device,
+    batch-wise, with one draw per window shared by all its frames.
+
+    Args:
+        data_dir: folder with the demo files (LIBERO suites may sit in sub-folders named after them).
+        tasks: task names (file stems without ``_demo.hdf5``) or suites: ``mt45``, ``mt50``,
+            ``heldout5``, ``libero_90``, ``libero_10``.
+        max_demos_per_task: use only the first N demos of each task (5 for the paper's few-shot
+            protocol); ``None`` uses all.
+        history: ``T``, observation steps behind each latent state (the paper uses 10).
+        future: ``K``, dynamics steps rolled forward; windows carry ``K`` extra steps (paper: 3).
+        obs_keys: model key -> file key under ``obs/``, or a list of low-dim keys to concatenate
+            (LIBERO proprio: ``[gripper_states, joint_states]``). ``None`` keeps all keys as named.
+        batch_size: windows per batch (per device under DDP).
+        num_workers: DataLoader worker processes.
+        val_fraction: share of each task's episodes held out for validation (0 disables it).
+        seed: seed of the episode split.
+        cache_images: keep decoded images in memory (fast; mind the size of pixel datasets).
+        shift_pad: random-shift augmentation in pixels (0 disables it).
+        color_jitter: brightness/contrast jitter strength (0 disables it).
+        task_embedding: ``minilm`` (all-MiniLM-L6-v2 of the instruction, cached beside the data) or
+            ``onehot`` (task id; does not transfer to unseen tasks).
+        pin_memory: pin batches for faster host-to-GPU copies.
+    """
+
+    def __init__(
+        self,
+        data_dir: str | Path = "data/metaworld",
+        tasks: Sequence[str] = ("mt45",),
+        max_demos_per_task: int | None = None,
+        history: int = 10,
+        future: int = 3,
+        obs_keys: Mapping[str, str | list[str]] | None = None,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        val_fraction: float = 0.1,
+        seed: int = 0,
+        cache_images: bool = False,
+        shift_pad: int = 4,
+        color_jitter: float = 0.0,
+        task_embedding: TaskEmbeddingKind = "minilm",
+        pin_memory: bool = False,
+    ) -> None:
+        super().__init__()
+        if isinstance(tasks, str):
+            tasks = [tasks]
+        self.save_hyperparameters()
+        self.data_dir = Path(data_dir)
+        self.tasks = list(tasks)
+        self.max_demos_per_task = max_demos_per_task
+        self.history, self.future = history, future
+        self.obs_keys = dict(obs_keys) if obs_keys is not None else None
+        self.batch_size, self.num_workers = batch_size, num_workers
+        self.val_fraction, self.seed = val_fraction, seed
+        self.cache_images, self.pin_memory = cache_images, pin_memory
+        self.task_embedding = task_embedding
+        self.augmentation = WindowAugmentation(pad=shift_pad, color_jitter=color_jitter)
+        self.readers: list[DemoReader] | None = None
+        self.train_episodes: list[EpisodeRef] = []
+        self.val_episodes: list[EpisodeRef] = []
+        self.task_emb: np.ndarray | None = None
+
+    def _instructions(self, files: Sequence[Path]) -> list[str]:
+        out = []
+        for path in files:
+            with h5py.File(path, "r") as f:
+                out.append(language_of(path, read_json_attr(path, f["data"].attrs, "problem_info")))
+        return out
+
+    def prepare_data(self) -> None:
+        """Embed the instructions once (rank 0), so every rank then reads the cache."""
+        files = resolve_task_files(self.tasks, self.data_dir)
+        task_embeddings(self._instructions(files), self.data_dir, self.task_embedding)
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.readers is not None:
+            return
+        files = resolve_task_files(self.tasks, self.data_dir)
+        self.readers = [
+            DemoReader(f, self.obs_keys, self.max_demos_per_task, self.cache_images) for f in files
+        ]
+        self.task_emb = task_embeddings(
+            [r.language for r in self.readers], self.data_dir, self.task_embedding
+        )
+        first = self.readers[0]
+        for r in self.readers[1:]:
+            if r.action_dim != first.action_dim:
+                raise ValueError(
+                    f"{r.path}: {r.action_dim}-d actions, but {first.path} has {first.action_dim}-d"
+                )
+        self.train_episodes, self.val_episodes = [], []
+        for i, r in enumerate(self.readers):
+            train, val = split_episodes(r.num_episodes, self.val_fraction, self.seed, r.task)
+            self.train_episodes += [(i, e) for e in train]
+            self.val_episodes += [(i, e) for e in val]
+
+    def _readers(self) -> list[DemoReader]:
+        if self.readers is None:
+            self.setup()
+        assert self.readers is not None
+        return self.readers
+
+    # What models need to build themselves.
+    @property
+    def task_names(self) -> list[str]:
+        return [r.task for r in self._readers()]
+
+    @property
+    def instructions(self) -> list[str]:
+        return [r.language for r in self._readers()]
+
+    @property
+    def action_dim(self) -> int:
+        return self._readers()[0].action_dim
+
+    @property
+    def obs_shapes(self) -> dict[str, tuple[int, ...]]:
+        return self._readers()[0].obs_shapes()
+
+    @property
+    def image_keys(self) -> set[str]:
+        return self._readers()[0].image_keys
+
+    @property
+    def task_emb_dim(self) -> int:
+        self._readers()
+        assert self.task_emb is not None
+        return int(self.task_emb.shape[1])
+
+    def windows(self, split: str = "train") -> DemoWindowDataset:
+        """The window dataset of ``split`` (``train`` or ``val``)."""
+        episodes = self._episodes(split)
+        assert self.task_emb is not None
+        return DemoWindowDataset(self._readers(), episodes, self.history, self.future, self.task_emb)
+
+    def episodes(self, split: str = "train") -> DemoEpisodeDataset:
+        """Whole, unaugmented episodes of ``split`` (for stage II tokenization)."""
+        episodes = self._episodes(split)
+        assert self.task_emb is not None
+        return DemoEpisodeDataset(self._readers(), episodes, self.task_emb)
+
+    def _episodes(self, split: str) -> list[EpisodeRef]:
+        self._readers()
+        if split not in ("train", "val"):
+            raise ValueError(f"split must be 'train' or 'val', got {split!r}")
+        return self.train_episodes if split == "train" else self.val_episodes
+
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        return DataLoader(
+            self.windows(split),
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            pin_memory=self.pin_memory,
+            persistent_workers=self.num_workers > 0,
+            drop_last=False,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", shuffle=True)
+
+    def val_dataloader(self) -> DataLoader | list:
+        return self._loader("val", shuffle=False) if self.val_episodes else []
+
+    def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
+        """Augment image observations of training batches, on the device they landed on."""
+        trainer = getattr(self, "trainer", None)
+        if trainer is not None and trainer.training and isinstance(batch, dict) and "obs" in batch:
+            for key in self.image_keys:
+                if key in batch["obs"]:
+                    batch["obs"][key] = self.augmentation(batch["obs"][key])
+        return batch

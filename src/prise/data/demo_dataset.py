@@ -1,0 +1,99 @@
+"""Torch datasets over demo files: training windows (stages I and III) and whole episodes (stage II)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from prise.data.demo_reader import DemoReader
+from prise.data.windows import window_index
+
+EpisodeRef = tuple[int, int]  # (task index = reader index, episode index within that file)
+
+
+class DemoWindowDataset(Dataset):
+    """Every step of the given episodes as a window (see :mod:`prise.data.windows`).
+
+    A sample is ``{"obs": {key: (T+K, ...)}, "actions": (K+1, A), "valid": (K+1,), "task_id": (),
+    "task_emb": (E,)}``; images stay uint8 ``(T+K, H, W, 3)`` until the model normalizes them.
+
+    Args:
+        readers: one :class:`DemoReader` per task; the reader's position is the task id.
+        episodes: ``(task id, episode index)`` pairs to draw windows from.
+        history: ``T``, observation steps behind each latent state.
+        future: ``K``, dynamics steps rolled forward.
+        task_emb: ``(num_tasks, E)`` task embeddings, row ``i`` for task ``i``.
+    """
+
+    def __init__(
+        self,
+        readers: Sequence[DemoReader],
+        episodes: Sequence[EpisodeRef],
+        history: int,
+        future: int,
+        task_emb: np.ndarray,
+    ) -> None:
+        self.readers, self.episodes = list(readers), list(episodes)
+        self.history, self.future = history, future
+        self.task_emb = torch.as_tensor(task_emb, dtype=torch.float32)
+        lengths = np.array([readers[r].lengths[e] for r, e in self.episodes], dtype=np.int64)
+        self.lengths = lengths
+        self.offsets = np.concatenate([[0], np.cumsum(lengths)])
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def locate(self, index: int) -> tuple[int, int]:
+        """Flat sample index -> (position in ``episodes``, step t)."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"window {index} out of range for {len(self)} windows")
+        pos = int(np.searchsorted(self.offsets, index, side="right") - 1)
+        return pos, int(index - self.offsets[pos])
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        pos, t = self.locate(index)
+        task, ep = self.episodes[pos]
+        reader = self.readers[task]
+        idx = window_index(t, int(self.lengths[pos]), self.history, self.future)
+        obs = {k: torch.from_numpy(reader.obs(ep, k, idx.obs_steps)) for k in reader.obs_keys}
+        return {
+            "obs": obs,
+            "actions": torch.from_numpy(reader.actions(ep)[idx.action_steps]),
+            "valid": torch.from_numpy(idx.valid),
+            "task_id": torch.tensor(task, dtype=torch.long),
+            "task_emb": self.task_emb[task],
+        }
+
+
+class DemoEpisodeDataset(Dataset):
+    """Whole episodes, unaugmented, for encoding every trajectory into codes (stage II).
+
+    A sample is ``{"obs": {key: (L, ...)}, "actions": (L, A), "task_id": (), "task_emb": (E,),
+    "task": str, "episode": int}``. Use ``batch_size=None`` in a DataLoader: lengths differ.
+    """
+
+    def __init__(
+        self, readers: Sequence[DemoReader], episodes: Sequence[EpisodeRef], task_emb: np.ndarray
+    ) -> None:
+        self.readers, self.episodes = list(readers), list(episodes)
+        self.task_emb = torch.as_tensor(task_emb, dtype=torch.float32)
+
+    def __len__(self) -> int:
+        return len(self.episodes)
+
+    def __getitem__(self, index: int) -> dict[str, Any]:
+        task, ep = self.episodes[index]
+        reader = self.readers[task]
+        data = reader.episode(ep)
+        return {
+            "obs": {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in data["obs"].items()},
+            "actions": torch.from_numpy(data["actions"]),
+            "task_id": torch.tensor(task, dtype=torch.long),
+            "task_emb": self.task_emb[task],
+            "task": reader.task,
+            "episode": ep,
+        }

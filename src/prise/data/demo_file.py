@@ -1,0 +1,310 @@
+"""One HDF5 file per task in LIBERO's layout: writing it atomically, and validating it.
+
+Layout (LIBERO's ``scripts/create_dataset.py``; our MetaWorld generator writes the same)::
+
+    data                 attrs: problem_info (JSON, with language_instruction), env_args (JSON),
+                                num_demos, total, macros_image_convention
+    data/demo_<i>        attrs: num_samples
+        actions  (T, A)  float
+        dones    (T,)    rewards (T,)
+        obs/<key>        images (T, H, W, 3) uint8; low-dim vectors (T, D) float
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import h5py
+import numpy as np
+
+from prise.data.image_convention import LIBERO_DEFAULT, UPRIGHT
+from prise.data.suites import task_name_of
+
+REQUIRED_DEMO_KEYS = ("actions", "obs")
+
+
+class DemoFileError(ValueError):
+    """A demo file that does not follow the layout; the message names the file, demo and key."""
+
+    def __init__(self, path: str | Path, problem: str, demo: str | None = None, key: str | None = None):
+        where = str(path) + (
+            f" [{demo}" + (f"/{key}" if key else "") + "]" if demo else (f" [{key}]" if key else "")
+        )
+        super().__init__(f"{where}: {problem}")
+        self.path, self.demo, self.key, self.problem = str(path), demo, key, problem
+
+
+def is_image(arr_shape: tuple[int, ...], dtype: np.dtype) -> bool:
+    """Images are ``(T, H, W, 3)`` uint8; everything else is low-dim."""
+    return dtype == np.uint8 and len(arr_shape) == 4 and arr_shape[-1] == 3
+
+
+def demo_sort_key(name: str) -> tuple[int, str]:
+    """``demo_10`` after ``demo_9``: LIBERO numbers demos without zero padding."""
+    m = re.fullmatch(r"demo_(\d+)", name)
+    return (int(m.group(1)), name) if m else (1 << 30, name)
+
+
+def language_from_file_name(path: str | Path) -> str:
+    """LIBERO-style file names carry the instruction: ``KITCHEN_SCENE3_turn_on_the_stove_demo.hdf5``."""
+    stem = task_name_of(path)
+    stem = re.sub(r"^[A-Z0-9_]*SCENE\d+_", "", stem)
+    return stem.replace("_", " ").replace("-v3", "").replace("-", " ").strip()
+
+
+def language_of(path: str | Path, problem_info: Mapping[str, Any]) -> str:
+    """The task's instruction: ``problem_info["language_instruction"]``, else from the file name."""
+    lang = problem_info.get("language_instruction")
+    if isinstance(lang, list):  # some LIBERO exports store it as a list of fragments
+        lang = "".join(lang)
+    if isinstance(lang, str) and lang.strip().strip('"'):
+        return lang.strip().strip('"')
+    return language_from_file_name(path)
+
+
+def read_json_attr(path: str | Path, attrs: h5py.AttributeManager, key: str) -> dict[str, Any]:
+    """A JSON attribute of ``data``; missing is empty, malformed is an error naming the key."""
+    if key not in attrs:
+        return {}
+    raw = attrs[key]
+    raw = raw.decode() if isinstance(raw, bytes) else str(raw)
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as err:
+        raise DemoFileError(path, f"attribute is not valid JSON ({err})", key=f"data.attrs[{key}]") from err
+    if not isinstance(value, dict):
+        raise DemoFileError(path, "attribute must be a JSON object", key=f"data.attrs[{key}]")
+    return value
+
+
+@dataclass
+class ObsSpec:
+    """Shape of one step of an observation key (without the time axis) and its dtype."""
+
+    shape: tuple[int, ...]
+    dtype: str
+
+    @property
+    def is_image(self) -> bool:
+        return is_image((0, *self.shape), np.dtype(self.dtype))
+
+
+@dataclass
+class DemoFileSummary:
+    """What `prise-data inspect` reports of one valid file."""
+
+    path: str
+    task: str
+    language: str
+    num_demos: int
+    total_steps: int
+    demo_lengths: list[int]
+    obs: dict[str, ObsSpec]
+    action_dim: int
+    action_min: float
+    action_max: float
+    image_convention: str
+    env_args: dict[str, Any] = field(default_factory=dict)
+
+
+def _check_finite(path: Path, demo: str, key: str, arr: np.ndarray) -> None:
+    if np.issubdtype(arr.dtype, np.floating) and not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise DemoFileError(path, f"{bad} NaN/inf value(s); expected finite numbers", demo, key)
+
+
+def inspect_demo_file(path: str | Path) -> DemoFileSummary:
+    """Validate a demo file fully and summarize it; raises :class:`DemoFileError` on any defect.
+
+    Checks: HDF5 at all, a ``data`` group with demos, ``actions`` and ``obs`` in every demo, equal
+    lengths within a demo, equal action and observation widths across demos, no NaN or inf.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DemoFileError(path, "no such file")
+    if not h5py.is_hdf5(path):
+        raise DemoFileError(path, "not an HDF5 file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise DemoFileError(path, f"cannot be opened as HDF5 ({err})") from err
+    with f:
+        if "data" not in f or not isinstance(f["data"], h5py.Group):
+            raise DemoFileError(
+                path, "missing group; expected LIBERO's layout with data/demo_<i>", key="data"
+            )
+        grp = f["data"]
+        problem_info = read_json_attr(path, grp.attrs, "problem_info")
+        env_args = read_json_attr(path, grp.attrs, "env_args")
+        demos = sorted((k for k in grp if isinstance(grp[k], h5py.Group)), key=demo_sort_key)
+        if not demos:
+            raise DemoFileError(path, "no demos; expected groups data/demo_<i>", key="data")
+        obs_specs: dict[str, ObsSpec] | None = None
+        action_dim: int | None = None
+        lengths: list[int] = []
+        a_min, a_max = np.inf, -np.inf
+        for demo in demos:
+            d = grp[demo]
+            for key in REQUIRED_DEMO_KEYS:
+                if key not in d:
+                    raise DemoFileError(path, "missing key", demo, key)
+            actions = d["actions"][()]
+            if actions.ndim != 2:
+                raise DemoFileError(path, f"shape {actions.shape}; expected (T, action_dim)", demo, "actions")
+            n = actions.shape[0]
+            if action_dim is None:
+                action_dim = actions.shape[1]
+            elif actions.shape[1] != action_dim:
+                raise DemoFileError(
+                    path,
+                    f"action width {actions.shape[1]}; expected {action_dim} like the first demo",
+                    demo,
+                    "actions",
+                )
+            _check_finite(path, demo, "actions", actions)
+            for key in ("rewards", "dones"):
+                if key in d and d[key].shape[0] != n:
+                    raise DemoFileError(
+                        path, f"length {d[key].shape[0]}; expected {n} like actions", demo, key
+                    )
+            if "num_samples" in d.attrs and int(d.attrs["num_samples"]) != n:
+                raise DemoFileError(
+                    path,
+                    f"num_samples says {int(d.attrs['num_samples'])}; actions have {n} steps",
+                    demo,
+                    "num_samples",
+                )
+            specs: dict[str, ObsSpec] = {}
+            for key, ds in d["obs"].items():
+                if ds.shape[0] != n:
+                    raise DemoFileError(
+                        path, f"length {ds.shape[0]}; expected {n} like actions", demo, f"obs/{key}"
+                    )
+                specs[key] = ObsSpec(tuple(int(s) for s in ds.shape[1:]), str(ds.dtype))
+                if not specs[key].is_image:
+                    _check_finite(path, demo, f"obs/{key}", ds[()])
+            if obs_specs is None:
+                obs_specs = specs
+            else:
+                for key, spec in obs_specs.items():
+                    if key not in specs:
+                        raise DemoFileError(
+                            path, "missing key (present in the first demo)", demo, f"obs/{key}"
+                        )
+                    if specs[key].shape != spec.shape:
+                        raise DemoFileError(
+                            path,
+                            f"width {specs[key].shape}; expected {spec.shape} like the first demo",
+                            demo,
+                            f"obs/{key}",
+                        )
+                extra = sorted(set(specs) - set(obs_specs))
+                if extra:
+                    raise DemoFileError(path, "key absent from the first demo", demo, f"obs/{extra[0]}")
+            lengths.append(n)
+            if n:
+                a_min, a_max = min(a_min, float(actions.min())), max(a_max, float(actions.max()))
+        convention = grp.attrs.get("macros_image_convention", LIBERO_DEFAULT)
+        convention = convention.decode() if isinstance(convention, bytes) else str(convention)
+        return DemoFileSummary(
+            path=str(path),
+            task=str(problem_info.get("task", task_name_of(path))),
+            language=language_of(path, problem_info),
+            num_demos=len(demos),
+            total_steps=int(sum(lengths)),
+            demo_lengths=lengths,
+            obs=obs_specs or {},
+            action_dim=int(action_dim or 0),
+            action_min=float(a_min),
+            action_max=float(a_max),
+            image_convention=convention,
+            env_args=env_args,
+        )
+
+
+@dataclass
+class EpisodeRecord:
+    """One demonstration to write: per-step actions, observations, rewards and dones."""
+
+    actions: np.ndarray
+    obs: dict[str, np.ndarray]
+    rewards: np.ndarray
+    dones: np.ndarray
+
+
+class DemoFileWriter:
+    """Writes a LIBERO-layout file atomically: into ``<path>.tmp``, renamed onto ``path`` on success.
+
+    Use as a context manager; an exception inside leaves no file at ``path`` and removes the temp file.
+
+    Args:
+        path: destination ``{task}_demo.hdf5``.
+        problem_info: stored as JSON in ``data.attrs["problem_info"]`` (include ``language_instruction``).
+        env_args: stored as JSON in ``data.attrs["env_args"]``: all that is needed to recreate the env.
+        image_convention: how stored images are oriented (see :mod:`prise.data.image_convention`).
+        compression: h5py compression for every dataset (``"gzip"``, ``"lzf"`` or ``None``).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        problem_info: Mapping[str, Any],
+        env_args: Mapping[str, Any],
+        image_convention: str = UPRIGHT,
+        compression: str | None = "gzip",
+    ) -> None:
+        self.path = Path(path)
+        self.tmp_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self.problem_info, self.env_args = dict(problem_info), dict(env_args)
+        self.image_convention, self.compression = image_convention, compression
+        self.num_demos, self.total = 0, 0
+        self._file: h5py.File | None = None
+
+    def __enter__(self) -> DemoFileWriter:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = h5py.File(self.tmp_path, "w")
+        grp = self._file.create_group("data")
+        grp.attrs["problem_info"] = json.dumps(self.problem_info)
+        grp.attrs["env_args"] = json.dumps(self.env_args)
+        grp.attrs["macros_image_convention"] = self.image_convention
+        return self
+
+    def add(self, episode: EpisodeRecord) -> None:
+        """Append one demonstration as ``data/demo_<n>``."""
+        assert self._file is not None, "use DemoFileWriter as a context manager"
+        n = int(episode.actions.shape[0])
+        d = self._file["data"].create_group(f"demo_{self.num_demos}")
+        d.attrs["num_samples"] = n
+        kw: dict[str, Any] = {"compression": self.compression} if self.compression else {}
+        d.create_dataset("actions", data=episode.actions, **kw)
+        d.create_dataset("rewards", data=episode.rewards, **kw)
+        d.create_dataset("dones", data=episode.dones, **kw)
+        obs = d.create_group("obs")
+        for key, arr in episode.obs.items():
+            # One frame per chunk: training windows read a few frames at random offsets.
+            chunks = (1, *arr.shape[1:]) if is_image(arr.shape, arr.dtype) and n else None
+            obs.create_dataset(key, data=arr, chunks=chunks, **kw)
+        self.num_demos += 1
+        self.total += n
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        assert self._file is not None
+        try:
+            if exc_type is None:
+                self._file["data"].attrs["num_demos"] = self.num_demos
+                self._file["data"].attrs["total"] = self.total
+        finally:
+            self._file.close()
+        if exc_type is None:
+            os.replace(self.tmp_path, self.path)
+        else:
+            self.tmp_path.unlink(missing_ok=True)

@@ -1,0 +1,172 @@
+"""Reading a LIBERO-layout demo file: chosen and renamed observation keys, upright images, caching.
+
+Low-dim arrays (actions, proprio, state) are read once into memory; images are read on demand
+(or cached with ``cache_images=True``). The h5py handle is opened lazily in each process, so a
+reader can be handed to DataLoader workers (fork or spawn) safely.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from prise.data.demo_file import (
+    DemoFileError,
+    demo_sort_key,
+    is_image,
+    language_of,
+    read_json_attr,
+)
+from prise.data.image_convention import LIBERO_DEFAULT, to_upright
+from prise.data.suites import task_name_of
+
+ObsKeys = Mapping[str, "str | Sequence[str]"]
+
+
+class DemoReader:
+    """One task's demonstrations, read through the observation keys the model asks for.
+
+    Args:
+        path: a ``{task}_demo.hdf5`` file in LIBERO's layout.
+        obs_keys: model key -> file key under ``obs/`` (or a list of low-dim file keys, concatenated
+            in order, e.g. LIBERO's 9-d proprio ``[gripper_states, joint_states]``). ``None`` keeps
+            every key of the file under its own name.
+        max_demos: read only the first ``max_demos`` demos (in ``demo_<i>`` order); ``None`` reads all.
+        cache_images: keep decoded images in memory too (fast, but pixel datasets can be large).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        obs_keys: ObsKeys | None = None,
+        max_demos: int | None = None,
+        cache_images: bool = False,
+    ) -> None:
+        self.path = Path(path)
+        self.task = task_name_of(self.path)
+        self.cache_images = cache_images
+        self._file: h5py.File | None = None
+        self._pid: int | None = None
+        try:
+            f = h5py.File(self.path, "r")
+        except OSError as err:
+            raise DemoFileError(self.path, f"cannot be opened as HDF5 ({err})") from err
+        with f:
+            if "data" not in f:
+                raise DemoFileError(self.path, "missing group; expected LIBERO's layout", key="data")
+            grp = f["data"]
+            self.problem_info: dict[str, Any] = read_json_attr(self.path, grp.attrs, "problem_info")
+            self.env_args: dict[str, Any] = read_json_attr(self.path, grp.attrs, "env_args")
+            self.language: str = language_of(self.path, self.problem_info)
+            conv = grp.attrs.get("macros_image_convention", LIBERO_DEFAULT)
+            self.image_convention: str = conv.decode() if isinstance(conv, bytes) else str(conv)
+            demos = sorted((k for k in grp if isinstance(grp[k], h5py.Group)), key=demo_sort_key)
+            if max_demos is not None:
+                demos = demos[:max_demos]
+            if not demos:
+                raise DemoFileError(self.path, "no demos; expected groups data/demo_<i>", key="data")
+            self.demos: list[str] = demos
+            first_obs = grp[demos[0]].get("obs")
+            if first_obs is None:
+                raise DemoFileError(self.path, "missing key", demos[0], "obs")
+            self.obs_keys: dict[str, list[str]] = self._resolve_keys(obs_keys, list(first_obs.keys()))
+            self.image_keys: set[str] = set()
+            for name, sources in self.obs_keys.items():
+                ds = first_obs[sources[0]]
+                if is_image(ds.shape, ds.dtype):
+                    if len(sources) > 1:
+                        raise DemoFileError(
+                            self.path, "images cannot be concatenated", key=f"obs_keys.{name}"
+                        )
+                    self.image_keys.add(name)
+            self.lengths = np.zeros(len(demos), dtype=np.int64)
+            self._actions: list[np.ndarray] = []
+            self._cache: dict[str, list[np.ndarray]] = {k: [] for k in self.obs_keys}
+            for i, demo in enumerate(demos):
+                d = grp[demo]
+                if "actions" not in d:
+                    raise DemoFileError(self.path, "missing key", demo, "actions")
+                actions = np.asarray(d["actions"][()], dtype=np.float32)
+                self.lengths[i] = actions.shape[0]
+                self._actions.append(actions)
+                for name, sources in self.obs_keys.items():
+                    if name in self.image_keys and not cache_images:
+                        continue
+                    self._cache[name].append(self._read_full(d, demo, int(self.lengths[i]), name, sources))
+        self.action_dim = int(self._actions[0].shape[1])
+
+    def _resolve_keys(self, obs_keys: ObsKeys | None, available: list[str]) -> dict[str, list[str]]:
+        if obs_keys is None:
+            return {k: [k] for k in available}
+        resolved: dict[str, list[str]] = {}
+        for name, src in obs_keys.items():
+            sources = [src] if isinstance(src, str) else list(src)
+            for s in sources:
+                if s not in available:
+                    raise DemoFileError(
+                        self.path,
+                        f"missing key (asked for by obs_keys.{name}); the file has {available}",
+                        key=f"obs/{s}",
+                    )
+            resolved[name] = sources
+        return resolved
+
+    def _read_full(self, d: h5py.Group, demo: str, n: int, name: str, sources: list[str]) -> np.ndarray:
+        parts = []
+        for s in sources:
+            if s not in d["obs"]:
+                raise DemoFileError(self.path, "missing key", demo, f"obs/{s}")
+            arr = d["obs"][s][()]
+            if arr.shape[0] != n:
+                raise DemoFileError(
+                    self.path, f"length {arr.shape[0]}; expected {n} like actions", demo, f"obs/{s}"
+                )
+            parts.append(arr)
+        if name in self.image_keys:
+            return to_upright(parts[0], self.image_convention)
+        return np.concatenate([np.asarray(p, dtype=np.float32).reshape(n, -1) for p in parts], axis=-1)
+
+    # h5py handles must not cross process boundaries: reopen in each DataLoader worker.
+    def _handle(self) -> h5py.File:
+        if self._file is None or self._pid != os.getpid():
+            self._file = h5py.File(self.path, "r")
+            self._pid = os.getpid()
+        return self._file
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_file"], state["_pid"] = None, None
+        return state
+
+    @property
+    def num_episodes(self) -> int:
+        return len(self.demos)
+
+    def actions(self, episode: int) -> np.ndarray:
+        """All actions ``(T, A)`` of one episode (float32)."""
+        return self._actions[episode]
+
+    def obs(self, episode: int, key: str, steps: np.ndarray | None = None) -> np.ndarray:
+        """Observation ``key`` of one episode at ``steps`` (any order, repeats allowed); all steps if ``None``."""
+        cached = self._cache[key]
+        if cached:
+            return cached[episode] if steps is None else cached[episode][steps]
+        ds = self._handle()[f"data/{self.demos[episode]}/obs/{self.obs_keys[key][0]}"]
+        if steps is None:
+            return to_upright(ds[()], self.image_convention)
+        lo, hi = int(steps.min()), int(steps.max()) + 1
+        block = ds[lo:hi]  # one contiguous read, then index in memory
+        return to_upright(block[steps - lo], self.image_convention)
+
+    def episode(self, episode: int) -> dict[str, Any]:
+        """A whole episode: ``{"obs": {key: (T, ...)}, "actions": (T, A)}``."""
+        return {"obs": {k: self.obs(episode, k) for k in self.obs_keys}, "actions": self.actions(episode)}
+
+    def obs_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Per-step shape of each model observation key."""
+        return {k: tuple(self.obs(0, k, np.zeros(1, dtype=np.int64)).shape[1:]) for k in self.obs_keys}

@@ -1,0 +1,43 @@
+"""The one place that decides which way up an image is.
+
+Models always see *upright* images: row 0 is the top of the scene as a person would see it.
+Sources differ in what they store:
+
+- LIBERO (robosuite) renders with OpenGL's origin at the bottom left, and LIBERO's HDF5 files keep
+  those frames as rendered (``data.attrs["macros_image_convention"] == "opengl"``): a vertical flip
+  makes them upright.
+- MetaWorld's ``corner`` camera comes out rotated by 180 degrees; our generator makes frames upright
+  before writing, and records ``"opencv"`` (robosuite's name for upright).
+
+Data readers and environment wrappers both call :func:`to_upright`, so a dataset frame and a rollout
+frame of the same scene are identical.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+ImageConvention = Literal["opencv", "opengl", "rotated180"]
+UPRIGHT: ImageConvention = "opencv"
+# LIBERO files written before the attribute existed were rendered the OpenGL way.
+LIBERO_DEFAULT: ImageConvention = "opengl"
+METAWORLD_CORNER: ImageConvention = "rotated180"
+
+
+def to_upright(frames: np.ndarray, convention: str) -> np.ndarray:
+    """Return ``frames`` (``(..., H, W, C)``) turned upright, given the convention they were stored in.
+
+    Args:
+        frames: one image ``(H, W, C)`` or a stack ``(N, H, W, C)``.
+        convention: ``"opencv"`` (already upright), ``"opengl"`` (upside down: flip rows) or
+            ``"rotated180"`` (flip rows and columns).
+    """
+    if convention == "opencv":
+        return frames
+    if convention == "opengl":
+        return np.ascontiguousarray(frames[..., ::-1, :, :])
+    if convention == "rotated180":
+        return np.ascontiguousarray(frames[..., ::-1, ::-1, :])
+    raise ValueError(f"unknown image convention {convention!r}; expected one of opencv, opengl, rotated180")

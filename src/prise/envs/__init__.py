@@ -1,0 +1,1 @@
+"""Environment wrappers that return the same observation dict as the demonstration files."""
