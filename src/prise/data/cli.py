@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -75,6 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="keep MetaWorld's shadows and reflections (about 4x slower to render in software GL)",
     )
+    mw.add_argument(
+        "--compression",
+        choices=["none", "lzf", "gzip"],
+        default="none",
+        help="HDF5 compression of images: none loads training windows fastest; lzf makes files ~2.2x smaller "
+        "and windows load about half as fast (low-dim data is always gzip)",
+    )
     mw.add_argument("--out", type=Path, default=Path("data/metaworld"), help="output folder")
 
     insp = sub.add_parser(
@@ -103,9 +111,10 @@ def run_metaworld(args: argparse.Namespace) -> int:
             noise=args.noise,
             max_steps=args.max_steps,
             fast_render=not args.default_look,
+            compression=args.compression,
         )
     except ValueError as err:
-        console.print(f"[red]error:[/red] {err}")
+        console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
         return 2
     start = time.perf_counter()
     columns = (
@@ -128,7 +137,7 @@ def run_metaworld(args: argparse.Namespace) -> int:
         try:
             results = generate(tasks, args.out, cfg, workers=args.workers, progress=on_progress)
         except RuntimeError as err:
-            console.print(f"[red]error:[/red] {err}")
+            console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
             return 1
         progress.update(overall, completed=len(tasks) * cfg.demos, description=f"{len(tasks)} tasks")
     elapsed = time.perf_counter() - start
@@ -194,7 +203,7 @@ def run_inspect(args: argparse.Namespace) -> int:
             print_summary(out, inspect_demo_file(path))
         except DemoFileError as err:
             bad += 1
-            console.print(f"[red]invalid:[/red] {err}")
+            console.print(f"[red]invalid:[/red] {escape(str(err))}", soft_wrap=True)
     out.print(f"{len(files) - bad} valid, {bad} invalid file(s)")
     return 1 if bad else 0
 

@@ -237,6 +237,7 @@ class EpisodeRecord:
     obs: dict[str, np.ndarray]
     rewards: np.ndarray
     dones: np.ndarray
+    attrs: dict[str, Any] = field(default_factory=dict)  # e.g. what reproduces the episode's reset
 
 
 class DemoFileWriter:
@@ -249,7 +250,9 @@ class DemoFileWriter:
         problem_info: stored as JSON in ``data.attrs["problem_info"]`` (include ``language_instruction``).
         env_args: stored as JSON in ``data.attrs["env_args"]``: all that is needed to recreate the env.
         image_convention: how stored images are oriented (see :mod:`prise.data.image_convention`).
-        compression: h5py compression for every dataset (``"gzip"``, ``"lzf"`` or ``None``).
+        compression: h5py compression of low-dim datasets (``"gzip"``, ``"lzf"`` or ``None``).
+        image_compression: h5py compression of image datasets. ``None`` (the default) loads training
+            windows fastest (about twice lzf's rate); ``"lzf"`` makes files ~2.2x smaller.
     """
 
     def __init__(
@@ -259,11 +262,13 @@ class DemoFileWriter:
         env_args: Mapping[str, Any],
         image_convention: str = UPRIGHT,
         compression: str | None = "gzip",
+        image_compression: str | None = None,
     ) -> None:
         self.path = Path(path)
         self.tmp_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self.problem_info, self.env_args = dict(problem_info), dict(env_args)
         self.image_convention, self.compression = image_convention, compression
+        self.image_compression = image_compression
         self.num_demos, self.total = 0, 0
         self._file: h5py.File | None = None
 
@@ -282,15 +287,20 @@ class DemoFileWriter:
         n = int(episode.actions.shape[0])
         d = self._file["data"].create_group(f"demo_{self.num_demos}")
         d.attrs["num_samples"] = n
+        for key, value in episode.attrs.items():
+            d.attrs[key] = value
         kw: dict[str, Any] = {"compression": self.compression} if self.compression else {}
         d.create_dataset("actions", data=episode.actions, **kw)
         d.create_dataset("rewards", data=episode.rewards, **kw)
         d.create_dataset("dones", data=episode.dones, **kw)
         obs = d.create_group("obs")
         for key, arr in episode.obs.items():
-            # One frame per chunk: training windows read a few frames at random offsets.
-            chunks = (1, *arr.shape[1:]) if is_image(arr.shape, arr.dtype) and n else None
-            obs.create_dataset(key, data=arr, chunks=chunks, **kw)
+            if is_image(arr.shape, arr.dtype) and n:
+                # One frame per chunk: training windows read a few frames at random offsets.
+                img_kw = {"compression": self.image_compression} if self.image_compression else {}
+                obs.create_dataset(key, data=arr, chunks=(1, *arr.shape[1:]), **img_kw)
+            else:
+                obs.create_dataset(key, data=arr, **kw)
         self.num_demos += 1
         self.total += n
 

@@ -35,7 +35,8 @@ class GenerationConfig:
     noise: float = 0.0
     max_steps: int = 500
     fast_render: bool = True
-    compression: str = "gzip"
+    # Of images: uncompressed frames load training windows about twice as fast as lzf.
+    compression: str = "none"
 
     def __post_init__(self) -> None:
         if self.obs not in ("state", "pixels"):
@@ -46,6 +47,8 @@ class GenerationConfig:
             raise ValueError(
                 f"--max-steps must be in [1, 500] (MetaWorld's path limit), got {self.max_steps}"
             )
+        if self.compression not in ("gzip", "lzf", "none"):
+            raise ValueError(f"--compression must be gzip, lzf or none, got {self.compression!r}")
         if self.noise < 0:
             raise ValueError(f"--noise is a standard deviation and must be >= 0, got {self.noise}")
 
@@ -136,7 +139,10 @@ def generate_task(
     successes = failures = steps_total = 0
     max_attempts = 3 * cfg.demos + 20
     try:
-        with DemoFileWriter(path, problem_info, env_args, UPRIGHT, cfg.compression) as writer:
+        image_compression = None if cfg.compression == "none" else cfg.compression
+        with DemoFileWriter(
+            path, problem_info, env_args, UPRIGHT, image_compression=image_compression
+        ) as writer:
             while successes < cfg.demos and successes + failures < max_attempts:
                 episode = _rollout(env, policy, rng, cfg)
                 if episode is None:
@@ -159,7 +165,8 @@ def generate_task(
 
 def _rollout(env: Any, policy: Any, rng: np.random.Generator, cfg: GenerationConfig) -> EpisodeRecord | None:
     """One scripted episode; ``None`` if it did not succeed within ``cfg.max_steps``."""
-    obs = env.reset(variation=int(rng.integers(len(env.variations))), seed=int(rng.integers(2**31)))
+    variation, reset_seed = int(rng.integers(len(env.variations))), int(rng.integers(2**31))
+    obs = env.reset(variation=variation, seed=reset_seed)
     frames: dict[str, list[np.ndarray]] = {k: [] for k in obs}
     actions, rewards = [], []
     for _ in range(cfg.max_steps):
@@ -181,6 +188,7 @@ def _rollout(env: Any, policy: Any, rng: np.random.Generator, cfg: GenerationCon
                 obs={k: np.stack(v) for k, v in frames.items()},
                 rewards=np.asarray(rewards, dtype=np.float32),
                 dones=dones,
+                attrs={"variation": variation, "reset_seed": reset_seed},
             )
     return None
 
