@@ -179,9 +179,8 @@ def print_summary(out: Console, s: DemoFileSummary) -> None:
         f"  {s.num_demos} demos, {s.total_steps} steps (length {min(lengths)}-{max(lengths)}, "
         f"mean {s.total_steps / s.num_demos:.1f})"
     )
-    out.print(
-        f"  actions: {s.action_dim}-d in [{s.action_min:.3f}, {s.action_max:.3f}]   images: {s.image_convention}"
-    )
+    images = f"images stored {s.image_convention}" if any(o.is_image for o in s.obs.values()) else "no images"
+    out.print(f"  actions: {s.action_dim}-d in [{s.action_min:.3f}, {s.action_max:.3f}]   {images}")
     table = Table(box=None, padding=(0, 2))
     table.add_column("obs key")
     table.add_column("shape (per step)")
