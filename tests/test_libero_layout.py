@@ -78,3 +78,20 @@ def test_datamodule_resolves_libero_suite_folder(libero_dir: Path) -> None:
     batch = next(iter(dm.train_dataloader()))
     assert batch["obs"]["agentview"].shape == (8, 6, 128, 128, 3)
     assert batch["obs"]["proprio"].shape == (8, 6, 9) and batch["actions"].shape == (8, 3, 7)
+
+
+def test_flat_libero_folder_uses_the_benchmark_task_names(tmp_path: Path) -> None:
+    """Files copied flat into data_dir are picked by LIBERO's own list of the suite's tasks."""
+    import pytest
+    from libero.libero import benchmark
+
+    from prise.data.suites import resolve_task_files
+
+    names = benchmark.get_benchmark_dict()["libero_10"]().get_task_names()
+    for name in names[:9]:
+        write_libero_file(tmp_path / f"{name}_demo.hdf5", lengths=[3])
+    with pytest.raises(FileNotFoundError, match=rf"1 demo file\(s\) not found.*{names[9]}_demo.hdf5"):
+        resolve_task_files(["libero_10"], tmp_path)
+    write_libero_file(tmp_path / f"{names[9]}_demo.hdf5", lengths=[3])
+    files = resolve_task_files(["libero_10"], tmp_path)
+    assert [f.name for f in files] == [f"{n}_demo.hdf5" for n in names]
