@@ -1,0 +1,1 @@
+"""LightningModules: stage-I pretraining, skill-token policies, baselines."""

@@ -1,0 +1,1 @@
+"""Torch modules of PRISE. Nothing here knows about Lightning, files or environments."""

@@ -1,0 +1,94 @@
+"""Per-modality encoders, chosen per observation key, turning an observation dict into tokens."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Literal
+
+import torch
+from torch import nn
+
+from prise.nn.drq_encoder import DrQEncoder
+from prise.nn.mlp import MLP
+from prise.nn.resnet_film import ResNetFiLMEncoder
+
+EncoderKind = Literal["drq", "resnet_film", "mlp"]
+TASK_KEY = "task_emb"
+
+
+def default_encoder(shape: Sequence[int]) -> EncoderKind:
+    """Images of up to 100 px -> DrQ CNN, larger images -> ResNet-T with FiLM, vectors -> MLP."""
+    if len(shape) == 3:
+        return "drq" if shape[0] <= 100 else "resnet_film"
+    return "mlp"
+
+
+class ObservationEncoder(nn.Module):
+    """Encodes each observation key with its own encoder, plus a projection of ``task_emb``.
+
+    Output: one ``embed_dim`` token per modality per step, ``(B, L, M, D)``, in the order of
+    ``self.keys`` (the task token last).
+
+    Args:
+        obs_shapes: per-step shape of every observation key the model uses.
+        task_emb_dim: width of ``task_emb`` (0: no task token).
+        embed_dim: token width ``D``.
+        encoders: key -> ``drq``, ``resnet_film`` or ``mlp``; keys left out get a default by shape.
+    """
+
+    def __init__(
+        self,
+        obs_shapes: Mapping[str, Sequence[int]],
+        task_emb_dim: int,
+        embed_dim: int = 256,
+        encoders: Mapping[str, EncoderKind] | None = None,
+    ) -> None:
+        super().__init__()
+        encoders = dict(encoders or {})
+        unknown = set(encoders) - set(obs_shapes)
+        if unknown:
+            raise ValueError(f"encoders name keys the data does not have: {sorted(unknown)}; data keys: {sorted(obs_shapes)}")
+        self.keys = list(obs_shapes)
+        self.encoders = nn.ModuleDict()
+        self.kinds: dict[str, EncoderKind] = {}
+        for key, shape in obs_shapes.items():
+            kind = encoders.get(key, default_encoder(shape))
+            self.kinds[key] = kind
+            if kind == "drq":
+                self.encoders[key] = DrQEncoder(tuple(shape), embed_dim)  # type: ignore[arg-type]
+            elif kind == "resnet_film":
+                self.encoders[key] = ResNetFiLMEncoder(tuple(shape), task_emb_dim, embed_dim)  # type: ignore[arg-type]
+            elif kind == "mlp":
+                self.encoders[key] = nn.Sequential(MLP(int(torch.Size(shape).numel()), embed_dim, embed_dim, 2), nn.LayerNorm(embed_dim))
+            else:
+                raise ValueError(f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film or mlp")
+        self.task_proj = nn.Linear(task_emb_dim, embed_dim) if task_emb_dim else None
+        self.embed_dim = embed_dim
+
+    @property
+    def num_modalities(self) -> int:
+        return len(self.keys) + (self.task_proj is not None)
+
+    def forward(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None = None) -> torch.Tensor:
+        """``obs[key]``: ``(B, L, ...)``; ``task_emb``: ``(B, E)``. Returns ``(B, L, M, D)``.
+
+        Every frame goes through its encoder once, as one batch of ``B * L``.
+        """
+        b, length = next(iter(obs.values())).shape[:2]
+        flat_task = None
+        if task_emb is not None:
+            flat_task = task_emb[:, None].expand(b, length, task_emb.shape[-1]).reshape(b * length, -1)
+        tokens = []
+        for key in self.keys:
+            x = obs[key].reshape(b * length, *obs[key].shape[2:])
+            enc = self.encoders[key]
+            if self.kinds[key] == "mlp":
+                out = enc(x.float().reshape(b * length, -1))
+            else:
+                out = enc(x, flat_task)
+            tokens.append(out.reshape(b, length, -1))
+        if self.task_proj is not None:
+            if task_emb is None:
+                raise ValueError("this encoder was built with a task token: pass task_emb")
+            tokens.append(self.task_proj(task_emb)[:, None].expand(b, length, self.embed_dim))
+        return torch.stack(tokens, dim=2)

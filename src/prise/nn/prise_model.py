@@ -1,0 +1,140 @@
+"""The stage-I PRISE network as one torch module: state encoder G, action encoder, quantizer F,
+latent dynamics T with BYOL heads, and the action decoder psi (Zheng et al., 2024, Sec. 4.1)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+import torch
+from torch import nn
+
+from prise.data.windows import history_steps
+from prise.nn.action_encoder import ActionEncoder
+from prise.nn.decoders import DeterministicDecoder, GMMDecoder
+from prise.nn.latent_dynamics import BYOLHeads, LatentDynamics
+from prise.nn.observation_encoder import EncoderKind, ObservationEncoder
+from prise.nn.quantizer import VectorQuantizer
+from prise.nn.temporal_transformer import TemporalTransformer
+
+DecoderKind = Literal["deterministic", "gmm"]
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    mask = mask.to(values.dtype)
+    return (values * mask).sum() / mask.sum().clamp(min=1)
+
+
+class PriseModel(nn.Module):
+    """All stage-I parts, with the window-level losses and whole-episode code encoding.
+
+    Args:
+        obs_shapes: per-step shape of every observation key.
+        action_dim: width of actions.
+        task_emb_dim: width of ``task_emb`` (0: no task token).
+        history: ``T``, steps behind each latent state.
+        encoders: per-key encoder kinds (default by shape).
+        latent_dim: token and latent width ``D``.
+        depth: transformer layers.
+        heads: attention heads.
+        dropout: transformer dropout.
+        num_codes: ``C``.
+        code_dim: width of codes.
+        vq_beta: commitment weight.
+        restart_dead_codes: re-seed unused codes.
+        decoder: ``deterministic`` (L1) or ``gmm`` (NLL).
+        gmm_modes: mixture components of the GMM decoder.
+    """
+
+    def __init__(
+        self,
+        obs_shapes: Mapping[str, Sequence[int]],
+        action_dim: int,
+        task_emb_dim: int,
+        history: int = 10,
+        encoders: Mapping[str, EncoderKind] | None = None,
+        latent_dim: int = 256,
+        depth: int = 4,
+        heads: int = 8,
+        dropout: float = 0.1,
+        num_codes: int = 10,
+        code_dim: int = 64,
+        vq_beta: float = 0.25,
+        restart_dead_codes: bool = True,
+        decoder: DecoderKind = "deterministic",
+        gmm_modes: int = 5,
+    ) -> None:
+        super().__init__()
+        self.history = history
+        self.obs_encoder = ObservationEncoder(obs_shapes, task_emb_dim, latent_dim, encoders)
+        self.transformer = TemporalTransformer(latent_dim, history, self.obs_encoder.num_modalities, depth, heads, dropout)
+        self.action_encoder = ActionEncoder(latent_dim, action_dim, code_dim)
+        self.quantizer = VectorQuantizer(num_codes, code_dim, vq_beta, restart_dead_codes)
+        self.dynamics = LatentDynamics(latent_dim, code_dim)
+        self.byol = BYOLHeads(latent_dim)
+        if decoder == "deterministic":
+            self.decoder: nn.Module = DeterministicDecoder(latent_dim, code_dim, action_dim)
+        elif decoder == "gmm":
+            self.decoder = GMMDecoder(latent_dim, code_dim, action_dim, gmm_modes)
+        else:
+            raise ValueError(f"decoder must be 'deterministic' or 'gmm', got {decoder!r}")
+
+    # --- the state encoder G ------------------------------------------------------------------
+    def window_latents(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """Latents ``z_t .. z_{t+K}`` ``(B, K+1, D)`` of windows with ``T+K`` frames.
+
+        Every frame is encoded once; the transformer then runs on the ``K+1`` sliding ``T``-step
+        histories, so ``z_{t+k}`` sees exactly ``o_{t+k-T+1} .. o_{t+k}``.
+        """
+        tokens = self.obs_encoder(obs, task_emb)  # (B, T+K, M, D)
+        b, steps, m, d = tokens.shape
+        k1 = steps - self.history + 1
+        if k1 < 1:
+            raise ValueError(f"windows have {steps} frames; need at least history={self.history}")
+        windows = tokens.unfold(1, self.history, 1).permute(0, 1, 4, 2, 3)  # (B, K+1, T, M, D)
+        z = self.transformer.latest(windows.reshape(b * k1, self.history, m, d))
+        return z.reshape(b, k1, d)
+
+    def latent(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """``z_t`` ``(B, D)`` from ``T``-step histories ``obs[key]: (B, T, ...)``."""
+        return self.transformer.latest(self.obs_encoder(obs, task_emb))
+
+    # --- stage-I losses ------------------------------------------------------------------------
+    def pretrain_losses(self, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+        """The stage-I loss terms on a batch of windows (see :mod:`prise.data.windows`)."""
+        z = self.window_latents(batch["obs"], batch.get("task_emb"))  # (B, K+1, D)
+        actions, valid = batch["actions"], batch["valid"]
+        q = self.action_encoder(z, actions)
+        e, codes, loss_vq = self.quantizer(q, valid)
+        # loss_dyn (Eq. 2): roll T(z, e) K steps from z_t; -cos(Q(P(z_hat_{t+k})), sg(P(z_{t+k}))).
+        z_hat, terms, masks = z[:, 0], [], []
+        for k in range(1, z.shape[1]):
+            z_hat = self.dynamics(z_hat, e[:, k - 1])
+            terms.append(self.byol.loss(z_hat, z[:, k]))
+            masks.append(valid[:, k])
+        loss_dyn = masked_mean(torch.stack(terms, 1), torch.stack(masks, 1)) if terms else z.new_zeros(())
+        # loss_act_decode (Eq. 3): psi(z_t, e_t) reconstructs a_t (L1, or GMM negative log-likelihood).
+        loss_act_decode = masked_mean(self.decoder.loss(z, e, actions), valid)
+        return {
+            "loss_dyn": loss_dyn,
+            "loss_act_decode": loss_act_decode,
+            "loss_vq": loss_vq,
+            "codes": codes[valid],
+        }
+
+    # --- stage II: one code per step of whole episodes -------------------------------------------
+    @torch.no_grad()
+    def episode_codes(
+        self, obs: Mapping[str, torch.Tensor], actions: torch.Tensor, task_emb: torch.Tensor | None, chunk: int = 512
+    ) -> torch.Tensor:
+        """Codes ``(L,)`` of an episode: ``obs[key]: (L, ...)``, ``actions: (L, A)``, ``task_emb: (E,)``."""
+        length = actions.shape[0]
+        emb = task_emb[None] if task_emb is not None else None
+        tokens = self.obs_encoder({k: v[None] for k, v in obs.items()}, emb)[0]  # (L, M, D), each frame once
+        hist = torch.as_tensor(history_steps(length, self.history), device=tokens.device)
+        codes = []
+        for start in range(0, length, chunk):
+            idx = hist[start : start + chunk]
+            z = self.transformer.latest(tokens[idx])  # (n, D)
+            codes.append(self.quantizer.codes_of(self.action_encoder(z, actions[start : start + chunk])))
+        return torch.cat(codes)

@@ -1,0 +1,58 @@
+"""The block-causal temporal transformer of PRISE's state encoder G (Zheng et al., 2024, Sec. 4.1)."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+def block_causal_mask(steps: int, modalities: int, device: torch.device | None = None) -> torch.Tensor:
+    """``(S*M, S*M)`` bool mask, True where attention is *blocked*: a token sees every modality of
+    its own step and of earlier steps, nothing later."""
+    step_of = torch.arange(steps * modalities, device=device) // modalities
+    return step_of[None, :] > step_of[:, None]
+
+
+class TemporalTransformer(nn.Module):
+    """Maps per-step modality tokens ``(N, T, M, D)`` to latent states ``(N, T, D)``.
+
+    Tokens get a learned time position (per step) and modality embedding; attention is
+    block-causal; a step's latent is the mean of its modality tokens at the output.
+    ``z_t`` is the output at the last step.
+
+    Args:
+        embed_dim: token width ``D``.
+        context: ``T``, the largest number of steps it will see.
+        modalities: ``M``, tokens per step.
+        depth: transformer layers (paper: 4).
+        heads: attention heads (paper: 8).
+        dropout: dropout inside the layers.
+    """
+
+    def __init__(
+        self, embed_dim: int = 256, context: int = 10, modalities: int = 2, depth: int = 4, heads: int = 8, dropout: float = 0.1
+    ) -> None:
+        super().__init__()
+        self.time_pos = nn.Parameter(torch.zeros(context, embed_dim))
+        self.modality = nn.Parameter(torch.zeros(modalities, embed_dim))
+        nn.init.normal_(self.time_pos, std=0.02)
+        nn.init.normal_(self.modality, std=0.02)
+        layer = nn.TransformerEncoderLayer(
+            embed_dim, heads, 4 * embed_dim, dropout, activation="gelu", batch_first=True, norm_first=True
+        )
+        self.layers = nn.TransformerEncoder(layer, depth, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(embed_dim)
+        self.context, self.modalities = context, modalities
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        n, steps, m, d = tokens.shape
+        if steps > self.context or m != self.modalities:
+            raise ValueError(f"expected at most {self.context} steps of {self.modalities} tokens, got {steps} x {m}")
+        x = tokens + self.time_pos[:steps, None] + self.modality[None]
+        mask = block_causal_mask(steps, m, tokens.device)
+        x = self.layers(x.reshape(n, steps * m, d), mask=mask)
+        return self.norm(x.reshape(n, steps, m, d).mean(dim=2))
+
+    def latest(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``z_t`` for each sequence: the output at the last step, ``(N, D)``."""
+        return self.forward(tokens)[:, -1]
