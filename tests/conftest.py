@@ -99,3 +99,16 @@ def libero_dir(tmp_path: Path) -> Path:
     """A LIBERO-style download: ``libero_90/<task>_demo.hdf5`` with 12 demos (demo_0 .. demo_11)."""
     write_libero_file(tmp_path / "libero_90" / LIBERO_FILE, lengths=[20 + i for i in range(12)])
     return tmp_path
+
+
+PRETRAIN_TASKS = ["reach-v3", "drawer-close-v3", "button-press-topdown-v3", "door-open-v3"]
+
+
+@pytest.fixture(scope="session")
+def pretrain_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """4 tasks x 6 noisy scripted demos (state), enough for stage I to learn something."""
+    from prise.data.metaworld_generator import GenerationConfig, generate
+
+    out = tmp_path_factory.mktemp("mw_pretrain")
+    generate(PRETRAIN_TASKS, out, GenerationConfig(demos=6, obs="state", seed=1, noise=0.1))
+    return out

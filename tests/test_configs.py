@@ -1,32 +1,35 @@
-"""Every data config in configs/data parses against `DemoDataModule`'s signature and builds it."""
+"""Every config in configs/ parses against the signatures it names, and `--print_config` works."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-from jsonargparse import ArgumentParser
-from lightning.pytorch import LightningDataModule
+import yaml
 
-from prise.data.datamodule import DemoDataModule
+from prise.cli import cli_main
 
-CONFIGS = sorted((Path(__file__).parents[1] / "configs" / "data").glob("*.yaml"))
-
-
-@pytest.mark.parametrize("config", CONFIGS, ids=[c.stem for c in CONFIGS])
-def test_data_config_instantiates(config: Path) -> None:
-    parser = ArgumentParser()
-    parser.add_subclass_arguments(LightningDataModule, "data")
-    cfg = parser.parse_args(["--data", str(config)])
-    dm = parser.instantiate_classes(cfg).data
-    assert isinstance(dm, DemoDataModule)
-    assert dm.history == 10 and dm.future == 3 and dm.obs_keys
+CONFIGS = sorted((Path(__file__).parents[1] / "configs").rglob("*.yaml"))
 
 
-def test_unknown_option_is_rejected(tmp_path: Path) -> None:
+@pytest.mark.parametrize("config", CONFIGS, ids=[str(c.relative_to(c.parents[1])) for c in CONFIGS])
+def test_print_config(config: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as done:
+        cli_main(["fit", "--config", str(config), "--print_config"])
+    assert done.value.code in (0, None)
+    printed = yaml.safe_load(capsys.readouterr().out)
+    given = yaml.safe_load(config.read_text())
+    assert printed["model"]["class_path"].endswith(given["model"]["class_path"].split(".")[-1])
+    assert printed["data"]["init_args"]["tasks"] == given["data"]["init_args"]["tasks"]
+    # Every model option is spelled out, defaults included: the printed config is the full record.
+    assert {"lr", "num_codes", "beta", "decoder"} <= set(printed["model"]["init_args"])
+
+
+def test_unknown_option_names_itself(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.yaml"
-    bad.write_text("class_path: prise.data.datamodule.DemoDataModule\ninit_args:\n  histroy: 3\n")
-    parser = ArgumentParser(exit_on_error=False)
-    parser.add_subclass_arguments(LightningDataModule, "data")
-    with pytest.raises(Exception, match="histroy"):
-        parser.parse_args(["--data", str(bad)])
+    text = (Path(__file__).parents[1] / "configs" / "metaworld" / "pretrain_state.yaml").read_text()
+    bad.write_text(text.replace("history: 10", "histroy: 10"))
+    with pytest.raises(SystemExit) as done:
+        cli_main(["fit", "--config", str(bad), "--print_config"])
+    assert done.value.code != 0
+    assert "histroy" in capsys.readouterr().err

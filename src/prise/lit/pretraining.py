@@ -117,14 +117,17 @@ class PrisePretraining(pl.LightningModule):
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         self._step(batch, "val")
 
+    def on_train_epoch_start(self) -> None:
+        assert self.model is not None
+        self.model.quantizer.reset_counts()
+
     def on_train_epoch_end(self) -> None:
         assert self.model is not None
-        counts = self.model.quantizer.reset_counts()
+        counts = self.model.quantizer.counts  # this epoch's assignments (summed over ranks)
         share = counts / counts.sum().clamp(min=1)
         self.log("train/codes_used", (counts > 0).sum().float())
         for k, s in enumerate(share.tolist()):
             self.log(f"code_usage/{k}", s)
-        self.last_code_counts = counts.cpu()
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)

@@ -1,0 +1,1 @@
+"""Lightning callbacks: stage-II tokenization, rollout evaluation, plots."""

@@ -1,0 +1,138 @@
+"""`SkillTokenization`: stage II of PRISE, run at the end of stage-I training.
+
+Encodes every training trajectory to one code per step (no augmentation), trains BPE over the
+code sequences (each trajectory one word), saves the vocabulary in the run directory and in a
+final checkpoint, and logs what it learned.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+
+from prise.callbacks.plots import bar_plot, histogram, log_image
+from prise.tokenizer import SkillTokenizer
+
+log = logging.getLogger(__name__)
+
+VOCAB_FILE = "skill_vocabulary.json"
+FINAL_CKPT = "prise_stage1.ckpt"
+
+
+def run_dir(trainer: pl.Trainer) -> Path:
+    """Where a run's artifacts go: the logger's version folder, else ``default_root_dir``."""
+    return Path(trainer.log_dir or trainer.default_root_dir)
+
+
+class SkillTokenization(pl.Callback):
+    """Build the skill vocabulary from the trained quantizer when fit ends.
+
+    Under DDP only rank 0 encodes and trains BPE; the vocabulary is then broadcast, so every rank
+    holds it and the final checkpoint (written by rank 0) carries it.
+
+    Args:
+        vocab_size: ``|V|``, including the C single codes (paper: 200).
+        min_frequency: a pair must occur this often to be merged (reference: 5).
+        max_token_length: longest token in codes (reference: 20).
+        use_bpe: ``False`` gives the "PRISE without BPE" vocabulary (the C codes).
+        top_k: how many of the most frequent tokens to log.
+    """
+
+    def __init__(
+        self,
+        vocab_size: int = 200,
+        min_frequency: int = 5,
+        max_token_length: int = 20,
+        use_bpe: bool = True,
+        top_k: int = 20,
+    ) -> None:
+        self.vocab_size, self.min_frequency, self.max_token_length = vocab_size, min_frequency, max_token_length
+        self.use_bpe, self.top_k = use_bpe, top_k
+        self.stats: dict[str, Any] = {}
+
+    @torch.no_grad()
+    def encode_corpus(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> list[np.ndarray]:
+        """One code sequence per training trajectory, in datamodule order."""
+        episodes = trainer.datamodule.episodes("train")
+        model = pl_module.model
+        was_training = model.training
+        model.eval()
+        corpus = []
+        try:
+            for i in range(len(episodes)):
+                ep = episodes[i]
+                obs = {k: v.to(pl_module.device) for k, v in ep["obs"].items()}
+                codes = model.episode_codes(obs, ep["actions"].to(pl_module.device), ep["task_emb"].to(pl_module.device))
+                corpus.append(codes.cpu().numpy())
+        finally:
+            model.train(was_training)
+        return corpus
+
+    def build(self, corpus: list[np.ndarray], num_codes: int) -> SkillTokenizer:
+        if not self.use_bpe:
+            return SkillTokenizer.codes_only(num_codes)
+        return SkillTokenizer.train(corpus, num_codes, self.vocab_size, self.min_frequency, self.max_token_length)
+
+    def describe(self, tokenizer: SkillTokenizer, corpus: list[np.ndarray]) -> dict[str, Any]:
+        """Vocabulary size, lengths, compression ratio (codes per token) and the most used tokens."""
+        encoded = [tokenizer.encode(c) for c in corpus]
+        n_codes = int(sum(len(c) for c in corpus))
+        n_tokens = int(sum(len(e) for e in encoded))
+        usage = Counter(t for e in encoded for t in e)
+        lengths = tokenizer.token_lengths
+        return {
+            "vocab_size": len(tokenizer),
+            "num_codes": tokenizer.num_codes,
+            "codes_used": int(len(np.unique(np.concatenate(corpus)))) if corpus else 0,
+            "trajectories": len(corpus),
+            "corpus_codes": n_codes,
+            "corpus_tokens": n_tokens,
+            "compression_ratio": n_codes / max(n_tokens, 1),
+            "max_token_length": int(lengths.max()),
+            "mean_token_length": float(lengths.mean()),
+            "tokens_longer_than_one": int((lengths > 1).sum()),
+            "top_tokens": [
+                {"token": t, "codes": list(tokenizer.token_codes(t)), "count": c} for t, c in usage.most_common(self.top_k)
+            ],
+        }
+
+    def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        vocab: dict[str, Any] | None = None
+        if trainer.is_global_zero:
+            corpus = self.encode_corpus(trainer, pl_module)
+            tokenizer = self.build(corpus, pl_module.model.quantizer.num_codes)
+            vocab = tokenizer.to_dict()
+            self.stats = self.describe(tokenizer, corpus)
+            self._write(trainer, tokenizer)
+        vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree
+        pl_module.skill_vocabulary = vocab
+        trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / FINAL_CKPT)
+
+    def _write(self, trainer: pl.Trainer, tokenizer: SkillTokenizer) -> None:
+        out = run_dir(trainer)
+        path = tokenizer.save(out / VOCAB_FILE)
+        (out / "skill_vocabulary_stats.json").write_text(json.dumps(self.stats, indent=2))
+        labels, counts = histogram(tokenizer.token_lengths)
+        plot = bar_plot(out / "plots" / "token_lengths.png", labels, counts,
+                        f"Skill tokens by length (|V| = {len(tokenizer)})", "codes per token", "tokens")  # fmt: skip
+        log_image(trainer, "stage2/token_lengths", plot)
+        metrics = {f"stage2/{k}": float(v) for k, v in self.stats.items() if isinstance(v, int | float)}
+        for logger in trainer.loggers:
+            logger.log_metrics(metrics, step=trainer.global_step)
+        log.info(
+            "skill vocabulary: %d tokens (longest %d codes), compression %.2f codes/token -> %s",
+            len(tokenizer), self.stats["max_token_length"], self.stats["compression_ratio"], path,
+        )  # fmt: skip
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"stats": self.stats}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.stats = state_dict.get("stats", {})

@@ -1,0 +1,99 @@
+"""Stage I learns on generated demos; stage II writes the vocabulary and puts it in the checkpoint."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import lightning.pytorch as pl
+import pytest
+import torch
+from lightning.pytorch.loggers import CSVLogger
+
+from prise.callbacks.code_usage_plot import CodeUsagePlot
+from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE, SkillTokenization
+from prise.data.datamodule import DemoDataModule
+from prise.lit.pretraining import VOCAB_KEY, PrisePretraining
+from prise.tokenizer import SkillTokenizer
+
+from .conftest import PRETRAIN_TASKS
+
+
+def read_metrics(path: Path) -> dict[str, list[float]]:
+    """Column -> the non-empty values of a CSVLogger metrics file."""
+    cols: dict[str, list[float]] = {}
+    with path.open() as f:
+        for row in csv.DictReader(f):
+            for k, v in row.items():
+                if v not in ("", None):
+                    cols.setdefault(k, []).append(float(v))
+    return cols
+
+
+def _fit(data_dir: Path, root: Path, max_steps: int, **model_kw) -> tuple[pl.Trainer, PrisePretraining]:  # type: ignore[no-untyped-def]
+    pl.seed_everything(0)
+    dm = DemoDataModule(data_dir, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
+                        val_fraction=0.0, shift_pad=0, task_embedding="onehot")  # fmt: skip
+    model = PrisePretraining(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, lr=1e-3, **model_kw)
+    trainer = pl.Trainer(
+        max_steps=max_steps, accelerator="cpu", logger=CSVLogger(root, name="run"), log_every_n_steps=5,
+        callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],
+        enable_progress_bar=False, enable_model_summary=False, default_root_dir=root,
+    )  # fmt: skip
+    trainer.fit(model, datamodule=dm)
+    return trainer, model
+
+
+@pytest.fixture(scope="module")
+def trained(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[pl.Trainer, PrisePretraining]:
+    return _fit(pretrain_data, tmp_path_factory.mktemp("pretrain_run"), max_steps=300)
+
+
+def test_stage1_loss_falls_and_codes_are_used(trained: tuple[pl.Trainer, PrisePretraining]) -> None:
+    trainer, model = trained
+    metrics = read_metrics(Path(trainer.log_dir) / "metrics.csv")
+    decode = metrics["train/loss_act_decode"]
+    assert sum(decode[-3:]) < 0.6 * sum(decode[:3])
+    dyn = metrics["train/loss_dyn"]
+    assert sum(dyn[-3:]) < sum(dyn[:3])
+    used = metrics["train/codes_used"]
+    assert used[-1] >= 4  # of 10
+    assert (Path(trainer.log_dir) / "plots" / "code_usage.png").stat().st_size > 1000
+
+
+def test_stage2_writes_vocabulary_and_checkpoint(trained: tuple[pl.Trainer, PrisePretraining]) -> None:
+    trainer, model = trained
+    run = Path(trainer.log_dir)
+    vocab = SkillTokenizer.load(run / VOCAB_FILE)
+    assert vocab.num_codes == 10 and 10 < len(vocab) <= 40 and vocab.token_lengths.max() > 1
+    stats = json.loads((run / "skill_vocabulary_stats.json").read_text())
+    assert stats["trajectories"] == 24 and stats["compression_ratio"] > 1.0
+    assert (run / "plots" / "token_lengths.png").exists()
+    assert read_metrics(run / "metrics.csv")["stage2/vocab_size"][-1] == len(vocab)
+    ckpt = torch.load(run / "checkpoints" / FINAL_CKPT, map_location="cpu", weights_only=False)
+    assert SkillTokenizer.from_dict(ckpt[VOCAB_KEY]).tokens == vocab.tokens
+    # The checkpoint alone rebuilds the network and carries the vocabulary: enough for stage III.
+    loaded = PrisePretraining.load_from_checkpoint(run / "checkpoints" / FINAL_CKPT, map_location="cpu")
+    assert loaded.skill_vocabulary is not None and loaded.model is not None
+    for a, b in zip(loaded.model.state_dict().values(), model.model.state_dict().values(), strict=True):
+        assert torch.equal(a.cpu(), b.cpu())
+
+
+def test_stage2_codes_are_those_the_quantizer_gives(trained: tuple[pl.Trainer, PrisePretraining]) -> None:
+    trainer, model = trained
+    callback = next(c for c in trainer.callbacks if isinstance(c, SkillTokenization))
+    corpus = callback.encode_corpus(trainer, model)
+    assert len(corpus) == 24 and sum(len(c) for c in corpus) == sum(int(r.lengths.sum()) for r in trainer.datamodule.readers)
+    assert callback.stats["codes_used"] == len({int(c) for seq in corpus for c in seq})
+
+
+def test_runs_under_bf16_mixed(pretrain_data: Path, tmp_path: Path) -> None:
+    pl.seed_everything(0)
+    dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS[:2], history=3, future=2, batch_size=16, val_fraction=0.0,
+                        task_embedding="onehot")  # fmt: skip
+    model = PrisePretraining(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm", beta=0.01)
+    trainer = pl.Trainer(max_steps=3, accelerator="cpu", precision="bf16-mixed", logger=False, enable_checkpointing=False,
+                         enable_progress_bar=False, default_root_dir=tmp_path)  # fmt: skip
+    trainer.fit(model, datamodule=dm)
+    assert trainer.global_step == 3 and torch.isfinite(trainer.callback_metrics["train/loss"])
