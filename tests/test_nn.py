@@ -43,7 +43,10 @@ def test_resnet_film_encoder_is_conditioned_on_the_task() -> None:
 def test_observation_encoder_tokens() -> None:
     enc = ObservationEncoder({"rgb": (84, 84, 3), "proprio": (8,)}, task_emb_dim=6, embed_dim=16)
     assert enc.kinds == {"rgb": "drq", "proprio": "mlp"} and enc.num_modalities == 3
-    obs = {"rgb": torch.randint(0, 256, (2, 4, 84, 84, 3), dtype=torch.uint8), "proprio": torch.randn(2, 4, 8)}
+    obs = {
+        "rgb": torch.randint(0, 256, (2, 4, 84, 84, 3), dtype=torch.uint8),
+        "proprio": torch.randn(2, 4, 8),
+    }
     tokens = enc(obs, torch.randn(2, 6))
     assert tokens.shape == (2, 4, 3, 16)
     with pytest.raises(ValueError, match="camera"):
@@ -73,13 +76,17 @@ def test_quantizer_straight_through_and_usage() -> None:
     e, codes, loss = vq(q)
     assert torch.allclose(e, vq.embed(codes)) and codes.shape == (7,)
     (e.sum() + loss).backward()
-    assert q.grad is not None and torch.allclose(q.grad, torch.ones(7, 3) + 0.25 * 2 * (q - vq.embed(codes)).detach() / (3 * 7))
+    assert q.grad is not None and torch.allclose(
+        q.grad, torch.ones(7, 3) + 0.25 * 2 * (q - vq.embed(codes)).detach() / (3 * 7)
+    )
     assert vq.codebook.weight.grad is not None  # the codebook term trains the codes
     assert vq.counts.sum() == 7 and 1.0 <= vq.perplexity(codes) <= 4.0
 
 
 def test_quantizer_restarts_dead_codes() -> None:
-    vq = VectorQuantizer(num_codes=4, code_dim=2, restart_dead_codes=True, dead_threshold=0.2, usage_decay=0.0)
+    vq = VectorQuantizer(
+        num_codes=4, code_dim=2, restart_dead_codes=True, dead_threshold=0.2, usage_decay=0.0
+    )
     with torch.no_grad():
         vq.codebook.weight.copy_(torch.tensor([[0.0, 0.0], [50.0, 50.0], [60.0, 60.0], [70.0, 70.0]]))
     q = torch.randn(64, 2) * 0.1  # every query lands on code 0

@@ -46,7 +46,9 @@ def _fit(data_dir: Path, root: Path, max_steps: int, **model_kw) -> tuple[pl.Tra
 
 
 @pytest.fixture(scope="module")
-def trained(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[pl.Trainer, PrisePretraining]:
+def trained(
+    pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[pl.Trainer, PrisePretraining]:
     return _fit(pretrain_data, tmp_path_factory.mktemp("pretrain_run"), max_steps=300)
 
 
@@ -84,7 +86,9 @@ def test_stage2_codes_are_those_the_quantizer_gives(trained: tuple[pl.Trainer, P
     trainer, model = trained
     callback = next(c for c in trainer.callbacks if isinstance(c, SkillTokenization))
     corpus = callback.encode_corpus(trainer, model)
-    assert len(corpus) == 24 and sum(len(c) for c in corpus) == sum(int(r.lengths.sum()) for r in trainer.datamodule.readers)
+    assert len(corpus) == 24 and sum(len(c) for c in corpus) == sum(
+        int(r.lengths.sum()) for r in trainer.datamodule.readers
+    )
     assert callback.stats["codes_used"] == len({int(c) for seq in corpus for c in seq})
 
 

@@ -26,7 +26,9 @@ def brute_greedy(tok: SkillTokenizer, codes: np.ndarray) -> list[int]:
     out = []
     for t in range(len(codes)):
         rest = tuple(int(c) for c in codes[t:])
-        best = max((i for i, tc in enumerate(tok.tokens) if rest[: len(tc)] == tc), key=lambda i: len(tok.tokens[i]))
+        best = max(
+            (i for i, tc in enumerate(tok.tokens) if rest[: len(tc)] == tc), key=lambda i: len(tok.tokens[i])
+        )
         out.append(best)
     return out
 
@@ -37,7 +39,9 @@ def brute_bpe_first(tok: SkillTokenizer, codes: np.ndarray) -> list[int]:
     from prise.tokenizer import codes_to_text, text_to_codes
 
     bpe = Tokenizer.from_str(tok.bpe_json)
-    return [tok.token_id(text_to_codes(bpe.encode(codes_to_text(codes[t:])).tokens[0])) for t in range(len(codes))]
+    return [
+        tok.token_id(text_to_codes(bpe.encode(codes_to_text(codes[t:])).tokens[0])) for t in range(len(codes))
+    ]
 
 
 def test_vocabulary_starts_with_codes_and_learns_longer_tokens(tokenizer: SkillTokenizer) -> None:
@@ -49,7 +53,9 @@ def test_vocabulary_starts_with_codes_and_learns_longer_tokens(tokenizer: SkillT
 
 
 def test_unseen_codes_stay_in_the_vocabulary() -> None:
-    tok = SkillTokenizer.train([np.array([0, 1, 0, 1, 0, 1] * 5)] * 10, num_codes=6, vocab_size=10, min_frequency=2)
+    tok = SkillTokenizer.train(
+        [np.array([0, 1, 0, 1, 0, 1] * 5)] * 10, num_codes=6, vocab_size=10, min_frequency=2
+    )
     assert tok.tokens[:6] == [(c,) for c in range(6)]
     assert tok.relabel([5, 4, 3]).tolist() == [5, 4, 3]
 
@@ -109,7 +115,12 @@ def test_codes_only_vocabulary() -> None:
     tok = SkillTokenizer.codes_only(10)
     assert len(tok) == 10 and not tok.uses_bpe
     seq = np.array([3, 3, 1, 9])
-    assert tok.relabel(seq).tolist() == [3, 3, 1, 9] and tok.relabel(seq, "bpe_first").tolist() == [3, 3, 1, 9]
+    assert tok.relabel(seq).tolist() == [3, 3, 1, 9] and tok.relabel(seq, "bpe_first").tolist() == [
+        3,
+        3,
+        1,
+        9,
+    ]
 
 
 def test_bad_input_is_named() -> None:

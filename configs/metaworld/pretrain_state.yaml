@@ -31,7 +31,7 @@ model:
   init_args:
     encoders:
       state: mlp
-    latent_dim: 128
+    latent_dim: 64
     depth: 2
     heads: 4
     dropout: 0.0

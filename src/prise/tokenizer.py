@@ -212,7 +212,9 @@ class SkillTokenizer:
         encodings = self._bpe.encode_batch([text[t:] for t in range(len(text))])
         return np.array([self._index[text_to_codes(e.tokens[0])] for e in encodings], dtype=np.int64)
 
-    def relabel_many(self, sequences: Iterable[Sequence[int]], mode: RelabelMode = "greedy") -> list[np.ndarray]:
+    def relabel_many(
+        self, sequences: Iterable[Sequence[int]], mode: RelabelMode = "greedy"
+    ) -> list[np.ndarray]:
         """:meth:`relabel` over many trajectories (greedy: one vectorized pass over their concatenation)."""
         seqs = [np.asarray(s, dtype=np.int64) for s in sequences]
         if mode != "greedy" or not seqs:

@@ -19,7 +19,11 @@ class CodeUsagePlot(pl.Callback):
         self.every_n_epochs = every_n_epochs
 
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
-        if not trainer.is_global_zero or (trainer.current_epoch + 1) % self.every_n_epochs:
+        if (
+            trainer.fast_dev_run
+            or not trainer.is_global_zero
+            or (trainer.current_epoch + 1) % self.every_n_epochs
+        ):
             return
         counts = pl_module.model.quantizer.counts.cpu()  # this epoch's assignments
         share = (counts / counts.sum().clamp(min=1)).tolist()

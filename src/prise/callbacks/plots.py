@@ -9,7 +9,9 @@ from typing import Any
 import numpy as np
 
 
-def bar_plot(path: Path, labels: Sequence[Any], values: Sequence[float], title: str, xlabel: str, ylabel: str) -> Path:
+def bar_plot(
+    path: Path, labels: Sequence[Any], values: Sequence[float], title: str, xlabel: str, ylabel: str
+) -> Path:
     """Write a bar chart to ``path`` (PNG) and return it."""
     import matplotlib
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ from typing import Any
 import lightning.pytorch as pl
 import numpy as np
 import torch
+from rich.progress import track
 
 from prise.callbacks.plots import bar_plot, histogram, log_image
 from prise.tokenizer import SkillTokenizer
@@ -27,8 +29,13 @@ FINAL_CKPT = "prise_stage1.ckpt"
 
 
 def run_dir(trainer: pl.Trainer) -> Path:
-    """Where a run's artifacts go: the logger's version folder, else ``default_root_dir``."""
-    return Path(trainer.log_dir or trainer.default_root_dir)
+    """A run's folder, the parent of Lightning's ``checkpoints/``: ``save_dir/name/version`` of the
+    first logger (CSV: ``version_N``; wandb: the run id), else ``default_root_dir``."""
+    if not trainer.loggers:
+        return Path(trainer.default_root_dir)
+    logger = trainer.loggers[0]
+    version = logger.version if isinstance(logger.version, str) else f"version_{logger.version}"
+    return Path(logger.save_dir or trainer.default_root_dir) / str(logger.name) / version
 
 
 class SkillTokenization(pl.Callback):
@@ -53,23 +60,32 @@ class SkillTokenization(pl.Callback):
         use_bpe: bool = True,
         top_k: int = 20,
     ) -> None:
-        self.vocab_size, self.min_frequency, self.max_token_length = vocab_size, min_frequency, max_token_length
+        self.vocab_size, self.min_frequency, self.max_token_length = (
+            vocab_size,
+            min_frequency,
+            max_token_length,
+        )
         self.use_bpe, self.top_k = use_bpe, top_k
         self.stats: dict[str, Any] = {}
 
     @torch.no_grad()
-    def encode_corpus(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> list[np.ndarray]:
-        """One code sequence per training trajectory, in datamodule order."""
+    def encode_corpus(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, limit: int | None = None
+    ) -> list[np.ndarray]:
+        """One code sequence per training trajectory (the first ``limit`` only, if given), in datamodule order."""
         episodes = trainer.datamodule.episodes("train")
         model = pl_module.model
         was_training = model.training
         model.eval()
         corpus = []
         try:
-            for i in range(len(episodes)):
+            for i in track(range(len(episodes) if limit is None else min(limit, len(episodes))),
+                           description="stage II: encoding trajectories", disable=not sys.stderr.isatty()):  # fmt: skip
                 ep = episodes[i]
                 obs = {k: v.to(pl_module.device) for k, v in ep["obs"].items()}
-                codes = model.episode_codes(obs, ep["actions"].to(pl_module.device), ep["task_emb"].to(pl_module.device))
+                codes = model.episode_codes(
+                    obs, ep["actions"].to(pl_module.device), ep["task_emb"].to(pl_module.device)
+                )
                 corpus.append(codes.cpu().numpy())
         finally:
             model.train(was_training)
@@ -78,7 +94,9 @@ class SkillTokenization(pl.Callback):
     def build(self, corpus: list[np.ndarray], num_codes: int) -> SkillTokenizer:
         if not self.use_bpe:
             return SkillTokenizer.codes_only(num_codes)
-        return SkillTokenizer.train(corpus, num_codes, self.vocab_size, self.min_frequency, self.max_token_length)
+        return SkillTokenizer.train(
+            corpus, num_codes, self.vocab_size, self.min_frequency, self.max_token_length
+        )
 
     def describe(self, tokenizer: SkillTokenizer, corpus: list[np.ndarray]) -> dict[str, Any]:
         """Vocabulary size, lengths, compression ratio (codes per token) and the most used tokens."""
@@ -99,21 +117,27 @@ class SkillTokenization(pl.Callback):
             "mean_token_length": float(lengths.mean()),
             "tokens_longer_than_one": int((lengths > 1).sum()),
             "top_tokens": [
-                {"token": t, "codes": list(tokenizer.token_codes(t)), "count": c} for t, c in usage.most_common(self.top_k)
+                {"token": t, "codes": list(tokenizer.token_codes(t)), "count": c}
+                for t, c in usage.most_common(self.top_k)
             ],
         }
 
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        # fast_dev_run checks the path end to end on a few episodes and, like Lightning, writes nothing.
+        dry_run = bool(trainer.fast_dev_run)
         vocab: dict[str, Any] | None = None
         if trainer.is_global_zero:
-            corpus = self.encode_corpus(trainer, pl_module)
+            limit = int(trainer.fast_dev_run) if dry_run else None
+            corpus = self.encode_corpus(trainer, pl_module, limit)
             tokenizer = self.build(corpus, pl_module.model.quantizer.num_codes)
             vocab = tokenizer.to_dict()
             self.stats = self.describe(tokenizer, corpus)
-            self._write(trainer, tokenizer)
+            if not dry_run:
+                self._write(trainer, tokenizer)
         vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree
         pl_module.skill_vocabulary = vocab
-        trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / FINAL_CKPT)
+        if not dry_run:
+            trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / FINAL_CKPT)
 
     def _write(self, trainer: pl.Trainer, tokenizer: SkillTokenizer) -> None:
         out = run_dir(trainer)

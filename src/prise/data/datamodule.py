@@ -82,7 +82,9 @@ class DemoDataModule(pl.LightningDataModule):
         # Plain types only in hyperparameters: checkpoints must load with torch's weights_only.
         data_dir = str(data_dir)
         tasks = [tasks] if isinstance(tasks, str) else list(tasks)
-        obs_keys = {k: (v if isinstance(v, str) else list(v)) for k, v in obs_keys.items()} if obs_keys else None
+        obs_keys = (
+            {k: (v if isinstance(v, str) else list(v)) for k, v in obs_keys.items()} if obs_keys else None
+        )
         self.save_hyperparameters()
         self.data_dir = Path(data_dir)
         self.tasks = list(tasks)

@@ -108,7 +108,12 @@ class PrisePretraining(pl.LightningModule):
         for name in ("loss_dyn", "loss_act_decode", "loss_vq"):
             self.log(f"{split}/{name}", out[name], batch_size=bs, sync_dist=split == "val")
         self.log(f"{split}/loss", loss, batch_size=bs, prog_bar=True, sync_dist=split == "val")
-        self.log(f"{split}/perplexity", self.model.quantizer.perplexity(out["codes"]), batch_size=bs, sync_dist=split == "val")
+        self.log(
+            f"{split}/perplexity",
+            self.model.quantizer.perplexity(out["codes"]),
+            batch_size=bs,
+            sync_dist=split == "val",
+        )
         return loss
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:

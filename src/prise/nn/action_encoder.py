@@ -19,7 +19,9 @@ class ActionEncoder(nn.Module):
         layers: MLP depth.
     """
 
-    def __init__(self, latent_dim: int, action_dim: int, code_dim: int, hidden_dim: int = 256, layers: int = 3) -> None:
+    def __init__(
+        self, latent_dim: int, action_dim: int, code_dim: int, hidden_dim: int = 256, layers: int = 3
+    ) -> None:
         super().__init__()
         self.net = MLP(latent_dim + action_dim, code_dim, hidden_dim, layers)
 

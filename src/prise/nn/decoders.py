@@ -21,7 +21,9 @@ class DeterministicDecoder(nn.Module):
         layers: MLP depth.
     """
 
-    def __init__(self, latent_dim: int, code_dim: int, action_dim: int, hidden_dim: int = 256, layers: int = 3) -> None:
+    def __init__(
+        self, latent_dim: int, code_dim: int, action_dim: int, hidden_dim: int = 256, layers: int = 3
+    ) -> None:
         super().__init__()
         self.net = MLP(latent_dim + code_dim, action_dim, hidden_dim, layers)
 

@@ -16,7 +16,9 @@ class MLP(nn.Sequential):
         layer_norm: LayerNorm after each hidden Linear.
     """
 
-    def __init__(self, in_dim: int, out_dim: int, hidden_dim: int = 256, layers: int = 2, layer_norm: bool = False):
+    def __init__(
+        self, in_dim: int, out_dim: int, hidden_dim: int = 256, layers: int = 2, layer_norm: bool = False
+    ):
         mods: list[nn.Module] = []
         width = in_dim
         for _ in range(layers - 1):

@@ -47,7 +47,9 @@ class ObservationEncoder(nn.Module):
         encoders = dict(encoders or {})
         unknown = set(encoders) - set(obs_shapes)
         if unknown:
-            raise ValueError(f"encoders name keys the data does not have: {sorted(unknown)}; data keys: {sorted(obs_shapes)}")
+            raise ValueError(
+                f"encoders name keys the data does not have: {sorted(unknown)}; data keys: {sorted(obs_shapes)}"
+            )
         self.keys = list(obs_shapes)
         self.encoders = nn.ModuleDict()
         self.kinds: dict[str, EncoderKind] = {}
@@ -59,9 +61,13 @@ class ObservationEncoder(nn.Module):
             elif kind == "resnet_film":
                 self.encoders[key] = ResNetFiLMEncoder(tuple(shape), task_emb_dim, embed_dim)  # type: ignore[arg-type]
             elif kind == "mlp":
-                self.encoders[key] = nn.Sequential(MLP(int(torch.Size(shape).numel()), embed_dim, embed_dim, 2), nn.LayerNorm(embed_dim))
+                self.encoders[key] = nn.Sequential(
+                    MLP(int(torch.Size(shape).numel()), embed_dim, embed_dim, 2), nn.LayerNorm(embed_dim)
+                )
             else:
-                raise ValueError(f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film or mlp")
+                raise ValueError(
+                    f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film or mlp"
+                )
         self.task_proj = nn.Linear(task_emb_dim, embed_dim) if task_emb_dim else None
         self.embed_dim = embed_dim
 

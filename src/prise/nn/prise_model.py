@@ -67,7 +67,9 @@ class PriseModel(nn.Module):
         super().__init__()
         self.history = history
         self.obs_encoder = ObservationEncoder(obs_shapes, task_emb_dim, latent_dim, encoders)
-        self.transformer = TemporalTransformer(latent_dim, history, self.obs_encoder.num_modalities, depth, heads, dropout)
+        self.transformer = TemporalTransformer(
+            latent_dim, history, self.obs_encoder.num_modalities, depth, heads, dropout
+        )
         self.action_encoder = ActionEncoder(latent_dim, action_dim, code_dim)
         self.quantizer = VectorQuantizer(num_codes, code_dim, vq_beta, restart_dead_codes)
         self.dynamics = LatentDynamics(latent_dim, code_dim)
@@ -125,7 +127,11 @@ class PriseModel(nn.Module):
     # --- stage II: one code per step of whole episodes -------------------------------------------
     @torch.no_grad()
     def episode_codes(
-        self, obs: Mapping[str, torch.Tensor], actions: torch.Tensor, task_emb: torch.Tensor | None, chunk: int = 512
+        self,
+        obs: Mapping[str, torch.Tensor],
+        actions: torch.Tensor,
+        task_emb: torch.Tensor | None,
+        chunk: int = 512,
     ) -> torch.Tensor:
         """Codes ``(L,)`` of an episode: ``obs[key]: (L, ...)``, ``actions: (L, A)``, ``task_emb: (E,)``."""
         length = actions.shape[0]

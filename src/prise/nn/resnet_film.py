@@ -83,8 +83,14 @@ class ResNetFiLMEncoder(nn.Module):
         self.stem = nn.Sequential(
             nn.Conv2d(c, 64, 7, 2, 3, bias=False), nn.GroupNorm(8, 64), nn.ReLU(), nn.MaxPool2d(3, 2, 1)
         )
-        self.blocks = nn.ModuleList([BasicBlock(64, 64), BasicBlock(64, 64), BasicBlock(64, 128, 2), BasicBlock(128, 128)])
-        self.films = nn.ModuleList([FiLM(task_emb_dim, b.conv2.out_channels) for b in self.blocks]) if task_emb_dim else None
+        self.blocks = nn.ModuleList(
+            [BasicBlock(64, 64), BasicBlock(64, 64), BasicBlock(64, 128, 2), BasicBlock(128, 128)]
+        )
+        self.films = (
+            nn.ModuleList([FiLM(task_emb_dim, b.conv2.out_channels) for b in self.blocks])
+            if task_emb_dim
+            else None
+        )
         self.head = SpatialSoftmax(128, keypoints)
         self.projection = nn.Sequential(nn.Linear(2 * keypoints, out_dim), nn.LayerNorm(out_dim))
 

@@ -30,7 +30,13 @@ class TemporalTransformer(nn.Module):
     """
 
     def __init__(
-        self, embed_dim: int = 256, context: int = 10, modalities: int = 2, depth: int = 4, heads: int = 8, dropout: float = 0.1
+        self,
+        embed_dim: int = 256,
+        context: int = 10,
+        modalities: int = 2,
+        depth: int = 4,
+        heads: int = 8,
+        dropout: float = 0.1,
     ) -> None:
         super().__init__()
         self.time_pos = nn.Parameter(torch.zeros(context, embed_dim))
@@ -47,7 +53,9 @@ class TemporalTransformer(nn.Module):
     def forward(self, tokens: torch.Tensor) -> torch.Tensor:
         n, steps, m, d = tokens.shape
         if steps > self.context or m != self.modalities:
-            raise ValueError(f"expected at most {self.context} steps of {self.modalities} tokens, got {steps} x {m}")
+            raise ValueError(
+                f"expected at most {self.context} steps of {self.modalities} tokens, got {steps} x {m}"
+            )
         x = tokens + self.time_pos[:steps, None] + self.modality[None]
         mask = block_causal_mask(steps, m, tokens.device)
         x = self.layers(x.reshape(n, steps * m, d), mask=mask)

@@ -1,0 +1,69 @@
+"""The `prise` LightningCLI: a fast dev run in a subprocess, and the config reaching wandb."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from prise.cli import cli_main
+
+from .conftest import STATE_TASKS
+
+ROOT = Path(__file__).parents[1]
+CONFIG = ROOT / "configs" / "metaworld" / "pretrain_state.yaml"
+
+
+def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
+    prise = Path(sys.executable).with_name("prise")
+    cmd = [str(prise), "fit", "--config", str(CONFIG), "--trainer.fast_dev_run=true",
+           f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]"]  # fmt: skip
+    done = subprocess.run(
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=os.environ.copy()
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "fast_dev_run" in done.stdout + done.stderr
+    # Our callbacks write nothing in a dry run. (Lightning 2.6's ModelCheckpoint still writes
+    # last.ckpt at train end under fast_dev_run when save_last=True; that file is its own.)
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert written in ([], ["checkpoints/last.ckpt"]), written
+
+
+def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untyped-def]
+    import pytest
+
+    with pytest.raises(SystemExit):
+        cli = cli_main(["fit", "--model.help", "PrisePretraining"])
+    out = capsys.readouterr().out
+    assert "--model.num_codes" in out and "codebook size (paper: 10)" in out.replace("\n", " ").replace(
+        "  ", " "
+    )
+
+
+def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import wandb
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    monkeypatch.chdir(tmp_path)
+    cli = cli_main([
+        "fit", "--config", str(CONFIG),
+        "--trainer.max_steps=2", "--trainer.limit_val_batches=1",
+        "--trainer.logger=lightning.pytorch.loggers.WandbLogger",
+        f"--trainer.logger.save_dir={tmp_path}", "--trainer.logger.offline=true", "--trainer.logger.project=prise-test",
+        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+        "--data.init_args.task_embedding=onehot", "--model.init_args.num_codes=7",
+    ])  # fmt: skip
+    run = cli.trainer.logger.experiment
+    config = dict(run.config)
+    run_folder = Path(cli.trainer.logger.save_dir) / "prise-test" / run.id
+    wandb.finish()
+    assert config["model"]["init_args"]["num_codes"] == 7
+    assert config["data"]["init_args"]["tasks"] == STATE_TASKS
+    assert config["trainer"]["max_steps"] == 2 and config["trainer"]["callbacks"]
+    # Stage-II artifacts sit beside Lightning's checkpoints in the wandb run's folder.
+    assert (run_folder / "skill_vocabulary.json").exists() and (
+        run_folder / "checkpoints" / "last.ckpt"
+    ).exists()
+    assert list(tmp_path.glob("wandb/offline-run-*/files/media/images/stage2/token_lengths_*.png"))
