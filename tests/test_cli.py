@@ -34,7 +34,7 @@ def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untype
     import pytest
 
     with pytest.raises(SystemExit):
-        cli = cli_main(["fit", "--model.help", "PrisePretraining"])
+        cli_main(["fit", "--model.help", "PrisePretraining"])
     out = capsys.readouterr().out
     assert "--model.num_codes" in out and "codebook size (paper: 10)" in out.replace("\n", " ").replace(
         "  ", " "

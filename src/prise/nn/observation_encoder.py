@@ -23,6 +23,22 @@ def default_encoder(shape: Sequence[int]) -> EncoderKind:
     return "mlp"
 
 
+class LowDimEncoder(nn.Module):
+    """An MLP with LayerNorm for low-dim vectors (state, proprio).
+
+    Args:
+        in_dim: flattened width of one step.
+        out_dim: token width.
+    """
+
+    def __init__(self, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(MLP(in_dim, out_dim, out_dim, 2), nn.LayerNorm(out_dim))
+
+    def forward(self, x: torch.Tensor, task_emb: torch.Tensor | None = None) -> torch.Tensor:
+        return self.net(x.float().reshape(x.shape[0], -1))
+
+
 class ObservationEncoder(nn.Module):
     """Encodes each observation key with its own encoder, plus a projection of ``task_emb``.
 
@@ -87,12 +103,7 @@ class ObservationEncoder(nn.Module):
         tokens = []
         for key in self.keys:
             x = obs[key].reshape(b * length, *obs[key].shape[2:])
-            enc = self.encoders[key]
-            if self.kinds[key] == "mlp":
-                out = enc(x.float().reshape(b * length, -1))
-            else:
-                out = enc(x, flat_task)
-            tokens.append(out.reshape(b, length, -1))
+            tokens.append(self.encoders[key](x, flat_task).reshape(b, length, -1))
         if self.task_proj is not None:
             if task_emb is None:
                 raise ValueError("this encoder was built with a task token: pass task_emb")
