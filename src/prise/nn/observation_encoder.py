@@ -77,9 +77,7 @@ class ObservationEncoder(nn.Module):
             elif kind == "resnet_film":
                 self.encoders[key] = ResNetFiLMEncoder(tuple(shape), task_emb_dim, embed_dim)  # type: ignore[arg-type]
             elif kind == "mlp":
-                self.encoders[key] = nn.Sequential(
-                    MLP(int(torch.Size(shape).numel()), embed_dim, embed_dim, 2), nn.LayerNorm(embed_dim)
-                )
+                self.encoders[key] = LowDimEncoder(int(torch.Size(shape).numel()), embed_dim)
             else:
                 raise ValueError(
                     f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film or mlp"
