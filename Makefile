@@ -45,6 +45,8 @@ format: setup
 
 bench: setup
 	$(BIN)/python bench/data.py
+	$(BIN)/python bench/tokenize.py
+	$(BIN)/python bench/pretrain.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache

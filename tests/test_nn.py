@@ -162,3 +162,20 @@ def test_episode_codes_match_window_codes() -> None:
         idx = torch.clamp(torch.arange(t - 2, t + 1), 0, 8)
         z = model.latent({"state": obs["state"][idx][None]}, emb[None])
         assert model.quantizer.codes_of(model.action_encoder(z, actions[t][None])).item() == codes[t].item()
+
+
+def test_each_frame_goes_through_the_cnn_once() -> None:
+    model = PriseModel({"rgb": (16, 16, 3)}, action_dim=2, task_emb_dim=0, history=4, latent_dim=16, depth=1,
+                       heads=2, num_codes=4, code_dim=8, encoders={"rgb": "drq"})  # fmt: skip
+    seen: list[int] = []
+    model.obs_encoder.encoders["rgb"].register_forward_hook(
+        lambda m, args, out: seen.append(args[0].shape[0])
+    )
+    b, future = 3, 2
+    batch = {
+        "obs": {"rgb": torch.randint(0, 256, (b, 4 + future, 16, 16, 3), dtype=torch.uint8)},
+        "actions": torch.rand(b, future + 1, 2),
+        "valid": torch.ones(b, future + 1, dtype=torch.bool),
+    }
+    model.pretrain_losses(batch)
+    assert seen == [b * (4 + future)]  # one call, T+K frames per window, not T per dynamics step
