@@ -73,7 +73,12 @@ class SkillTokenization(pl.Callback):
         self, trainer: pl.Trainer, pl_module: pl.LightningModule, limit: int | None = None
     ) -> list[np.ndarray]:
         """One code sequence per training trajectory (the first ``limit`` only, if given), in datamodule order."""
-        episodes = trainer.datamodule.episodes("train")
+        dm = trainer.datamodule
+        if dm is None or not hasattr(dm, "episodes"):
+            raise ValueError(
+                "SkillTokenization needs a datamodule with episodes() (e.g. DemoDataModule) passed to fit"
+            )
+        episodes = dm.episodes("train")
         model = pl_module.model
         was_training = model.training
         model.eval()
