@@ -45,7 +45,7 @@ format: setup
 
 bench: setup
 	$(BIN)/python bench/data.py
-	$(BIN)/python bench/tokenize.py
+	$(BIN)/python bench/tokenization.py
 	$(BIN)/python bench/pretrain.py
 
 clean:

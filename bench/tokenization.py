@@ -5,7 +5,7 @@ Prints JSON: ``bpe_train_s`` (HF tokenizers BPE, |V| = 200, C = 10), ``relabel_p
 ``relabel_bpe_first_positions_per_s`` (the reference code's rule, on 200 trajectories).
 Targets: training under 1 s, relabeling at least 1,000,000 positions/s.
 
-    python bench/tokenize.py
+    python bench/tokenization.py   (not tokenize.py: that name would shadow the standard library in bench/)
 """
 
 from __future__ import annotations
