@@ -8,7 +8,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import torch
 
 from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE
@@ -20,7 +19,6 @@ from .conftest import STATE_TASKS
 CONFIG = Path(__file__).parents[1] / "configs" / "metaworld" / "pretrain_state.yaml"
 
 
-@pytest.mark.slow
 def test_pretraining_and_tokenization_under_ddp(state_data: Path, tmp_path: Path) -> None:
     prise = Path(sys.executable).with_name("prise")
     cmd = [
