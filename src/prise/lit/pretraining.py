@@ -7,6 +7,7 @@ callback and stores the vocabulary in this module's checkpoint.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import lightning.pytorch as pl
@@ -70,23 +71,14 @@ class PrisePretraining(pl.LightningModule):
             self._build(data_spec)
 
     def _build(self, spec: dict[str, Any]) -> None:
-        h = self.hparams
+        # The network's own options carry the same names as this module's hyperparameters.
+        options = {k: self.hparams[k] for k in inspect.signature(PriseModel).parameters if k in self.hparams}
         self.model = PriseModel(
             obs_shapes=spec["obs_shapes"],
             action_dim=spec["action_dim"],
             task_emb_dim=spec["task_emb_dim"],
             history=spec["history"],
-            encoders=h.encoders,
-            latent_dim=h.latent_dim,
-            depth=h.depth,
-            heads=h.heads,
-            dropout=h.dropout,
-            num_codes=h.num_codes,
-            code_dim=h.code_dim,
-            vq_beta=h.vq_beta,
-            restart_dead_codes=h.restart_dead_codes,
-            decoder=h.decoder,
-            gmm_modes=h.gmm_modes,
+            **options,
         )
         self.hparams["data_spec"] = spec
 
