@@ -69,6 +69,7 @@ def test_dataset_windows_hold_the_right_data(state_data: Path) -> None:
         np.testing.assert_array_equal(sample["obs"]["state"].numpy(), reader.obs(ep, "state")[obs])
         np.testing.assert_array_equal(sample["actions"].numpy(), reader.actions(ep)[act])
         assert sample["valid"].tolist() == valid and int(sample["task_id"]) == task
+        assert (int(sample["episode"]), int(sample["step"])) == (ep, t)
         assert sample["task_emb"].tolist() == np.eye(2)[task].tolist()
     last = ds[len(ds) - 1]
     assert last["valid"].tolist() == [True, False, False]

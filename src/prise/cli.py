@@ -23,9 +23,12 @@ from lightning.pytorch.loggers import WandbLogger  # noqa: E402
 
 # Imported so that short class names (`PrisePretraining`, `DemoDataModule`) resolve in configs.
 import prise.callbacks.code_usage_plot  # noqa: E402,F401
+import prise.callbacks.rollout_evaluation  # noqa: E402,F401
 import prise.callbacks.skill_tokenization  # noqa: E402,F401
 import prise.data.datamodule  # noqa: E402,F401
+import prise.lit.bc_policy  # noqa: E402,F401
 import prise.lit.pretraining  # noqa: E402,F401
+import prise.lit.skill_policy  # noqa: E402,F401
 
 
 class LoggerSaveConfigCallback(SaveConfigCallback):

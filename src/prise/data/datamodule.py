@@ -201,7 +201,14 @@ class DemoDataModule(pl.LightningDataModule):
         return self._loader("train", shuffle=True)
 
     def val_dataloader(self) -> DataLoader | list:
-        return self._loader("val", shuffle=False) if self.val_episodes else []
+        if self.val_episodes:
+            return self._loader("val", shuffle=False)
+        trainer = getattr(self, "trainer", None)
+        if trainer is not None and trainer.state.fn == "validate":
+            # `prise validate` must run its loop (rollout callbacks hook into it) even when every
+            # demo went to training, as in the 5-shot protocol: validate on the training windows.
+            return self._loader("train", shuffle=False)
+        return []
 
     def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
         """Augment image observations of training batches, on the device they landed on."""

@@ -19,7 +19,9 @@ class DemoWindowDataset(Dataset):
     """Every step of the given episodes as a window (see :mod:`prise.data.windows`).
 
     A sample is ``{"obs": {key: (T+K, ...)}, "actions": (K+1, A), "valid": (K+1,), "task_id": (),
-    "task_emb": (E,)}``; images stay uint8 ``(T+K, H, W, 3)`` until the model normalizes them.
+    "task_emb": (E,), "episode": (), "step": ()}``, where ``episode`` is the demo's index in its file
+    and ``step`` is t (so per-step labels, e.g. skill-token targets, can be looked up); images stay
+    uint8 ``(T+K, H, W, 3)`` until the model normalizes them.
 
     Args:
         readers: one :class:`DemoReader` per task; the reader's position is the task id.
@@ -66,6 +68,8 @@ class DemoWindowDataset(Dataset):
             "valid": torch.from_numpy(idx.valid),
             "task_id": torch.tensor(task, dtype=torch.long),
             "task_emb": self.task_emb[task],
+            "episode": torch.tensor(ep, dtype=torch.long),
+            "step": torch.tensor(t, dtype=torch.long),
         }
 
 

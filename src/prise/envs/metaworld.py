@@ -97,6 +97,7 @@ class MetaWorldEnv:
         size: frame height and width in pixels.
         fast_render: turn off shadows and reflections (about 4x faster in software GL, nearly
             identical images); ``False`` keeps MetaWorld's default look.
+        renderable: allow :meth:`render` (for videos) even when observations carry no frames.
     """
 
     def __init__(
@@ -107,6 +108,7 @@ class MetaWorldEnv:
         camera: str = "corner",
         size: int = 84,
         fast_render: bool = True,
+        renderable: bool = False,
     ) -> None:
         import metaworld
 
@@ -114,10 +116,10 @@ class MetaWorldEnv:
         self.benchmark = metaworld.MT1(task, seed=seed)
         self.variations = list(self.benchmark.train_tasks)
         kwargs: dict[str, Any] = {}
-        if pixels:
+        if pixels or renderable:
             kwargs = {"render_mode": "rgb_array", "camera_name": camera, "width": size, "height": size}
         self.env = self.benchmark.train_classes[task](**kwargs)
-        if pixels and fast_render:
+        if kwargs and fast_render:
             # Must happen before the first render creates the GL context (shadow map size is read then).
             self.env.model.vis.quality.shadowsize = 0
             self.env.model.light_castshadow[:] = 0

@@ -1,0 +1,202 @@
+"""`SkillPolicy`: PRISE stage III, a policy over skill tokens on top of a stage-I checkpoint.
+
+Every training step t is relabeled with its target token (the longest vocabulary token that is a
+prefix of the step's code sequence, by default), and a token head pi(sg(z_t)) is trained:
+
+- multitask: ``loss_ce`` only (Zheng et al., 2024, Eq. 5);
+- few-shot: ``loss_ce + loss_ft_decoder`` (Eq. 6), where ``loss_ft_decoder`` is the decoder's
+  action loss over the first min(K, L_xi) codes of each candidate token xi, in expectation under
+  pi (so its gradient reaches pi), with the decoder psi fine-tuned.
+
+The state encoder (and the codebook) stay frozen in both modes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+from torch import nn
+
+from prise.lit.pretraining import PrisePretraining
+from prise.nn.prise_model import PriseModel
+from prise.nn.token_head import TokenHead
+from prise.tokenizer import RelabelMode, SkillTokenizer
+
+
+class SkillPolicy(pl.LightningModule):
+    """A skill-token policy with a frozen PRISE encoder and (few-shot) a fine-tuned action decoder.
+
+    Args:
+        pretrained: path of a stage-I checkpoint (``checkpoints/prise_stage1.ckpt``): encoders,
+            quantizer, decoder and skill vocabulary.
+        mode: ``multitask`` (cross-entropy only) or ``fewshot`` (plus the decoder fine-tuning loss).
+        vocabulary: ``bpe`` (the checkpoint's skill tokens) or ``codes`` (PRISE without BPE: the C codes).
+        relabel: ``greedy`` (longest vocabulary prefix; the paper) or ``bpe_first`` (the reference code).
+        horizon: ``K``, how many of a token's codes the few-shot decoder loss covers (at most the
+            datamodule's ``future + 1``).
+        ft_weight: weight of ``loss_ft_decoder``.
+        hidden_dim: width of the token head.
+        layers: depth of the token head.
+        lr: Adam learning rate of the token head (and of the decoder in few-shot mode).
+        weight_decay: Adam weight decay.
+    """
+
+    def __init__(
+        self,
+        pretrained: str,
+        mode: Literal["multitask", "fewshot"] = "fewshot",
+        vocabulary: Literal["bpe", "codes"] = "bpe",
+        relabel: RelabelMode = "greedy",
+        horizon: int = 3,
+        ft_weight: float = 1.0,
+        hidden_dim: int = 256,
+        layers: int = 3,
+        lr: float = 1e-4,
+        weight_decay: float = 0.0,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        if mode not in ("multitask", "fewshot"):
+            raise ValueError(f"mode must be 'multitask' or 'fewshot', got {mode!r}")
+        stage1 = PrisePretraining.load_from_checkpoint(pretrained, map_location="cpu")
+        if stage1.model is None or (vocabulary == "bpe" and stage1.skill_vocabulary is None):
+            raise ValueError(f"{pretrained}: not a finished stage-I checkpoint (no network or no skill vocabulary)")
+        self.data_spec: dict[str, Any] = dict(stage1.hparams["data_spec"])
+        self.prise: PriseModel = stage1.model
+        num_codes = self.prise.quantizer.num_codes
+        self.tokenizer = (
+            SkillTokenizer.from_dict(stage1.skill_vocabulary) if vocabulary == "bpe" else SkillTokenizer.codes_only(num_codes)
+        )
+        self.head = TokenHead(int(self.prise.transformer.norm.normalized_shape[0]), len(self.tokenizer), hidden_dim, layers)
+        self.register_buffer("codes_table", torch.as_tensor(self.tokenizer.codes_table(pad=0)), persistent=False)
+        self.register_buffer("token_lengths", torch.as_tensor(self.tokenizer.token_lengths), persistent=False)
+        # Frozen: the state encoder, the action encoder and the codebook. Few-shot fine-tunes psi.
+        for p in self.prise.parameters():
+            p.requires_grad_(False)
+        if mode == "fewshot":
+            for p in self.prise.decoder.parameters():
+                p.requires_grad_(True)
+        self.targets: torch.Tensor | None = None  # flat per-step target tokens
+        self.offsets: torch.Tensor | None = None  # (tasks, episodes) -> start in `targets`
+
+    # --- relabeling ----------------------------------------------------------------------------
+    def setup(self, stage: str) -> None:
+        dm = self.trainer.datamodule
+        if dm is None:
+            raise ValueError("SkillPolicy needs a DemoDataModule to relabel its demonstrations")
+        dm.setup(stage)
+        self._check_data(dm)
+        if self.targets is None:
+            self.relabel_demos(dm)
+
+    def _check_data(self, dm: Any) -> None:
+        want = {k: list(v) for k, v in self.data_spec["obs_shapes"].items()}
+        have = {k: list(v) for k, v in dm.obs_shapes.items()}
+        if want != have or dm.history != self.data_spec["history"] or dm.task_emb_dim != self.data_spec["task_emb_dim"]:
+            raise ValueError(
+                f"the data does not match the stage-I checkpoint {self.hparams.pretrained}: checkpoint obs "
+                f"{want}, history {self.data_spec['history']}, task_emb {self.data_spec['task_emb_dim']}; data obs "
+                f"{have}, history {dm.history}, task_emb {dm.task_emb_dim} (set data.obs_keys / history / task_embedding)"
+            )
+
+    @torch.no_grad()
+    def relabel_demos(self, dm: Any) -> None:
+        """Encode every demo (train and val) into codes and label each step with its target token."""
+        self.prise.eval()
+        readers = dm.readers
+        max_eps = max(r.num_episodes for r in readers)
+        offsets = torch.full((len(readers), max_eps), -1, dtype=torch.long)
+        chunks, start = [], 0
+        for split in ("train", "val"):
+            episodes = dm.episodes(split)
+            for i in range(len(episodes)):
+                ep = episodes[i]
+                codes = self.prise.episode_codes(ep["obs"], ep["actions"], ep["task_emb"]).cpu().numpy()
+                labels = self.tokenizer.relabel(codes, self.hparams.relabel)
+                offsets[int(ep["task_id"]), int(ep["episode"])] = start
+                chunks.append(labels)
+                start += len(labels)
+        self.targets = torch.as_tensor(np.concatenate(chunks), dtype=torch.long, device=self.device)
+        self.offsets = offsets.to(self.device)
+
+    def target_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
+        assert self.targets is not None and self.offsets is not None
+        self.targets, self.offsets = self.targets.to(self.device), self.offsets.to(self.device)
+        return self.targets[self.offsets[batch["task_id"], batch["episode"]] + batch["step"]]
+
+    # --- losses -----------------------------------------------------------------------------
+    def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
+        with torch.no_grad():
+            z = self.prise.window_latents(batch["obs"], batch.get("task_emb"))  # (B, K+1, D), frozen G
+        logits = self.head(z[:, 0])
+        target = self.target_tokens(batch)
+        # loss_ce (Eq. 5): the token head predicts the relabeled skill token of step t.
+        out = {"loss_ce": nn.functional.cross_entropy(logits, target)}
+        out["accuracy"] = (logits.argmax(-1) == target).float().mean()
+        if self.hparams.mode == "fewshot":
+            out["loss_ft_decoder"] = self.ft_decoder_loss(z, logits, batch["actions"], batch["valid"])
+        return out
+
+    def ft_decoder_loss(
+        self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor
+    ) -> torch.Tensor:
+        """loss_ft_decoder (Eq. 6): E_{xi ~ pi}[ sum_{i < min(K, L_xi)} L_act(psi(sg(z_{t+i}), xi[i]), a_{t+i}) ].
+
+        Every candidate token is decoded against the next steps' actions; the per-token losses are
+        averaged under pi's probabilities, so both pi and psi get gradients.
+        """
+        b, steps = valid.shape
+        horizon = min(self.hparams.horizon, steps)
+        vocab = self.codes_table.shape[0]
+        per_token = z.new_zeros(b, vocab)
+        for i in range(horizon):
+            e = self.prise.quantizer.embed(self.codes_table[:, i])  # (V, code_dim)
+            zi = z[:, i, None].expand(b, vocab, z.shape[-1])
+            ai = actions[:, i, None].expand(b, vocab, actions.shape[-1])
+            step_loss = self.prise.decoder.loss(zi, e[None].expand(b, vocab, e.shape[-1]), ai)  # (B, V)
+            mask = (self.token_lengths > i)[None] & valid[:, i, None]
+            per_token = per_token + step_loss * mask
+        return (torch.softmax(logits.float(), -1) * per_token).sum(-1).mean()
+
+    def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
+        out = self.losses(batch)
+        loss = out["loss_ce"] + self.hparams.ft_weight * out.get("loss_ft_decoder", 0.0)
+        bs = batch["actions"].shape[0]
+        for name, value in out.items():
+            self.log(f"{split}/{name}", value, batch_size=bs, sync_dist=split == "val")
+        self.log(f"{split}/loss", loss, batch_size=bs, prog_bar=True, sync_dist=split == "val")
+        return loss
+
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train")
+
+    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
+        self._step(batch, "val")
+
+    def on_train_epoch_start(self) -> None:
+        self.prise.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
+
+    def configure_optimizers(self) -> torch.optim.Optimizer:
+        params = [p for p in self.parameters() if p.requires_grad]
+        return torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+
+    # --- acting (used by the rollout agent) ------------------------------------------------------
+    method_name = property(lambda self: "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe")
+
+    @torch.no_grad()
+    def latent(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """``z_t`` of ``T``-step histories ``obs[key]: (N, T, ...)``."""
+        return self.prise.latent(obs, task_emb)
+
+    @torch.no_grad()
+    def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
+        """Greedy token choice ``argmax pi(z)`` for a batch of latents."""
+        return self.head(z).argmax(-1)
+
+    @torch.no_grad()
+    def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
+        """``a = psi(z, e_code)`` for a batch of latents and codes."""
+        return self.prise.decoder.act(z, self.prise.quantizer.embed(codes))

@@ -1,0 +1,60 @@
+"""`SkillAgent.act` plays a token's codes in order, then asks pi again."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from prise.agents import ObservationHistory, SkillAgent
+from prise.tokenizer import SkillTokenizer
+
+
+class ScriptedPolicy:
+    """pi always picks the next token of a script; psi returns the code (and the newest state) as the action."""
+
+    def __init__(self, tokenizer: SkillTokenizer, script: list[int]) -> None:
+        self.tokenizer, self.script, self.calls = tokenizer, list(script), 0
+        self.latents: list[torch.Tensor] = []
+
+    def latent(self, obs, task_emb):  # type: ignore[no-untyped-def]
+        return obs["state"][:, -1].float()  # the current observation
+
+    def pick_tokens(self, z):  # type: ignore[no-untyped-def]
+        self.calls += 1
+        return torch.tensor([self.script.pop(0) for _ in range(z.shape[0])])
+
+    def decode(self, z, codes):  # type: ignore[no-untyped-def]
+        return torch.stack([codes.float(), z[:, 0]], dim=1)
+
+
+def test_act_plays_codes_in_order_then_queries_pi_again() -> None:
+    tok = SkillTokenizer(4, [(0,), (1,), (2,), (3,), (3, 1, 2), (0, 0)])
+    policy = ScriptedPolicy(tok, [4, 5, 1])
+    agent = SkillAgent(policy, task_emb=None, history=2)
+    agent.reset(1)
+    played, seen_obs = [], []
+    for t in range(6):
+        action = agent.act({"state": np.array([[float(t)]])})
+        played.append(int(action[0, 0]))
+        seen_obs.append(float(action[0, 1]))
+    assert played == [3, 1, 2, 0, 0, 1]  # token 4 = (3, 1, 2), then token 5 = (0, 0), then token 1
+    assert policy.calls == 3 and agent.tokens_picked == 3
+    assert seen_obs == [0, 1, 2, 3, 4, 5]  # each code is decoded on the current observation
+
+
+def test_open_loop_cap_and_batched_envs() -> None:
+    tok = SkillTokenizer(4, [(0,), (1,), (2,), (3,), (3, 1, 2)])
+    policy = ScriptedPolicy(tok, [4, 4, 4, 4, 4, 4])
+    agent = SkillAgent(policy, task_emb=None, history=3, max_open_loop=2)
+    agent.reset(2)
+    out = [agent.act({"state": np.zeros((2, 1))})[:, 0].tolist() for _ in range(4)]
+    assert out == [[3, 3], [1, 1], [3, 3], [1, 1]] and policy.calls == 2  # both envs asked together
+
+
+def test_history_is_start_padded_like_training_windows() -> None:
+    h = ObservationHistory(history=3)
+    first = h.push({"x": np.array([[1.0], [5.0]])})
+    assert first["x"][:, :, 0].tolist() == [[1, 1, 1], [5, 5, 5]]
+    h.push({"x": np.array([[2.0], [6.0]])})
+    third = h.push({"x": np.array([[3.0], [7.0]])})
+    assert third["x"][:, :, 0].tolist() == [[1, 2, 3], [5, 6, 7]]
