@@ -67,7 +67,9 @@ class SkillAgent:
         device: torch.device | str = "cpu",
     ) -> None:
         self.policy, self.max_open_loop, self.device = policy, max_open_loop, torch.device(device)
-        self.task_emb = None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
+        self.task_emb = (
+            None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
+        )
         self.history = ObservationHistory(history, device)
         self.queues: list[deque[int]] = []
         self.tokens_picked = 0
@@ -112,10 +114,16 @@ class ActionAgent:
     """
 
     def __init__(
-        self, policy: ActionPolicy, task_emb: np.ndarray | None, history: int, device: torch.device | str = "cpu"
+        self,
+        policy: ActionPolicy,
+        task_emb: np.ndarray | None,
+        history: int,
+        device: torch.device | str = "cpu",
     ) -> None:
         self.policy, self.device = policy, torch.device(device)
-        self.task_emb = None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
+        self.task_emb = (
+            None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
+        )
         self.history = ObservationHistory(history, device)
         self.n = 0
 

@@ -115,7 +115,9 @@ class RolloutEvaluation(pl.Callback):
         tasks = self.tasks or list(readers)
         unknown = [t for t in tasks if t not in readers]
         if unknown:
-            raise ValueError(f"RolloutEvaluation tasks {unknown} are not in the datamodule's tasks {list(readers)}")
+            raise ValueError(
+                f"RolloutEvaluation tasks {unknown} are not in the datamodule's tasks {list(readers)}"
+            )
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
         pl_module.eval()
@@ -127,7 +129,9 @@ class RolloutEvaluation(pl.Callback):
                 task_id, reader = readers[task]
                 episodes = list(range(self.episodes_per_task))[rank::world]
                 agent = self.agent_for(pl_module, dm.task_emb[task_id], dm.history)
-                local[task], video = self._run_task(pool, agent, task, reader, episodes, record=self.video and rank == 0)
+                local[task], video = self._run_task(
+                    pool, agent, task, reader, episodes, record=self.video and rank == 0
+                )
                 if video:
                     frames[task] = video
         finally:
@@ -156,7 +160,9 @@ class RolloutEvaluation(pl.Callback):
             limit = pool.make(factories + factories[:1] * (pool.size - len(batch)))
             limit = min(limit, self.max_steps or limit)
             rngs = [np.random.default_rng([self.seed, zlib.crc32(task.encode()), ep]) for ep in batch]
-            raw = pool.reset([{"variation": int(r.integers(50)), "seed": int(r.integers(2**31))} for r in rngs])
+            raw = pool.reset(
+                [{"variation": int(r.integers(50)), "seed": int(r.integers(2**31))} for r in rngs]
+            )
             agent.reset(len(batch))
             obs = [select_obs(o, reader.obs_keys) for o in raw]
             done, success, length = [False] * len(batch), [False] * len(batch), [limit] * len(batch)
@@ -175,7 +181,9 @@ class RolloutEvaluation(pl.Callback):
         return out, video
 
     @staticmethod
-    def _gather(local: dict[str, list[tuple[int, bool, int]]], world: int) -> dict[str, list[tuple[int, bool, int]]]:
+    def _gather(
+        local: dict[str, list[tuple[int, bool, int]]], world: int
+    ) -> dict[str, list[tuple[int, bool, int]]]:
         if world == 1 or not (dist.is_available() and dist.is_initialized()):
             return local
         parts: list[Any] = [None] * world
@@ -186,7 +194,9 @@ class RolloutEvaluation(pl.Callback):
                 merged.setdefault(task, []).extend(rows)
         return {t: sorted(rows) for t, rows in merged.items()}
 
-    def _summarize(self, trainer: pl.Trainer, pl_module: pl.LightningModule, rows: dict[str, Any]) -> dict[str, Any]:
+    def _summarize(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, rows: dict[str, Any]
+    ) -> dict[str, Any]:
         tasks, mean = {}, MeanMetric()
         for task, eps in rows.items():
             rate = float(np.mean([s for _, s, _ in eps])) if eps else 0.0
@@ -197,16 +207,16 @@ class RolloutEvaluation(pl.Callback):
                 "mean_length": float(np.mean([n for _, _, n in eps])) if eps else 0.0,
             }
             mean.update(rate)
-        ckpt = trainer.checkpoint_callback
         return {
             "epoch": trainer.current_epoch,
-            "step": trainer.global_step,
-            "checkpoint": getattr(ckpt, "last_model_path", None) or None,
+            "step": trainer.global_step,  # the checkpoint step evaluated
             "mean_success": float(mean.compute()) if tasks else 0.0,
             "tasks": tasks,
         }
 
-    def _write(self, trainer: pl.Trainer, result: dict[str, Any], frames: dict[str, list[np.ndarray]]) -> None:
+    def _write(
+        self, trainer: pl.Trainer, result: dict[str, Any], frames: dict[str, list[np.ndarray]]
+    ) -> None:
         out = run_dir(trainer) / "eval"
         step = result["step"]
         for task, video in frames.items():
@@ -215,7 +225,9 @@ class RolloutEvaluation(pl.Callback):
                 if type(logger).__name__ == "WandbLogger":
                     import wandb
 
-                    logger.experiment.log({f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=step)
+                    logger.experiment.log(
+                        {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=step
+                    )
         self.history.append(result)
         module = trainer.lightning_module
         summary = {

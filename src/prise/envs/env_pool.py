@@ -95,7 +95,9 @@ class EnvPool:
     def reset(self, kwargs: Sequence[dict[str, Any]]) -> list[dict[str, np.ndarray]]:
         return self._call("reset", kwargs, range(len(kwargs)))
 
-    def step(self, actions: np.ndarray, idx: Sequence[int]) -> list[tuple[dict[str, np.ndarray], float, bool]]:
+    def step(
+        self, actions: np.ndarray, idx: Sequence[int]
+    ) -> list[tuple[dict[str, np.ndarray], float, bool]]:
         return self._call("step", [actions[j] for j in range(len(idx))], idx)
 
     def render(self, i: int) -> np.ndarray:

@@ -13,7 +13,7 @@ import lightning.pytorch as pl
 import torch
 from torch import nn
 
-from prise.lit.pretraining import PrisePretraining, data_spec_of
+from prise.lit.pretraining import data_spec_of, load_stage1
 from prise.nn.decoders import DeterministicDecoder, GMMDecoder
 from prise.nn.observation_encoder import EncoderKind, ObservationEncoder
 from prise.nn.prise_model import masked_mean
@@ -59,10 +59,12 @@ class BCPolicy(pl.LightningModule):
         self.transformer: TemporalTransformer | None = None
         self.head: nn.Module | None = None
         if pretrained is not None:
-            stage1 = PrisePretraining.load_from_checkpoint(pretrained, map_location="cpu")
+            stage1 = load_stage1(pretrained)
             assert stage1.model is not None
             self.obs_encoder, self.transformer = stage1.model.obs_encoder, stage1.model.transformer
-            self._build_head(dict(stage1.hparams["data_spec"]), int(self.transformer.norm.normalized_shape[0]))
+            self._build_head(
+                dict(stage1.hparams["data_spec"]), int(self.transformer.norm.normalized_shape[0])
+            )
             if freeze_encoder:
                 for p in [*self.obs_encoder.parameters(), *self.transformer.parameters()]:
                     p.requires_grad_(False)
@@ -76,7 +78,9 @@ class BCPolicy(pl.LightningModule):
 
     def _build_scratch(self, spec: dict[str, Any]) -> None:
         h = self.hparams
-        self.obs_encoder = ObservationEncoder(spec["obs_shapes"], spec["task_emb_dim"], h.latent_dim, h.encoders)
+        self.obs_encoder = ObservationEncoder(
+            spec["obs_shapes"], spec["task_emb_dim"], h.latent_dim, h.encoders
+        )
         self.transformer = TemporalTransformer(h.latent_dim, spec["history"], self.obs_encoder.num_modalities,
                                                h.depth, h.heads, h.dropout)  # fmt: skip
         self._build_head(spec, h.latent_dim)
@@ -111,7 +115,9 @@ class BCPolicy(pl.LightningModule):
         z = self.latent(obs, batch.get("task_emb"))
         loss_act = masked_mean(self.head.loss(z, z.new_zeros(z.shape[0], self.code_dim), batch["actions"][:, 0]),
                                batch["valid"][:, 0])  # fmt: skip
-        self.log(f"{split}/loss_act", loss_act, batch_size=z.shape[0], prog_bar=True, sync_dist=split == "val")
+        self.log(
+            f"{split}/loss_act", loss_act, batch_size=z.shape[0], prog_bar=True, sync_dist=split == "val"
+        )
         return loss_act
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:

@@ -150,3 +150,31 @@ def data_spec_of(dm: Any) -> dict[str, Any]:
         "future": int(dm.future),
         "tasks": list(dm.task_names),
     }
+
+
+def load_stage1(path: str) -> PrisePretraining:
+    """A finished stage-I module from its checkpoint alone (network, weights and vocabulary).
+
+    Stage III builds this inside its own ``__init__``, which LightningCLI runs under a context
+    that makes every ``save_hyperparameters()`` record the *outer* module's config; the context is
+    cleared here so the stage-I module keeps its own hyperparameters.
+    """
+    from lightning.pytorch.core.mixins.hparams_mixin import _given_hyperparameters
+
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
+    except FileNotFoundError as err:
+        raise FileNotFoundError(
+            f"stage-I checkpoint not found: {path} (run stage I first, or set `pretrained`)"
+        ) from err
+    hparams = {k: v for k, v in checkpoint.get("hyper_parameters", {}).items() if not k.startswith("_")}
+    if not hparams.get("data_spec"):
+        raise ValueError(f"{path}: not a PrisePretraining checkpoint (no data_spec in its hyperparameters)")
+    token = _given_hyperparameters.set(None)
+    try:
+        module = PrisePretraining(**hparams)
+    finally:
+        _given_hyperparameters.reset(token)
+    module.on_load_checkpoint(checkpoint)
+    module.load_state_dict(checkpoint["state_dict"])
+    return module

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from prise.lit.pretraining import PrisePretraining
+from prise.lit.pretraining import load_stage1
 from prise.nn.prise_model import PriseModel
 from prise.nn.token_head import TokenHead
 from prise.tokenizer import RelabelMode, SkillTokenizer
@@ -61,17 +61,25 @@ class SkillPolicy(pl.LightningModule):
         self.save_hyperparameters()
         if mode not in ("multitask", "fewshot"):
             raise ValueError(f"mode must be 'multitask' or 'fewshot', got {mode!r}")
-        stage1 = PrisePretraining.load_from_checkpoint(pretrained, map_location="cpu")
+        stage1 = load_stage1(pretrained)
         if stage1.model is None or (vocabulary == "bpe" and stage1.skill_vocabulary is None):
-            raise ValueError(f"{pretrained}: not a finished stage-I checkpoint (no network or no skill vocabulary)")
+            raise ValueError(
+                f"{pretrained}: not a finished stage-I checkpoint (no network or no skill vocabulary)"
+            )
         self.data_spec: dict[str, Any] = dict(stage1.hparams["data_spec"])
         self.prise: PriseModel = stage1.model
         num_codes = self.prise.quantizer.num_codes
         self.tokenizer = (
-            SkillTokenizer.from_dict(stage1.skill_vocabulary) if vocabulary == "bpe" else SkillTokenizer.codes_only(num_codes)
+            SkillTokenizer.from_dict(stage1.skill_vocabulary)
+            if vocabulary == "bpe"
+            else SkillTokenizer.codes_only(num_codes)
         )
-        self.head = TokenHead(int(self.prise.transformer.norm.normalized_shape[0]), len(self.tokenizer), hidden_dim, layers)
-        self.register_buffer("codes_table", torch.as_tensor(self.tokenizer.codes_table(pad=0)), persistent=False)
+        self.head = TokenHead(
+            int(self.prise.transformer.norm.normalized_shape[0]), len(self.tokenizer), hidden_dim, layers
+        )
+        self.register_buffer(
+            "codes_table", torch.as_tensor(self.tokenizer.codes_table(pad=0)), persistent=False
+        )
         self.register_buffer("token_lengths", torch.as_tensor(self.tokenizer.token_lengths), persistent=False)
         # Frozen: the state encoder, the action encoder and the codebook. Few-shot fine-tunes psi.
         for p in self.prise.parameters():
@@ -95,7 +103,11 @@ class SkillPolicy(pl.LightningModule):
     def _check_data(self, dm: Any) -> None:
         want = {k: list(v) for k, v in self.data_spec["obs_shapes"].items()}
         have = {k: list(v) for k, v in dm.obs_shapes.items()}
-        if want != have or dm.history != self.data_spec["history"] or dm.task_emb_dim != self.data_spec["task_emb_dim"]:
+        if (
+            want != have
+            or dm.history != self.data_spec["history"]
+            or dm.task_emb_dim != self.data_spec["task_emb_dim"]
+        ):
             raise ValueError(
                 f"the data does not match the stage-I checkpoint {self.hparams.pretrained}: checkpoint obs "
                 f"{want}, history {self.data_spec['history']}, task_emb {self.data_spec['task_emb_dim']}; data obs "
