@@ -112,3 +112,29 @@ def pretrain_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("mw_pretrain")
     generate(PRETRAIN_TASKS, out, GenerationConfig(demos=6, obs="state", seed=1, noise=0.1))
     return out
+
+
+@pytest.fixture(scope="session")
+def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """A small stage-I + II run (300 steps) on `pretrain_data`: (trainer, module); its checkpoint
+    is ``<trainer.log_dir>/checkpoints/prise_stage1.ckpt``."""
+    import lightning.pytorch as pl
+    from lightning.pytorch.loggers import CSVLogger
+
+    from prise.callbacks.code_usage_plot import CodeUsagePlot
+    from prise.callbacks.skill_tokenization import SkillTokenization
+    from prise.data.datamodule import DemoDataModule
+    from prise.lit.pretraining import PrisePretraining
+
+    root = tmp_path_factory.mktemp("pretrain_run")
+    pl.seed_everything(0)
+    dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
+                        val_fraction=0.0, shift_pad=0, task_embedding="minilm")  # fmt: skip
+    model = PrisePretraining(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, lr=1e-3)
+    trainer = pl.Trainer(
+        max_steps=300, accelerator="cpu", logger=CSVLogger(root, name="run"), log_every_n_steps=5,
+        callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],
+        enable_progress_bar=False, enable_model_summary=False, default_root_dir=root,
+    )  # fmt: skip
+    trainer.fit(model, datamodule=dm)
+    return trainer, model

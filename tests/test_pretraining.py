@@ -9,9 +9,7 @@ from pathlib import Path
 import lightning.pytorch as pl
 import pytest
 import torch
-from lightning.pytorch.loggers import CSVLogger
 
-from prise.callbacks.code_usage_plot import CodeUsagePlot
 from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE, SkillTokenization
 from prise.data.datamodule import DemoDataModule
 from prise.lit.pretraining import VOCAB_KEY, PrisePretraining
@@ -31,25 +29,9 @@ def read_metrics(path: Path) -> dict[str, list[float]]:
     return cols
 
 
-def _fit(data_dir: Path, root: Path, max_steps: int, **model_kw) -> tuple[pl.Trainer, PrisePretraining]:  # type: ignore[no-untyped-def]
-    pl.seed_everything(0)
-    dm = DemoDataModule(data_dir, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
-                        val_fraction=0.0, shift_pad=0, task_embedding="onehot")  # fmt: skip
-    model = PrisePretraining(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, lr=1e-3, **model_kw)
-    trainer = pl.Trainer(
-        max_steps=max_steps, accelerator="cpu", logger=CSVLogger(root, name="run"), log_every_n_steps=5,
-        callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],
-        enable_progress_bar=False, enable_model_summary=False, default_root_dir=root,
-    )  # fmt: skip
-    trainer.fit(model, datamodule=dm)
-    return trainer, model
-
-
 @pytest.fixture(scope="module")
-def trained(
-    pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory
-) -> tuple[pl.Trainer, PrisePretraining]:
-    return _fit(pretrain_data, tmp_path_factory.mktemp("pretrain_run"), max_steps=300)
+def trained(stage1_run: tuple[pl.Trainer, PrisePretraining]) -> tuple[pl.Trainer, PrisePretraining]:
+    return stage1_run
 
 
 def test_stage1_loss_falls_and_codes_are_used(trained: tuple[pl.Trainer, PrisePretraining]) -> None:

@@ -1,0 +1,123 @@
+"""Stage III: relabeling, the few-shot loss's gradients, rollouts and results.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import lightning.pytorch as pl
+import numpy as np
+import pytest
+import torch
+from lightning.pytorch.loggers import CSVLogger
+from PIL import Image
+
+from prise.callbacks.rollout_evaluation import RolloutEvaluation
+from prise.data.datamodule import DemoDataModule
+from prise.lit.bc_policy import BCPolicy
+from prise.lit.skill_policy import SkillPolicy
+
+FEWSHOT_TASK = "reach-v3"
+
+
+def _ckpt(stage1_run) -> str:  # type: ignore[no-untyped-def]
+    trainer, _ = stage1_run
+    return str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")
+
+
+def _dm(data: Path, **kw) -> DemoDataModule:  # type: ignore[no-untyped-def]
+    args = {"history": 4, "future": 3, "obs_keys": {"state": "state"}, "batch_size": 32, "val_fraction": 0.0,
+            "shift_pad": 0, "task_embedding": "minilm", "max_demos_per_task": 5} | kw  # fmt: skip
+    dm = DemoDataModule(data, [FEWSHOT_TASK], **args)
+    dm.setup()
+    return dm
+
+
+def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+    for vocabulary in ("bpe", "codes"):
+        policy = SkillPolicy(_ckpt(stage1_run), mode="multitask", vocabulary=vocabulary)
+        dm = _dm(pretrain_data)
+        policy.relabel_demos(dm)
+        ep = dm.episodes("train")[2]
+        codes = policy.prise.episode_codes(ep["obs"], ep["actions"], ep["task_emb"]).numpy()
+        expected = policy.tokenizer.relabel(codes, "greedy") if vocabulary == "bpe" else codes
+        batch = {"task_id": torch.zeros(len(codes), dtype=torch.long), "episode": torch.full((len(codes),), ep["episode"]),
+                 "step": torch.arange(len(codes))}  # fmt: skip
+        assert policy.target_tokens(batch).tolist() == expected.tolist()
+
+
+def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+    policy = SkillPolicy(_ckpt(stage1_run), mode="fewshot")
+    dm = _dm(pretrain_data)
+    policy.relabel_demos(dm)
+    batch = next(iter(dm.train_dataloader()))
+    out = policy.losses(batch)
+    assert set(out) == {"loss_ce", "loss_ft_decoder", "accuracy"}
+    out["loss_ft_decoder"].backward()  # the expectation under pi alone reaches both
+    assert policy.head.net[0].weight.grad.abs().sum() > 0
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.prise.decoder.parameters())
+    assert all(p.grad is None for p in policy.prise.obs_encoder.parameters())  # the encoder is frozen
+    assert all(not p.requires_grad for p in policy.prise.quantizer.parameters())
+
+
+def test_multitask_trains_only_the_token_head(stage1_run) -> None:  # type: ignore[no-untyped-def]
+    policy = SkillPolicy(_ckpt(stage1_run), mode="multitask")
+    trainable = {n for n, p in policy.named_parameters() if p.requires_grad}
+    assert trainable and all(n.startswith("head.") for n in trainable)
+
+
+def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+    policy = SkillPolicy(_ckpt(stage1_run))
+    with pytest.raises(ValueError, match="does not match the stage-I checkpoint"):
+        policy._check_data(_dm(pretrain_data, history=6))
+
+
+def _fit_with_rollouts(model: pl.LightningModule, data: Path, root: Path) -> pl.Trainer:
+    pl.seed_everything(0)
+    dm = DemoDataModule(data, [FEWSHOT_TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
+                        val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=5)  # fmt: skip
+    evaluation = RolloutEvaluation(
+        episodes_per_task=1, every_n_epochs=1, num_envs=1, in_process=True, max_steps=40
+    )
+    trainer = pl.Trainer(max_epochs=1, accelerator="cpu", logger=CSVLogger(root, name="fs"), callbacks=[evaluation],
+                         enable_progress_bar=False, enable_model_summary=False, default_root_dir=root)  # fmt: skip
+    trainer.fit(model, datamodule=dm)
+    return trainer
+
+
+def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    trainer = _fit_with_rollouts(
+        SkillPolicy(_ckpt(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
+    )
+    run = Path(trainer.log_dir)
+    results = json.loads((run / "eval" / "results.json").read_text())
+    assert results["method"] == "prise" and results["seed"] == 0 and results["episodes_per_task"] == 1
+    (evaluation,) = results["evaluations"]  # after epoch 1 = the end: evaluated once
+    assert evaluation["step"] == trainer.global_step and evaluation["epoch"] == 0
+    task = evaluation["tasks"][FEWSHOT_TASK]
+    assert task["episodes"] == 1 and task["success_rate"] in (0.0, 1.0) and 1 <= task["mean_length"] <= 40
+    assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
+    assert results["best_mean_success"] >= results["final_mean_success"]
+    gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))
+    assert gif.n_frames == (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)
+    frame = np.asarray(gif.convert("RGB"))
+    assert frame.std() > 10  # a real picture of the scene
+
+    # `validate` with a checkpoint runs the same evaluation and appends it.
+    trainer.validate(
+        trainer.lightning_module,
+        datamodule=trainer.datamodule,
+        ckpt_path=trainer.checkpoint_callback.best_model_path,
+        verbose=False,
+    )
+    assert len(json.loads((run / "eval" / "results.json").read_text())["evaluations"]) == 2
+
+
+def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
+    model = BCPolicy(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, lr=1e-3)
+    trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
+    results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
+    assert (
+        results["method"] == "bc_scratch"
+        and results["evaluations"][0]["tasks"][FEWSHOT_TASK]["episodes"] == 1
+    )
