@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from pathlib import Path
 
 import pytest
@@ -22,7 +24,9 @@ def test_print_config(config: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert printed["model"]["class_path"].endswith(given["model"]["class_path"].split(".")[-1])
     assert printed["data"]["init_args"]["tasks"] == given["data"]["init_args"]["tasks"]
     # Every model option is spelled out, defaults included: the printed config is the full record.
-    assert {"lr", "num_codes", "beta", "decoder"} <= set(printed["model"]["init_args"])
+    module, _, name = printed["model"]["class_path"].rpartition(".")
+    signature = inspect.signature(getattr(importlib.import_module(module), name))
+    assert set(printed["model"]["init_args"]) == set(signature.parameters) - {"self"}
 
 
 def test_unknown_option_names_itself(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

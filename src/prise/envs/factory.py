@@ -40,4 +40,11 @@ def make_env(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool
             fast_render=bool(gen.get("fast_render", True)),
             renderable=renderable,
         )
-    raise NotImplementedError(f"{task}: no rollout environment for env_args of type {env_args.get('type')!r}")
+    from prise.envs.libero import LiberoEnv, find_task
+
+    try:
+        find_task(task)
+    except (ImportError, ValueError) as err:
+        raise NotImplementedError(f"{task}: no rollout environment for these env_args ({err})") from err
+    size = int(env_args.get("env_kwargs", {}).get("camera_heights", 128))
+    return LiberoEnv(task, seed=seed, size=size)

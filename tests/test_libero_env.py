@@ -1,0 +1,42 @@
+"""The LIBERO wrapper steps a LIBERO-90 task and yields a LIBERO file's keys, shapes and orientation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from prise.data.demo_reader import DemoReader
+from prise.envs.libero import LiberoEnv
+
+from .conftest import write_libero_file
+
+TASK = "KITCHEN_SCENE3_turn_on_the_stove"
+
+
+def test_libero_env_matches_the_file_layout(tmp_path: Path) -> None:
+    env = LiberoEnv(TASK, seed=0, size=128, settle_steps=2, depth=True)
+    obs = env.reset(variation=0)
+    obs, reward, success, _ = env.step(np.zeros(7))
+    env.close()
+    # Keys, shapes and dtypes as in a LIBERO-layout file read by DemoReader.
+    path = tmp_path / f"{TASK}_demo.hdf5"
+    write_libero_file(path, lengths=[3])
+    reader = DemoReader(path)
+    for key in (
+        "agentview_rgb",
+        "eye_in_hand_rgb",
+        "gripper_states",
+        "joint_states",
+        "ee_pos",
+        "ee_ori",
+        "ee_states",
+    ):
+        file_step = reader.obs(0, key, np.array([0]))[0]
+        assert obs[key].shape == file_step.shape, key
+    assert obs["agentview_rgb"].dtype == np.uint8 and not success and np.isfinite(reward)
+    # Upright, as the reader returns the files' frames: the agentview camera looks down at the
+    # table, so the top rows see farther than the bottom rows.
+    depth = obs["agentview_depth"]
+    assert depth[:16].mean() > depth[-16:].mean()
+    assert obs["agentview_rgb"].std() > 10
