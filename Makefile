@@ -47,6 +47,7 @@ bench: setup
 	$(BIN)/python bench/data.py
 	$(BIN)/python bench/tokenization.py
 	$(BIN)/python bench/pretrain.py
+	$(BIN)/python bench/rollout.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from prise.agents import ObservationHistory, SkillAgent
+from prise.agents import SkillAgent, TokenHistory
 from prise.tokenizer import SkillTokenizer
 
 
@@ -16,8 +16,11 @@ class ScriptedPolicy:
         self.tokenizer, self.script, self.calls = tokenizer, list(script), 0
         self.latents: list[torch.Tensor] = []
 
-    def latent(self, obs, task_emb):  # type: ignore[no-untyped-def]
-        return obs["state"][:, -1].float()  # the current observation
+    def step_tokens(self, obs, task_emb):  # type: ignore[no-untyped-def]
+        return obs["state"].float()[:, :, None]  # (N, 1, M=1, D=1): the observation is its token
+
+    def latent_from_tokens(self, tokens):  # type: ignore[no-untyped-def]
+        return tokens[:, -1, 0]  # the current observation
 
     def pick_tokens(self, z):  # type: ignore[no-untyped-def]
         self.calls += 1
@@ -52,9 +55,26 @@ def test_open_loop_cap_and_batched_envs() -> None:
 
 
 def test_history_is_start_padded_like_training_windows() -> None:
-    h = ObservationHistory(history=3)
-    first = h.push({"x": np.array([[1.0], [5.0]])})
-    assert first["x"][:, :, 0].tolist() == [[1, 1, 1], [5, 5, 5]]
-    h.push({"x": np.array([[2.0], [6.0]])})
-    third = h.push({"x": np.array([[3.0], [7.0]])})
-    assert third["x"][:, :, 0].tolist() == [[1, 2, 3], [5, 6, 7]]
+    h = TokenHistory(history=3)
+    step = lambda a, b: torch.tensor([[a], [b]], dtype=torch.float32)[:, :, None, None]  # noqa: E731
+    assert h.push(step(1, 5))[:, :, 0, 0].tolist() == [[1, 1, 1], [5, 5, 5]]
+    h.push(step(2, 6))
+    assert h.push(step(3, 7))[:, :, 0, 0].tolist() == [[1, 2, 3], [5, 6, 7]]
+
+
+def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: ignore[no-untyped-def]
+    """Encoding step by step equals encoding the start-padded window at once, as in training."""
+    from pathlib import Path
+
+    from prise.agents import _latent
+    from prise.lit.skill_policy import SkillPolicy
+
+    trainer, _ = stage1_run
+    policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")).eval()
+    states, emb = torch.randn(6, 39), torch.randn(384)
+    history = TokenHistory(4)
+    for t in range(6):
+        z = _latent(policy, history, {"state": states[t][None].numpy()}, emb, torch.device("cpu"))
+    idx = torch.tensor([2, 3, 4, 5])
+    expected = policy.prise.latent({"state": states[idx][None]}, emb[None])
+    assert torch.allclose(z, expected, atol=1e-5)

@@ -1,7 +1,9 @@
 """Rollout agents: ``reset()`` and ``act(obs) -> action`` over a batch of environments.
 
-An agent keeps each environment's T-step observation history, padded at the start by repeating
-the first observation exactly as training windows are. `SkillAgent` also keeps each
+An agent keeps each environment's T-step history, padded at the start by repeating the first
+observation exactly as training windows are. It keeps the history as per-step *tokens* (each
+new observation goes through the modality encoders once, as in training), so a step costs one
+frame's CNN pass plus the temporal transformer. `SkillAgent` also keeps each
 environment's queue of pending codes: when a queue is empty, pi picks a token (argmax) and its
 codes are queued; every step decodes the next code on the *current* observation,
 ``a_t = psi(z_t, e_t)`` (Zheng et al., 2024, Sec. 4.3).
@@ -17,31 +19,45 @@ import numpy as np
 import torch
 
 
-class ObservationHistory:
-    """The last ``history`` observations of ``n`` environments, as model-ready tensors ``(n, T, ...)``."""
+class TokenHistory:
+    """The last ``history`` steps of per-step tokens ``(n, T, M, D)`` of ``n`` environments."""
 
-    def __init__(self, history: int, device: torch.device | str = "cpu") -> None:
-        self.history, self.device = history, torch.device(device)
-        self.buffers: dict[str, torch.Tensor] | None = None
+    def __init__(self, history: int) -> None:
+        self.history = history
+        self.tokens: torch.Tensor | None = None
 
     def reset(self) -> None:
-        self.buffers = None
+        self.tokens = None
 
-    def push(self, obs: Mapping[str, np.ndarray]) -> dict[str, torch.Tensor]:
-        new = {k: torch.as_tensor(np.asarray(v), device=self.device)[:, None] for k, v in obs.items()}
-        if self.buffers is None:  # episode start: repeat the first observation, as the data does
-            self.buffers = {k: v.expand(-1, self.history, *v.shape[2:]).clone() for k, v in new.items()}
+    def push(self, step_tokens: torch.Tensor) -> torch.Tensor:
+        """Append one step ``(n, 1, M, D)``; returns the window ``(n, T, M, D)``."""
+        if self.tokens is None:  # episode start: repeat the first observation, as the data does
+            self.tokens = step_tokens.expand(-1, self.history, *step_tokens.shape[2:]).clone()
         else:
-            self.buffers = {k: torch.cat([self.buffers[k][:, 1:], new[k]], dim=1) for k in new}
-        return self.buffers
+            self.tokens = torch.cat([self.tokens[:, 1:], step_tokens], dim=1)
+        return self.tokens
 
 
-class TokenPolicy(Protocol):
+class LatentPolicy(Protocol):
+    """Encoding an observation into per-step tokens and a token window into ``z_t``."""
+
+    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor: ...
+    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor: ...
+
+
+def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
+            task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+    new = {k: torch.as_tensor(np.asarray(v), device=device)[:, None] for k, v in obs.items()}
+    n = next(iter(new.values())).shape[0]
+    emb = None if task_emb is None else task_emb[None].expand(n, -1)
+    return policy.latent_from_tokens(history.push(policy.step_tokens(new, emb)))
+
+
+class TokenPolicy(LatentPolicy, Protocol):
     """What `SkillAgent` needs of a skill-token policy (`SkillPolicy` provides it)."""
 
     tokenizer: Any
 
-    def latent(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor: ...
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor: ...
     def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor: ...
 
@@ -70,7 +86,7 @@ class SkillAgent:
         self.task_emb = (
             None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
         )
-        self.history = ObservationHistory(history, device)
+        self.history = TokenHistory(history)
         self.queues: list[deque[int]] = []
         self.tokens_picked = 0
 
@@ -81,10 +97,7 @@ class SkillAgent:
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
         """Actions ``(n, A)`` for observations ``obs[key]: (n, ...)``."""
-        hist = self.history.push(obs)
-        n = len(self.queues)
-        emb = None if self.task_emb is None else self.task_emb[None].expand(n, -1)
-        z = self.policy.latent(hist, emb)
+        z = _latent(self.policy, self.history, obs, self.task_emb, self.device)
         empty = [i for i, q in enumerate(self.queues) if not q]
         if empty:
             tokens = self.policy.pick_tokens(z[empty]).tolist()
@@ -96,10 +109,9 @@ class SkillAgent:
         return self.policy.decode(z, codes).float().cpu().numpy()
 
 
-class ActionPolicy(Protocol):
+class ActionPolicy(LatentPolicy, Protocol):
     """What `ActionAgent` needs of a raw-action policy (`BCPolicy` provides it)."""
 
-    def latent(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor: ...
     def act_from_latent(self, z: torch.Tensor) -> torch.Tensor: ...
 
 
@@ -124,15 +136,12 @@ class ActionAgent:
         self.task_emb = (
             None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
         )
-        self.history = ObservationHistory(history, device)
-        self.n = 0
+        self.history = TokenHistory(history)
 
     def reset(self, n: int) -> None:
         self.history.reset()
-        self.n = n
 
     def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        hist = self.history.push(obs)
-        emb = None if self.task_emb is None else self.task_emb[None].expand(self.n, -1)
         with torch.no_grad():
-            return self.policy.act_from_latent(self.policy.latent(hist, emb)).float().cpu().numpy()
+            z = _latent(self.policy, self.history, obs, self.task_emb, self.device)
+            return self.policy.act_from_latent(z).float().cpu().numpy()

@@ -100,9 +100,18 @@ class BCPolicy(pl.LightningModule):
             dm.setup(stage)
             self._build_scratch(data_spec_of(dm))
 
+    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
+        assert self.obs_encoder is not None
+        return self.obs_encoder(obs, task_emb)
+
+    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``z_t`` ``(N, D)`` of a ``T``-step token window."""
+        assert self.transformer is not None
+        return self.transformer.latest(tokens)
+
     def latent(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        assert self.obs_encoder is not None and self.transformer is not None
-        return self.transformer.latest(self.obs_encoder(obs, task_emb))
+        return self.latent_from_tokens(self.step_tokens(obs, task_emb))
 
     def act_from_latent(self, z: torch.Tensor) -> torch.Tensor:
         assert self.head is not None

@@ -199,9 +199,14 @@ class SkillPolicy(pl.LightningModule):
     method_name = property(lambda self: "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe")
 
     @torch.no_grad()
-    def latent(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        """``z_t`` of ``T``-step histories ``obs[key]: (N, T, ...)``."""
-        return self.prise.latent(obs, task_emb)
+    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
+        return self.prise.obs_encoder(obs, task_emb)
+
+    @torch.no_grad()
+    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``z_t`` ``(N, D)`` of a ``T``-step token window."""
+        return self.prise.transformer.latest(tokens)
 
     @torch.no_grad()
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
