@@ -6,7 +6,7 @@ seed_everything: 0
 trainer:
   accelerator: cpu
   devices: 1
-  max_epochs: 100
+  max_epochs: 60
   log_every_n_steps: 10
   logger:
     class_path: lightning.pytorch.loggers.CSVLogger
@@ -20,7 +20,7 @@ trainer:
     - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
       init_args:
         episodes_per_task: 10
-        every_n_epochs: 25
+        every_n_epochs: 20
         num_envs: 2
         video: true
 model:
