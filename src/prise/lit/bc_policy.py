@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import lightning.pytorch as pl
 import torch
 from torch import nn
 
+from prise.lit.base import PriseLightningModule
 from prise.lit.pretraining import data_spec_of, load_stage1
 from prise.nn.decoders import DeterministicDecoder, GMMDecoder
 from prise.nn.observation_encoder import EncoderKind, ObservationEncoder
@@ -20,7 +20,7 @@ from prise.nn.prise_model import masked_mean
 from prise.nn.temporal_transformer import TemporalTransformer
 
 
-class BCPolicy(pl.LightningModule):
+class BCPolicy(PriseLightningModule):
     """Behaviour cloning of a_t from the T-step observation history.
 
     Args:
@@ -128,16 +128,6 @@ class BCPolicy(pl.LightningModule):
             f"{split}/loss_act", loss_act, batch_size=z.shape[0], prog_bar=True, sync_dist=split == "val"
         )
         return loss_act
-
-    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        self._step(batch, "val")
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        params = [p for p in self.parameters() if p.requires_grad]
-        return torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         if self.head is None and checkpoint.get("hyper_parameters", {}).get("data_spec"):

@@ -10,16 +10,16 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
-import lightning.pytorch as pl
 import torch
 
+from prise.lit.base import PriseLightningModule
 from prise.nn.observation_encoder import EncoderKind
 from prise.nn.prise_model import DecoderKind, PriseModel
 
 VOCAB_KEY = "skill_vocabulary"
 
 
-class PrisePretraining(pl.LightningModule):
+class PrisePretraining(PriseLightningModule):
     """Stage-I PRISE: state encoder, action quantizer, latent dynamics and action decoder.
 
     The observation keys, action width, task-embedding width, T and K come from the datamodule
@@ -108,12 +108,6 @@ class PrisePretraining(pl.LightningModule):
         )
         return loss
 
-    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        self._step(batch, "val")
-
     def on_train_epoch_start(self) -> None:
         assert self.model is not None
         self.model.quantizer.reset_counts()
@@ -125,9 +119,6 @@ class PrisePretraining(pl.LightningModule):
         self.log("train/codes_used", (counts > 0).sum().float())
         for k, s in enumerate(share.tolist()):
             self.log(f"code_usage/{k}", s)
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
     # The vocabulary travels inside the checkpoint: a stage-I checkpoint alone is enough for stage III.
     def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:

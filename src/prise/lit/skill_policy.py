@@ -15,18 +15,18 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import lightning.pytorch as pl
 import numpy as np
 import torch
 from torch import nn
 
+from prise.lit.base import PriseLightningModule
 from prise.lit.pretraining import load_stage1
 from prise.nn.prise_model import PriseModel
 from prise.nn.token_head import TokenHead
 from prise.tokenizer import RelabelMode, SkillTokenizer
 
 
-class SkillPolicy(pl.LightningModule):
+class SkillPolicy(PriseLightningModule):
     """A skill-token policy with a frozen PRISE encoder and (few-shot) a fine-tuned action decoder.
 
     Args:
@@ -182,18 +182,8 @@ class SkillPolicy(pl.LightningModule):
         self.log(f"{split}/loss", loss, batch_size=bs, prog_bar=True, sync_dist=split == "val")
         return loss
 
-    def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
-
-    def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
-        self._step(batch, "val")
-
     def on_train_epoch_start(self) -> None:
         self.prise.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
-
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        params = [p for p in self.parameters() if p.requires_grad]
-        return torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
 
     # --- acting (used by the rollout agent) ------------------------------------------------------
     method_name = property(lambda self: "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe")
