@@ -60,6 +60,15 @@ def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> 
     assert all(not p.requires_grad for p in policy.prise.quantizer.parameters())
 
 
+def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+    """With single-code tokens, the decoder loss covers one step whatever K is."""
+    policy = SkillPolicy(_ckpt(stage1_run), mode="fewshot", vocabulary="codes", horizon=3)
+    dm = _dm(pretrain_data)
+    policy.relabel_demos(dm)
+    out = policy.losses(next(iter(dm.train_dataloader())))
+    assert torch.isfinite(out["loss_ft_decoder"]) and len(policy.tokenizer) == 10
+
+
 def test_multitask_trains_only_the_token_head(stage1_run) -> None:  # type: ignore[no-untyped-def]
     policy = SkillPolicy(_ckpt(stage1_run), mode="multitask")
     trainable = {n for n, p in policy.named_parameters() if p.requires_grad}

@@ -161,7 +161,7 @@ class SkillPolicy(PriseLightningModule):
         averaged under pi's probabilities, so both pi and psi get gradients.
         """
         b, steps = valid.shape
-        horizon = min(self.hparams.horizon, steps)
+        horizon = min(self.hparams.horizon, steps, self.codes_table.shape[1])  # no token is longer
         vocab = self.codes_table.shape[0]
         per_token = z.new_zeros(b, vocab)
         for i in range(horizon):
