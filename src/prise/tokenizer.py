@@ -15,12 +15,13 @@ Relabeling gives every step ``t`` a target token for the policy:
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+
+from prise.atomic_write import write_text_atomic
 
 RelabelMode = Literal["greedy", "bpe_first"]
 # Codes become CJK characters so that each code is exactly one character for the BPE model.
@@ -126,12 +127,7 @@ class SkillTokenizer:
 
     def save(self, path: str | Path) -> Path:
         """Write the vocabulary as JSON, atomically."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(self.to_dict()))
-        os.replace(tmp, path)
-        return path
+        return write_text_atomic(path, json.dumps(self.to_dict()))
 
     @classmethod
     def load(cls, path: str | Path) -> SkillTokenizer:

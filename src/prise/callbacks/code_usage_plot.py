@@ -5,7 +5,7 @@ from __future__ import annotations
 import lightning.pytorch as pl
 
 from prise.callbacks.plots import bar_plot, log_image
-from prise.callbacks.skill_tokenization import run_dir
+from prise.callbacks.run_folder import run_dir
 
 
 class CodeUsagePlot(pl.Callback):

@@ -23,18 +23,13 @@ import torch.distributed as dist
 from torchmetrics.aggregation import MeanMetric
 
 from prise.agents import ActionAgent, SkillAgent
-from prise.callbacks.skill_tokenization import run_dir
+from prise.atomic_write import write_text_atomic
+from prise.callbacks.run_folder import run_dir
+from prise.data.metaworld_generator import task_seed
 from prise.envs.env_pool import EnvPool
 from prise.envs.factory import make_env, select_obs
 
 RESULTS_FILE = "results.json"
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
 
 
 def save_gif(path: Path, frames: list[np.ndarray], fps: int = 20) -> Path:
@@ -150,11 +145,11 @@ class RolloutEvaluation(pl.Callback):
         """Episodes of one task in rounds of ``num_envs``; returns (episode, success, length) and a video."""
         out: list[tuple[int, bool, int]] = []
         video: list[np.ndarray] = []
-        task_seed = (self.seed * 1_000_003 + zlib.crc32(task.encode())) % (2**31)
+        seed = task_seed(self.seed, task)
         for start in range(0, len(episodes), pool.size):
             batch = episodes[start : start + pool.size]
             factories = [
-                functools.partial(make_env, task, reader.env_args, task_seed + ep, record and start == 0 and j == 0)
+                functools.partial(make_env, task, reader.env_args, seed + ep, record and start == 0 and j == 0)
                 for j, ep in enumerate(batch)
             ]  # fmt: skip
             limit = pool.make(factories + factories[:1] * (pool.size - len(batch)))
@@ -239,7 +234,7 @@ class RolloutEvaluation(pl.Callback):
             "best_mean_success": max(h["mean_success"] for h in self.history),
             "evaluations": self.history,
         }
-        write_json_atomic(out / RESULTS_FILE, summary)
+        write_text_atomic(out / RESULTS_FILE, json.dumps(summary, indent=2))
         metrics = {"eval/mean_success": result["mean_success"]}
         for task, r in result["tasks"].items():
             metrics[f"eval/success/{task}"] = r["success_rate"]

@@ -11,7 +11,6 @@ import json
 import logging
 import sys
 from collections import Counter
-from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
@@ -19,23 +18,15 @@ import numpy as np
 import torch
 from rich.progress import track
 
+from prise.atomic_write import write_text_atomic
 from prise.callbacks.plots import bar_plot, histogram, log_image
+from prise.callbacks.run_folder import run_dir
 from prise.tokenizer import SkillTokenizer
 
 log = logging.getLogger(__name__)
 
 VOCAB_FILE = "skill_vocabulary.json"
 FINAL_CKPT = "prise_stage1.ckpt"
-
-
-def run_dir(trainer: pl.Trainer) -> Path:
-    """A run's folder, the parent of Lightning's ``checkpoints/``: ``save_dir/name/version`` of the
-    first logger (CSV: ``version_N``; wandb: the run id), else ``default_root_dir``."""
-    if not trainer.loggers:
-        return Path(trainer.default_root_dir)
-    logger = trainer.loggers[0]
-    version = logger.version if isinstance(logger.version, str) else f"version_{logger.version}"
-    return Path(logger.save_dir or trainer.default_root_dir) / str(logger.name) / version
 
 
 class SkillTokenization(pl.Callback):
@@ -147,7 +138,7 @@ class SkillTokenization(pl.Callback):
     def _write(self, trainer: pl.Trainer, tokenizer: SkillTokenizer) -> None:
         out = run_dir(trainer)
         path = tokenizer.save(out / VOCAB_FILE)
-        (out / "skill_vocabulary_stats.json").write_text(json.dumps(self.stats, indent=2))
+        write_text_atomic(out / "skill_vocabulary_stats.json", json.dumps(self.stats, indent=2))
         labels, counts = histogram(tokenizer.token_lengths)
         plot = bar_plot(out / "plots" / "token_lengths.png", labels, counts,
                         f"Skill tokens by length (|V| = {len(tokenizer)})", "codes per token", "tokens")  # fmt: skip

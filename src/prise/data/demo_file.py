@@ -24,6 +24,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from prise.atomic_write import temp_path_for
 from prise.data.image_convention import LIBERO_DEFAULT, UPRIGHT
 from prise.data.suites import task_name_of
 
@@ -265,7 +266,7 @@ class DemoFileWriter:
         image_compression: str | None = None,
     ) -> None:
         self.path = Path(path)
-        self.tmp_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        self.tmp_path = temp_path_for(self.path)
         self.problem_info, self.env_args = dict(problem_info), dict(env_args)
         self.image_convention, self.compression = image_convention, compression
         self.image_compression = image_compression

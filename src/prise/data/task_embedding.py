@@ -17,6 +17,8 @@ from typing import Literal
 
 import numpy as np
 
+from prise.atomic_write import write_text_atomic
+
 log = logging.getLogger(__name__)
 
 MINILM_DIM = 384
@@ -33,12 +35,6 @@ def _encode_minilm(texts: Sequence[str]) -> np.ndarray:
     return np.asarray(model.encode(list(texts), normalize_embeddings=True), dtype=np.float32)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def minilm_embeddings(instructions: Sequence[str], cache_dir: str | Path) -> np.ndarray:
     """``(N, 384)`` sentence embeddings of ``instructions``, computing only those not in the cache."""
     cache_path = Path(cache_dir) / CACHE_NAME
@@ -53,7 +49,7 @@ def minilm_embeddings(instructions: Sequence[str], cache_dir: str | Path) -> np.
         for text, vec in zip(missing, _encode_minilm(missing), strict=True):
             cache[text] = [float(v) for v in vec]
         try:
-            _write_atomic(cache_path, json.dumps(cache))
+            write_text_atomic(cache_path, json.dumps(cache))
         except OSError as err:  # read-only dataset folders are fine: embed again next time
             log.warning("could not write the task-embedding cache %s: %s", cache_path, err)
     return np.asarray([cache[t] for t in instructions], dtype=np.float32)

@@ -1,0 +1,21 @@
+"""Writing files so that a crash never leaves a half-written one: a temp file, then a rename."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def temp_path_for(path: Path) -> Path:
+    """A hidden sibling of ``path``, unique to this process, on the same filesystem (so rename is atomic)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (creating its folder) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path_for(path)
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return path
