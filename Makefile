@@ -5,7 +5,8 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 TORCH_VERSION ?= 2.13.0
 EXTRAS ?= sim,libero,lang,dev
-QUICKSTART_DIR ?= data/quickstart
+SCALE ?= cpu
+SEEDS ?= 0 1 2
 STAMP := $(VENV)/.prise-installed
 
 # Measured on 2 CPU cores: without this, CPU training spends a third of its time in page faults.
@@ -15,7 +16,7 @@ export PYOPENGL_PLATFORM ?= egl
 export HF_HUB_OFFLINE := 1
 export TOKENIZERS_PARALLELISM := false
 
-.PHONY: setup test quickstart lint format bench clean
+.PHONY: setup test quickstart reproduce-metaworld lint format bench clean
 
 setup: $(STAMP)
 
@@ -31,9 +32,13 @@ $(STAMP): pyproject.toml
 test: setup
 	$(BIN)/python -m pytest -q -ra
 
+# Demos -> stage I + II -> 5-shot PRISE vs BC on two held-out tasks -> results table (runs/quickstart).
 quickstart: setup
-	$(BIN)/prise-data metaworld --tasks reach-v3,drawer-close-v3 --demos 5 --obs state --out $(QUICKSTART_DIR)
-	$(BIN)/prise-data inspect $(QUICKSTART_DIR)
+	$(BIN)/prise-study quickstart
+
+# The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
+reproduce-metaworld: setup
+	$(BIN)/prise-study $(SCALE) --seeds $(SEEDS)
 
 lint: setup
 	$(BIN)/ruff check src tests bench

@@ -12,11 +12,14 @@ trainer:
   check_val_every_n_epoch: null
   limit_val_batches: 50
   log_every_n_steps: 50
-  logger:
-    class_path: lightning.pytorch.loggers.CSVLogger
-    init_args:
-      save_dir: runs
-      name: libero90_pretrain
+  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
+    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
+      init_args:
+        save_dir: runs
+        name: libero90_pretrain
+    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
+      init_args:
+        project: prise
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:

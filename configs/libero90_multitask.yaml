@@ -9,11 +9,14 @@ trainer:
   precision: bf16-mixed
   max_epochs: 50
   log_every_n_steps: 50
-  logger:
-    class_path: lightning.pytorch.loggers.CSVLogger
-    init_args:
-      save_dir: runs
-      name: libero90_multitask
+  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
+    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
+      init_args:
+        save_dir: runs
+        name: libero90_multitask
+    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
+      init_args:
+        project: prise
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
@@ -27,7 +30,7 @@ trainer:
 model:
   class_path: prise.lit.skill_policy.SkillPolicy
   init_args:
-    pretrained: runs/libero90_pretrain/version_0/checkpoints/prise_stage1.ckpt
+    pretrained: runs/libero90_pretrain/pretrain-libero-libero_90-s0/checkpoints/prise_stage1.ckpt
     mode: multitask
     vocabulary: bpe
     relabel: greedy

@@ -62,6 +62,28 @@ def test_history_is_start_padded_like_training_windows() -> None:
     assert h.push(step(3, 7))[:, :, 0, 0].tolist() == [[1, 2, 3], [5, 6, 7]]
 
 
+def test_history_rows_restart_and_step_independently() -> None:
+    """An environment that starts a new episode is padded afresh; the others keep their past."""
+    h = TokenHistory(history=3)
+    one = lambda *v: torch.tensor(v, dtype=torch.float32)[:, None, None, None]  # noqa: E731
+    h.reset(3)
+    h.push(one(1, 5, 8))
+    h.push(one(2, 6), idx=[0, 1])  # env 2 is in flight elsewhere this step
+    h.restart([1])
+    assert h.push(one(9, 3), idx=[1, 2])[:, :, 0, 0].tolist() == [[9, 9, 9], [8, 8, 3]]
+    assert h.push(one(4), idx=[0])[:, :, 0, 0].tolist() == [[1, 2, 4]]
+
+
+def test_agent_restart_clears_the_pending_codes() -> None:
+    tok = SkillTokenizer(4, [(0,), (1,), (2,), (3,), (3, 1, 2)])
+    policy = ScriptedPolicy(tok, [4, 0])
+    agent = SkillAgent(policy, task_emb=None, history=2)
+    agent.reset(1)
+    assert agent.act({"state": np.zeros((1, 1))})[0, 0] == 3  # token 4 = (3, 1, 2) starts
+    agent.restart([0])  # the episode ended: (1, 2) must not leak into the next one
+    assert agent.act({"state": np.zeros((1, 1))})[0, 0] == 0 and policy.calls == 2
+
+
 def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: ignore[no-untyped-def]
     """Encoding step by step equals encoding the start-padded window at once, as in training."""
     from pathlib import Path
@@ -74,7 +96,7 @@ def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: i
     states, emb = torch.randn(6, 39), torch.randn(384)
     history = TokenHistory(4)
     for t in range(6):
-        z = _latent(policy, history, {"state": states[t][None].numpy()}, emb, torch.device("cpu"))
+        z = _latent(policy, history, {"state": states[t][None].numpy()}, [0], emb, torch.device("cpu"))
     idx = torch.tensor([2, 3, 4, 5])
     expected = policy.prise.latent({"state": states[idx][None]}, emb[None])
     assert torch.allclose(z, expected, atol=1e-5)

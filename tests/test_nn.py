@@ -70,6 +70,14 @@ def test_transformer_is_causal_across_steps() -> None:
     assert tr.latest(x).shape == (1, 16)
 
 
+def test_latest_equals_the_full_forward_at_the_last_step() -> None:
+    tr = TemporalTransformer(embed_dim=16, context=5, modalities=2, depth=3, heads=4, dropout=0.0).eval()
+    x = torch.randn(4, 5, 2, 16)
+    with torch.no_grad():  # the inference fast path, as in rollouts
+        assert torch.allclose(tr.latest(x), tr(x)[:, -1], atol=1e-5)
+    assert torch.allclose(tr.latest(x[:, :3]), tr(x[:, :3])[:, -1], atol=1e-5)  # autograd path
+
+
 def test_quantizer_straight_through_and_usage() -> None:
     vq = VectorQuantizer(num_codes=4, code_dim=3, beta=0.25, restart_dead_codes=False)
     q = torch.randn(7, 3, requires_grad=True)

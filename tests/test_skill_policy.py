@@ -85,9 +85,7 @@ def _fit_with_rollouts(model: pl.LightningModule, data: Path, root: Path) -> pl.
     pl.seed_everything(0)
     dm = DemoDataModule(data, [FEWSHOT_TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
                         val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=5)  # fmt: skip
-    evaluation = RolloutEvaluation(
-        episodes_per_task=1, every_n_epochs=1, num_envs=1, in_process=True, max_steps=40
-    )
+    evaluation = RolloutEvaluation(episodes_per_task=1, every_n_epochs=1, num_envs=1, workers=0, max_steps=40)
     trainer = pl.Trainer(max_epochs=1, accelerator="cpu", logger=CSVLogger(root, name="fs"), callbacks=[evaluation],
                          enable_progress_bar=False, enable_model_summary=False, default_root_dir=root)  # fmt: skip
     trainer.fit(model, datamodule=dm)
@@ -108,7 +106,8 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
     assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
     assert results["best_mean_success"] >= results["final_mean_success"]
     gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))
-    assert gif.n_frames == (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)
+    # the first frame, then one after every step
+    assert gif.n_frames == 1 + (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)
     frame = np.asarray(gif.convert("RGB"))
     assert frame.std() > 10  # a real picture of the scene
 

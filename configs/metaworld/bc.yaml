@@ -1,18 +1,21 @@
 # BC from scratch over raw actions, 5 demos, pixels + proprio as in the paper. A GPU run.
 # Run:  prise fit --config configs/metaworld/bc.yaml --data.init_args.tasks='[hand-insert-v3]'
 # BC with PRISE's pretrained encoder: add
-#   --model.init_args.pretrained=runs/metaworld_pretrain/version_0/checkpoints/prise_stage1.ckpt
+#   --model.init_args.pretrained=runs/metaworld_pretrain/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
 seed_everything: 0
 trainer:
   accelerator: auto
   devices: 1
   max_epochs: 300
   log_every_n_steps: 10
-  logger:
-    class_path: lightning.pytorch.loggers.CSVLogger
-    init_args:
-      save_dir: runs
-      name: metaworld_bc
+  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
+    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
+      init_args:
+        save_dir: runs
+        name: metaworld_bc
+    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
+      init_args:
+        project: prise
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
@@ -21,7 +24,7 @@ trainer:
       init_args:
         episodes_per_task: 10
         every_n_epochs: 30
-        num_envs: 2
+        num_envs: 10
         video: true
 model:
   class_path: prise.lit.bc_policy.BCPolicy

@@ -8,11 +8,14 @@ trainer:
   devices: 1
   max_epochs: 60
   log_every_n_steps: 10
-  logger:
-    class_path: lightning.pytorch.loggers.CSVLogger
-    init_args:
-      save_dir: runs
-      name: metaworld_fewshot_nobpe_state
+  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
+    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
+      init_args:
+        save_dir: runs
+        name: metaworld_fewshot_nobpe_state
+    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
+      init_args:
+        project: prise
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:
@@ -21,12 +24,12 @@ trainer:
       init_args:
         episodes_per_task: 10
         every_n_epochs: 20
-        num_envs: 2
+        num_envs: 10
         video: true
 model:
   class_path: prise.lit.skill_policy.SkillPolicy
   init_args:
-    pretrained: runs/metaworld_pretrain_state/version_0/checkpoints/prise_stage1.ckpt
+    pretrained: runs/metaworld_pretrain_state/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
     mode: fewshot
     vocabulary: codes
     relabel: greedy

@@ -11,11 +11,14 @@ trainer:
   max_time: "00:00:28:00"
   log_every_n_steps: 25
   limit_val_batches: 20
-  logger:
-    class_path: lightning.pytorch.loggers.CSVLogger
-    init_args:
-      save_dir: runs
-      name: metaworld_pretrain_state
+  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
+    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
+      init_args:
+        save_dir: runs
+        name: metaworld_pretrain_state
+    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
+      init_args:
+        project: prise
   callbacks:
     - class_path: lightning.pytorch.callbacks.ModelCheckpoint
       init_args:

@@ -12,7 +12,7 @@ codes are queued; every step decodes the next code on the *current* observation,
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -20,22 +20,43 @@ import torch
 
 
 class TokenHistory:
-    """The last ``history`` steps of per-step tokens ``(n, T, M, D)`` of ``n`` environments."""
+    """The last ``history`` steps of per-step tokens ``(n, T, M, D)`` of ``n`` environments.
+
+    Rows are updated independently (``idx``), so environments can start episodes at different
+    times; a restarted row is padded with its first new step, as training windows are.
+    """
 
     def __init__(self, history: int) -> None:
         self.history = history
         self.tokens: torch.Tensor | None = None
+        self.fresh = np.ones(0, dtype=bool)
 
-    def reset(self) -> None:
-        self.tokens = None
+    def reset(self, n: int = 0) -> None:
+        """Forget everything; ``n`` environments start new episodes."""
+        self.tokens, self.fresh = None, np.ones(n, dtype=bool)
 
-    def push(self, step_tokens: torch.Tensor) -> torch.Tensor:
-        """Append one step ``(n, 1, M, D)``; returns the window ``(n, T, M, D)``."""
-        if self.tokens is None:  # episode start: repeat the first observation, as the data does
-            self.tokens = step_tokens.expand(-1, self.history, *step_tokens.shape[2:]).clone()
-        else:
-            self.tokens = torch.cat([self.tokens[:, 1:], step_tokens], dim=1)
-        return self.tokens
+    def restart(self, idx: Sequence[int]) -> None:
+        """Environments ``idx`` start new episodes."""
+        self.fresh[list(idx)] = True
+
+    def push(self, step_tokens: torch.Tensor, idx: Sequence[int] | None = None) -> torch.Tensor:
+        """Append one step ``(k, 1, M, D)`` to rows ``idx`` (default: all); returns their windows
+        ``(k, T, M, D)``."""
+        k = step_tokens.shape[0]
+        idx = list(range(k)) if idx is None else list(idx)
+        if self.tokens is None:
+            n = max(len(self.fresh), max(idx) + 1)
+            self.fresh = np.concatenate([self.fresh, np.ones(n - len(self.fresh), dtype=bool)])
+            self.tokens = step_tokens.new_zeros(n, self.history, *step_tokens.shape[2:])
+        rows = torch.as_tensor(idx, device=step_tokens.device)
+        window = torch.cat([self.tokens[rows, 1:], step_tokens], dim=1)
+        fresh = self.fresh[idx]
+        if fresh.any():  # episode start: repeat the first observation
+            f = torch.as_tensor(np.flatnonzero(fresh), device=step_tokens.device)
+            window[f] = step_tokens[f].expand(-1, self.history, *step_tokens.shape[2:])
+            self.fresh[idx] = False
+        self.tokens[rows] = window
+        return window
 
 
 class LatentPolicy(Protocol):
@@ -46,11 +67,10 @@ class LatentPolicy(Protocol):
 
 
 def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
-            task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+            idx: Sequence[int], task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
     new = {k: torch.as_tensor(np.asarray(v), device=device)[:, None] for k, v in obs.items()}
-    n = next(iter(new.values())).shape[0]
-    emb = None if task_emb is None else task_emb[None].expand(n, -1)
-    return policy.latent_from_tokens(history.push(policy.step_tokens(new, emb)))
+    emb = None if task_emb is None else task_emb[None].expand(len(idx), -1)
+    return policy.latent_from_tokens(history.push(policy.step_tokens(new, emb), idx))
 
 
 class TokenPolicy(LatentPolicy, Protocol):
@@ -92,20 +112,28 @@ class SkillAgent:
 
     def reset(self, n: int) -> None:
         """Start ``n`` new episodes."""
-        self.history.reset()
+        self.history.reset(n)
         self.queues = [deque() for _ in range(n)]
 
-    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        """Actions ``(n, A)`` for observations ``obs[key]: (n, ...)``."""
-        z = _latent(self.policy, self.history, obs, self.task_emb, self.device)
-        empty = [i for i, q in enumerate(self.queues) if not q]
+    def restart(self, idx: Sequence[int]) -> None:
+        """Environments ``idx`` start new episodes."""
+        self.history.restart(idx)
+        for i in idx:
+            self.queues[i].clear()
+
+    @torch.no_grad()
+    def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
+        """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
+        idx = list(range(len(self.queues))) if idx is None else list(idx)
+        z = _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+        empty = [j for j, i in enumerate(idx) if not self.queues[i]]
         if empty:
             tokens = self.policy.pick_tokens(z[empty]).tolist()
             self.tokens_picked += len(tokens)
-            for i, token in zip(empty, tokens, strict=True):
+            for j, token in zip(empty, tokens, strict=True):
                 codes = self.policy.tokenizer.token_codes(int(token))
-                self.queues[i].extend(codes[: self.max_open_loop] if self.max_open_loop else codes)
-        codes = torch.tensor([q.popleft() for q in self.queues], device=self.device)
+                self.queues[idx[j]].extend(codes[: self.max_open_loop] if self.max_open_loop else codes)
+        codes = torch.tensor([self.queues[i].popleft() for i in idx], device=self.device)
         return self.policy.decode(z, codes).float().cpu().numpy()
 
 
@@ -139,9 +167,16 @@ class ActionAgent:
         self.history = TokenHistory(history)
 
     def reset(self, n: int) -> None:
-        self.history.reset()
+        """Start ``n`` new episodes."""
+        self.history.reset(n)
 
-    def act(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        with torch.no_grad():
-            z = _latent(self.policy, self.history, obs, self.task_emb, self.device)
-            return self.policy.act_from_latent(z).float().cpu().numpy()
+    def restart(self, idx: Sequence[int]) -> None:
+        """Environments ``idx`` start new episodes."""
+        self.history.restart(idx)
+
+    @torch.no_grad()
+    def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
+        """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
+        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
+        z = _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+        return self.policy.act_from_latent(z).float().cpu().numpy()

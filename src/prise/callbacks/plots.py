@@ -30,6 +30,34 @@ def bar_plot(
     return path
 
 
+def line_plot(
+    path: Path,
+    series: dict[str, tuple[Sequence[float], Sequence[float]]],
+    title: str,
+    xlabel: str,
+    ylabel: str,
+) -> Path:
+    """Write one line per ``label -> (x, y)`` to ``path`` (PNG); the first series is drawn bold."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for i, (label, (x, y)) in enumerate(series.items()):
+        ax.plot(x, y, marker="o", label=label, linewidth=2.5 if i == 0 else 1.0, alpha=1.0 if i == 0 else 0.7)
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if len(series) > 1:
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def histogram(values: np.ndarray) -> tuple[list[int], list[int]]:
     """Counts of each integer value from 1 to max (for token lengths)."""
     top = int(values.max()) if values.size else 0

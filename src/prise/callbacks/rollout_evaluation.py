@@ -2,9 +2,10 @@
 
 Every ``every_n_epochs`` training epochs, at the end of fit, and in ``prise validate``, it rolls
 out ``episodes_per_task`` episodes per task (goal variations drawn from its own seed), batched
-over ``num_envs`` environments (in worker processes unless ``in_process``) and split across DDP
-ranks; it logs per-task and mean success and episode length, saves one video per task, and
-appends the evaluation to ``<run dir>/eval/results.json``.
+over ``num_envs`` environments in ``workers`` processes and split across DDP ranks; it logs
+per-task and mean success and episode length, saves one video per task, and appends the
+evaluation to ``<run dir>/eval/results.json``. Each task's environments are built once per
+evaluation and reset for every episode (building one costs ~100 episode steps).
 """
 
 from __future__ import annotations
@@ -20,14 +21,17 @@ import lightning.pytorch as pl
 import numpy as np
 import torch
 import torch.distributed as dist
+from lightning.pytorch.loggers import WandbLogger
 from torchmetrics.aggregation import MeanMetric
 
 from prise.agents import ActionAgent, SkillAgent
 from prise.atomic_write import write_text_atomic
+from prise.callbacks.plots import line_plot, log_image
 from prise.callbacks.run_folder import run_dir
 from prise.data.metaworld_generator import task_seed
 from prise.envs.env_pool import EnvPool
-from prise.envs.factory import make_env, select_obs
+from prise.envs.episode_runner import Episode, run_episodes
+from prise.envs.factory import make_selected_env
 
 RESULTS_FILE = "results.json"
 
@@ -48,8 +52,9 @@ class RolloutEvaluation(pl.Callback):
         episodes_per_task: episodes per task and evaluation (split across DDP ranks).
         every_n_epochs: evaluate after every this many training epochs (0: only at the end).
         tasks: task names to evaluate (default: every task of the datamodule).
-        num_envs: environments stepped together.
-        in_process: keep the environments in this process instead of worker processes.
+        num_envs: environments stepped together (the policy's batch; more amortizes its cost).
+        workers: worker processes the environments are spread over (0: all in this process;
+            default: one core left for the policy, ``cpu_count - 1``, at least 1).
         max_steps: episode step limit (default: the environment's own, 500 for MetaWorld).
         seed: seed of the evaluation goal variations (independent of the training seed).
         video: save one episode per task as a GIF (and log it to wandb when active).
@@ -62,8 +67,8 @@ class RolloutEvaluation(pl.Callback):
         episodes_per_task: int = 10,
         every_n_epochs: int = 1,
         tasks: list[str] | None = None,
-        num_envs: int = 2,
-        in_process: bool = False,
+        num_envs: int = 10,
+        workers: int | None = None,
         max_steps: int | None = None,
         seed: int = 1000,
         video: bool = True,
@@ -71,10 +76,11 @@ class RolloutEvaluation(pl.Callback):
         method: str | None = None,
     ) -> None:
         self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
-        self.num_envs, self.in_process, self.max_steps, self.seed = num_envs, in_process, max_steps, seed
+        self.num_envs, self.workers, self.max_steps, self.seed = num_envs, workers, max_steps, seed
         self.video, self.max_open_loop, self.method = video, max_open_loop, method
         self.last_evaluated_step: int | None = None
         self.history: list[dict[str, Any]] = []
+        self.finished = False
 
     # --- hooks ----------------------------------------------------------------------------------
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -82,19 +88,27 @@ class RolloutEvaluation(pl.Callback):
             self.evaluate(trainer, pl_module)
 
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self.finished = True  # results.json says so: `prise-report` and the study rely on it
         if self.last_evaluated_step != trainer.global_step:
             self.evaluate(trainer, pl_module)
+        elif trainer.is_global_zero and self.history:
+            self._write_summary(trainer)
 
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         if trainer.state.fn == "validate":
             self.evaluate(trainer, pl_module)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"history": self.history, "last_evaluated_step": self.last_evaluated_step}
+        return {
+            "history": self.history,
+            "last_evaluated_step": self.last_evaluated_step,
+            "finished": self.finished,
+        }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self.history = state_dict.get("history", [])
         self.last_evaluated_step = state_dict.get("last_evaluated_step")
+        self.finished = bool(state_dict.get("finished", False))
 
     # --- evaluation ---------------------------------------------------------------------------------
     def agent_for(self, pl_module: pl.LightningModule, task_emb: np.ndarray | None, history: int) -> Any:
@@ -116,13 +130,14 @@ class RolloutEvaluation(pl.Callback):
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
         pl_module.eval()
-        pool = EnvPool(self.num_envs, 0 if self.in_process else self.num_envs)
         local: dict[str, list[tuple[int, bool, int]]] = {}
         frames: dict[str, list[np.ndarray]] = {}
+        episodes = list(range(self.episodes_per_task))[rank::world]
+        workers = max(1, (os.cpu_count() or 2) - 1) if self.workers is None else self.workers
+        pool = EnvPool(max(1, min(self.num_envs, len(episodes))), workers) if episodes else None
         try:
-            for task in tasks:
+            for task in tasks if pool is not None else []:
                 task_id, reader = readers[task]
-                episodes = list(range(self.episodes_per_task))[rank::world]
                 agent = self.agent_for(pl_module, dm.task_emb[task_id], dm.history)
                 local[task], video = self._run_task(
                     pool, agent, task, reader, episodes, record=self.video and rank == 0
@@ -130,7 +145,8 @@ class RolloutEvaluation(pl.Callback):
                 if video:
                     frames[task] = video
         finally:
-            pool.close()
+            if pool is not None:
+                pool.close()
             pl_module.train(was_training)
         gathered = self._gather(local, world)
         result = self._summarize(trainer, pl_module, gathered)
@@ -142,38 +158,22 @@ class RolloutEvaluation(pl.Callback):
     def _run_task(
         self, pool: EnvPool, agent: Any, task: str, reader: Any, episodes: list[int], record: bool
     ) -> tuple[list[tuple[int, bool, int]], list[np.ndarray]]:
-        """Episodes of one task in rounds of ``num_envs``; returns (episode, success, length) and a video."""
-        out: list[tuple[int, bool, int]] = []
-        video: list[np.ndarray] = []
-        seed = task_seed(self.seed, task)
-        for start in range(0, len(episodes), pool.size):
-            batch = episodes[start : start + pool.size]
-            factories = [
-                functools.partial(make_env, task, reader.env_args, seed + ep, record and start == 0 and j == 0)
-                for j, ep in enumerate(batch)
-            ]  # fmt: skip
-            limit = pool.make(factories + factories[:1] * (pool.size - len(batch)))
-            limit = min(limit, self.max_steps or limit)
-            rngs = [np.random.default_rng([self.seed, zlib.crc32(task.encode()), ep]) for ep in batch]
-            raw = pool.reset(
-                [{"variation": int(r.integers(50)), "seed": int(r.integers(2**31))} for r in rngs]
-            )
-            agent.reset(len(batch))
-            obs = [select_obs(o, reader.obs_keys) for o in raw]
-            done, success, length = [False] * len(batch), [False] * len(batch), [limit] * len(batch)
-            for t in range(limit):
-                if record and start == 0 and not done[0]:
-                    video.append(pool.render(0))
-                actions = agent.act({k: np.stack([o[k] for o in obs]) for k in obs[0]})
-                active = [i for i in range(len(batch)) if not done[i]]
-                for i, (o, _, ok) in zip(active, pool.step(actions[active], active), strict=True):
-                    obs[i] = select_obs(o, reader.obs_keys)
-                    if ok:
-                        done[i], success[i], length[i] = True, True, t + 1
-                if all(done):
-                    break
-            out += [(ep, s, n) for ep, s, n in zip(batch, success, length, strict=True)]
-        return out, video
+        """``episodes`` of one task; returns (episode, success, length) each and a video (of the first)."""
+        seed = task_seed(self.seed, task)  # one goal-variation set per task, whichever env plays
+        factories = [
+            functools.partial(make_selected_env, task, reader.env_args, seed, record and j == 0, reader.obs_keys)
+            for j in range(pool.size)
+        ]  # fmt: skip
+        limit = pool.make(factories)
+        limit = min(limit, self.max_steps or limit)
+        plays = []
+        for j, ep in enumerate(episodes):
+            rng = np.random.default_rng([self.seed, zlib.crc32(task.encode()), ep])
+            reset = {"variation": int(rng.integers(50)), "seed": int(rng.integers(2**31))}
+            plays.append(Episode(reset, record=record and j == 0))
+        results, _ = run_episodes(pool, agent, plays, limit)
+        rows = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
+        return rows, results[0].frames if record else []
 
     @staticmethod
     def _gather(
@@ -217,27 +217,46 @@ class RolloutEvaluation(pl.Callback):
         for task, video in frames.items():
             path = save_gif(out / "videos" / f"{task}_step{step}.gif", video)
             for logger in trainer.loggers:
-                if type(logger).__name__ == "WandbLogger":
+                if isinstance(logger, WandbLogger):
                     import wandb
 
                     logger.experiment.log(
                         {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=step
                     )
         self.history.append(result)
-        module = trainer.lightning_module
-        summary = {
-            "method": self.method or getattr(module, "method_name", type(module).__name__),
-            "seed": int(os.environ.get("PL_GLOBAL_SEED", -1)),
-            "episodes_per_task": self.episodes_per_task,
-            "eval_seed": self.seed,
-            "final_mean_success": result["mean_success"],
-            "best_mean_success": max(h["mean_success"] for h in self.history),
-            "evaluations": self.history,
-        }
-        write_text_atomic(out / RESULTS_FILE, json.dumps(summary, indent=2))
+        self._write_summary(trainer)
         metrics = {"eval/mean_success": result["mean_success"]}
         for task, r in result["tasks"].items():
             metrics[f"eval/success/{task}"] = r["success_rate"]
             metrics[f"eval/length/{task}"] = r["mean_length"]
         for logger in trainer.loggers:
             logger.log_metrics(metrics, step=step)
+        self._plot(trainer, out)
+
+    def _write_summary(self, trainer: pl.Trainer) -> None:
+        module = trainer.lightning_module
+        summary = {
+            "method": self.method or getattr(module, "method_name", type(module).__name__),
+            "seed": int(os.environ.get("PL_GLOBAL_SEED", -1)),
+            "tasks": sorted(self.history[-1]["tasks"]),
+            "episodes_per_task": self.episodes_per_task,
+            "eval_seed": self.seed,
+            "finished": self.finished,  # training ran to its end (not killed or still running)
+            "final_mean_success": self.history[-1]["mean_success"],
+            "best_mean_success": max(h["mean_success"] for h in self.history),
+            "evaluations": self.history,
+        }
+        write_text_atomic(run_dir(trainer) / "eval" / RESULTS_FILE, json.dumps(summary, indent=2))
+
+    def _plot(self, trainer: pl.Trainer, out: Path) -> None:
+        """Success rate over training, mean and per task: ``plots/success_rate.png``, and to wandb."""
+        steps = [h["step"] for h in self.history]
+        series = {"mean": (steps, [h["mean_success"] for h in self.history])}
+        for task in self.history[-1]["tasks"]:
+            series[task] = (
+                steps,
+                [h["tasks"].get(task, {}).get("success_rate", np.nan) for h in self.history],
+            )
+        path = line_plot(out.parent / "plots" / "success_rate.png", series, "Rollout success rate",
+                         "training step", "success rate")  # fmt: skip
+        log_image(trainer, "plots/success_rate", path)

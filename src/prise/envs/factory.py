@@ -20,6 +20,39 @@ def select_obs(obs: Mapping[str, np.ndarray], obs_keys: Mapping[str, Sequence[st
     return out
 
 
+class ObservationSelector:
+    """An environment whose observations carry exactly a model's keys (see `select_obs`).
+
+    Args:
+        env: an environment with ``reset``, ``step``, ``render``, ``close`` and ``max_path_length``.
+        obs_keys: model key -> environment keys, as in the demo reader's config.
+    """
+
+    def __init__(self, env: Any, obs_keys: Mapping[str, Sequence[str]]) -> None:
+        self.env, self.obs_keys = env, obs_keys
+        self.max_path_length = env.max_path_length
+
+    def reset(self, **kwargs: Any) -> dict[str, np.ndarray]:
+        return select_obs(self.env.reset(**kwargs), self.obs_keys)
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, dict[str, Any]]:
+        obs, reward, success, info = self.env.step(action)
+        return select_obs(obs, self.obs_keys), reward, success, info
+
+    def render(self) -> np.ndarray:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def make_selected_env(
+    task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, obs_keys: Mapping[str, Sequence[str]]
+) -> ObservationSelector:
+    """`make_env`, yielding the model's observation keys (built inside a rollout worker)."""
+    return ObservationSelector(make_env(task, env_args, seed, renderable), obs_keys)
+
+
 def make_env(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool = False) -> Any:
     """The environment a demo file was recorded in, with an evaluation seed of its own.
 

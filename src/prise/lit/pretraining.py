@@ -45,6 +45,8 @@ class PrisePretraining(PriseLightningModule):
         data_spec: filled in from the datamodule; leave unset.
     """
 
+    method_name = "pretrain"  # run names: pretrain-<suite>-<tasks>-s<seed>
+
     def __init__(
         self,
         encoders: dict[str, EncoderKind] | None = None,

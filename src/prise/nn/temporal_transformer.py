@@ -50,17 +50,34 @@ class TemporalTransformer(nn.Module):
         self.norm = nn.LayerNorm(embed_dim)
         self.context, self.modalities = context, modalities
 
-    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+    def _embed(self, tokens: torch.Tensor) -> torch.Tensor:
         n, steps, m, d = tokens.shape
         if steps > self.context or m != self.modalities:
             raise ValueError(
                 f"expected at most {self.context} steps of {self.modalities} tokens, got {steps} x {m}"
             )
         x = tokens + self.time_pos[:steps, None] + self.modality[None]
-        mask = block_causal_mask(steps, m, tokens.device)
-        x = self.layers(x.reshape(n, steps * m, d), mask=mask)
+        return x.reshape(n, steps * m, d)
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        n, steps, m, d = tokens.shape
+        x = self.layers(self._embed(tokens), mask=block_causal_mask(steps, m, tokens.device))
         return self.norm(x.reshape(n, steps, m, d).mean(dim=2))
 
     def latest(self, tokens: torch.Tensor) -> torch.Tensor:
-        """``z_t`` for each sequence: the output at the last step, ``(N, D)``."""
-        return self.forward(tokens)[:, -1]
+        """``z_t`` for each sequence: the output at the last step, ``(N, D)``.
+
+        Equal to ``forward(tokens)[:, -1]``, but the last layer computes only the last step's
+        tokens (nothing later depends on the others): a rollout step costs ~1/depth less.
+        """
+        n, steps, m, d = tokens.shape
+        x = self._embed(tokens)
+        *body, last = self.layers.layers
+        mask = block_causal_mask(steps, m, tokens.device)
+        for layer in body:
+            x = layer(x, src_mask=mask)
+        h = last.norm1(x)
+        # the last step attends to every step, so its queries need no mask
+        q = x[:, -m:] + last.dropout1(last.self_attn(h[:, -m:], h, h, need_weights=False)[0])
+        q = q + last._ff_block(last.norm2(q))
+        return self.norm(q.mean(dim=1))

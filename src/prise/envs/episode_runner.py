@@ -1,0 +1,121 @@
+"""Play many episodes with one batched agent over an `EnvPool`, keeping the workers busy.
+
+Episodes are dealt to the pool's environments in turn (environment ``s`` plays episodes
+``s, s + size, ...``), so an episode's outcome never depends on timing. The environments are
+split into groups that take turns: while the workers step one group, the agent computes the
+next actions of another (``groups=2`` overlaps policy and simulation; ``groups=1`` is lockstep).
+An environment whose episode ends is reset inside its worker in the same round trip.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from prise.envs.env_pool import EnvPool, StepRequest
+
+
+class BatchAgent(Protocol):
+    """What the runner needs of an agent (`SkillAgent`, `ActionAgent`)."""
+
+    def reset(self, n: int) -> None: ...
+    def restart(self, idx: Sequence[int]) -> None: ...
+    def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray: ...
+
+
+@dataclass
+class Episode:
+    """One episode to play.
+
+    Args:
+        reset: keyword arguments of the environment's ``reset`` (goal variation, seed).
+        record: keep its frames (only for an environment's first episode).
+    """
+
+    reset: dict[str, Any]
+    record: bool = False
+
+
+@dataclass
+class EpisodeResult:
+    """How an episode went; ``frames`` only when it was recorded."""
+
+    success: bool
+    length: int
+    frames: list[np.ndarray] = field(default_factory=list)
+
+
+def run_episodes(
+    pool: EnvPool, agent: BatchAgent, episodes: Sequence[Episode], limit: int, groups: int = 2
+) -> tuple[list[EpisodeResult], int]:
+    """Play ``episodes`` (each at most ``limit`` steps); returns their results, in order, and the
+    number of environment steps taken. The environments must yield the agent's observation keys."""
+    n = min(pool.size, len(episodes))
+    for e, ep in enumerate(episodes):
+        if ep.record and e >= n:
+            raise ValueError(f"episode {e} cannot be recorded: only the first {n} episodes can")
+    plan = [list(range(s, len(episodes), pool.size)) for s in range(n)]  # episodes of each env
+    at = [0] * n  # position of each env in its plan
+    steps, total = np.zeros(n, dtype=int), 0
+    results: list[EpisodeResult | None] = [None] * len(episodes)
+    frames: dict[int, list[np.ndarray]] = {}
+
+    first = pool.reset([episodes[p[0]].reset for p in plan], range(n), [episodes[p[0]].record for p in plan])
+    obs = {k: np.stack([o[k] for o, _ in first]) for k in first[0][0]}  # obs[key]: (n, ...)
+    for s, (_, frame) in enumerate(first):
+        if frame is not None:
+            frames[s] = [frame]
+    agent.reset(n)
+
+    def submit(idx: list[int]) -> None:
+        actions = agent.act({k: v[idx] for k, v in obs.items()}, idx)
+        requests = []
+        for j, s in enumerate(idx):
+            nxt = plan[s][at[s] + 1] if at[s] + 1 < len(plan[s]) else None
+            requests.append(StepRequest(
+                actions[j], last=steps[s] + 1 >= limit,
+                reset=None if nxt is None else episodes[nxt].reset, render=s in frames,
+            ))  # fmt: skip
+        pool.step_async(requests, idx)
+
+    size = -(-n // max(1, min(groups, n)))
+    in_flight = [list(range(g, min(g + size, n))) for g in range(0, n, size)]
+    threads = torch.get_num_threads()
+    if pool.workers:  # idle OpenMP threads spin and take the workers' cores (2.3x slower seen)
+        torch.set_num_threads(1)
+    try:
+        for idx in in_flight:
+            submit(idx)
+        while in_flight:
+            idx = in_flight.pop(0)
+            batch = pool.step_wait()
+            for k, v in batch.obs.items():
+                obs[k][idx] = v
+            steps[idx] += 1
+            total += len(idx)
+            for j, frame in batch.frames.items():
+                frames[idx[j]].append(frame)
+            restarted, still = [], []
+            for j, s in enumerate(idx):
+                if not batch.ended[j]:
+                    still.append(s)
+                    continue
+                results[plan[s][at[s]]] = EpisodeResult(
+                    bool(batch.success[j]), int(steps[s]), frames.pop(s, [])
+                )
+                at[s], steps[s] = at[s] + 1, 0
+                if at[s] < len(plan[s]):  # the worker already reset it for its next episode
+                    restarted.append(s)
+                    still.append(s)
+            if restarted:
+                agent.restart(restarted)
+            if still:
+                submit(still)
+                in_flight.append(still)
+    finally:
+        torch.set_num_threads(threads)
+    return [r for r in results if r is not None], total

@@ -1,0 +1,187 @@
+"""`prise-report RUN_DIRS...`: the paper's table from runs' ``eval/results.json`` files.
+
+Rows are methods, columns tasks and their mean; each cell is the success rate in percent, mean
+± std over seeds, under the two protocols side by side: the *best* evaluated checkpoint (the
+paper's figure) / the *final* one. The best checkpoint of a run is its evaluation with the
+highest mean success; its per-task rates are read there. A bar chart PNG goes beside the table.
+
+    prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from prise.atomic_write import write_text_atomic
+from prise.callbacks.rollout_evaluation import RESULTS_FILE
+
+METHOD_LABELS = {
+    "bc_scratch": "BC scratch",
+    "bc_pretrained": "BC pretrained",
+    "bc_pretrained_frozen": "BC pretrained (frozen)",
+    "prise_nobpe": "PRISE w/o BPE",
+    "prise": "PRISE",
+}
+METHOD_ORDER = list(METHOD_LABELS)
+
+
+@dataclass
+class RunResult:
+    """One run's per-task success at its best and at its final evaluated checkpoint."""
+
+    path: Path
+    method: str
+    seed: int
+    finished: bool
+    best: dict[str, float]
+    final: dict[str, float]
+
+
+def find_results(paths: Iterable[str | Path]) -> list[Path]:
+    """``eval/results.json`` files in or under each path (a run folder or any folder above)."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_file():
+            found.append(p)
+        elif (p / "eval" / RESULTS_FILE).is_file():
+            found.append(p / "eval" / RESULTS_FILE)
+        elif p.is_dir():
+            found += sorted(p.rglob(f"eval/{RESULTS_FILE}"))
+        else:
+            raise FileNotFoundError(f"{p}: no such run folder or results file")
+    return found
+
+
+def load_run(path: Path) -> RunResult:
+    """Read one results file; a clear error names the file and the missing key."""
+    try:
+        data = json.loads(path.read_text())
+        evals = data["evaluations"]
+        if not evals:
+            raise ValueError("no evaluations")
+        best = max(evals, key=lambda e: e["mean_success"])
+        return RunResult(
+            path=path, method=str(data["method"]), seed=int(data["seed"]),
+            finished=bool(data.get("finished", True)),
+            best={t: r["success_rate"] for t, r in best["tasks"].items()},
+            final={t: r["success_rate"] for t, r in evals[-1]["tasks"].items()},
+        )  # fmt: skip
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: not a RolloutEvaluation results file ({err!r})") from err
+
+
+def _cell(values: Sequence[float]) -> str:
+    if not values:
+        return "-"
+    v = 100 * np.asarray(values)
+    return f"{v.mean():.1f} ± {v.std():.1f}" if len(v) > 1 else f"{v.mean():.1f}"
+
+
+def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
+    """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``."""
+    tasks = sorted({t for r in runs for t in r.best})
+    methods = sorted({r.method for r in runs}, key=lambda m: (METHOD_ORDER + [m]).index(m))
+    stats: dict = {m: defaultdict(lambda: {"best": [], "final": []}) for m in methods}
+    per_seed: dict = defaultdict(lambda: defaultdict(dict))  # (method, seed) -> protocol -> task -> v
+    for r in runs:
+        for proto in ("best", "final"):
+            for t, v in getattr(r, proto).items():
+                stats[r.method][t][proto].append(v)
+                per_seed[(r.method, r.seed)][proto][t] = v
+    for (method, _), protos in per_seed.items():
+        for proto, by_task in protos.items():
+            stats[method]["mean"][proto].append(float(np.mean(list(by_task.values()))))
+    return methods, tasks, stats
+
+
+def markdown_table(runs: Sequence[RunResult]) -> str:
+    """The method x task table, ``best / final`` in each cell."""
+    methods, tasks, stats = summarize(runs)
+    seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
+    head = ["method", *[t.removesuffix("-v3") for t in tasks], "mean", "seeds"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in methods:
+        cells = [f"{_cell(stats[m][t]['best'])} / {_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]]
+        cells[-1] = f"**{cells[-1]}**"
+        lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(cells) + f" | {len(seeds[m])} |")
+    return "\n".join(lines)
+
+
+def bar_chart(runs: Sequence[RunResult], path: Path) -> Path:
+    """Mean success per method, best and final checkpoint side by side, std over seeds as error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods, _, stats = summarize(runs)
+    x = np.arange(len(methods))
+    fig, ax = plt.subplots(figsize=(1.6 * len(methods) + 2, 3.5))
+    for k, (proto, color) in enumerate((("best", "#4C72B0"), ("final", "#DD8452"))):
+        vals = [100 * np.asarray(stats[m]["mean"][proto]) for m in methods]
+        ax.bar(x + (k - 0.5) * 0.38, [v.mean() for v in vals], 0.38, yerr=[v.std() for v in vals],
+               capsize=3, color=color, label=f"{proto} checkpoint")  # fmt: skip
+    ax.set_xticks(x, [METHOD_LABELS.get(m, m) for m in methods])
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def report(paths: Iterable[str | Path], out: Path | None = None) -> str:
+    """The markdown report of every results file under ``paths`` (written to ``out`` with its
+    chart beside it, ``out`` with a ``.png`` suffix)."""
+    files = find_results(paths)
+    if not files:
+        raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
+    runs = [load_run(f) for f in files]
+    text = markdown_table(runs)
+    unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
+    if unfinished:
+        text += "\n\nStill running or stopped early (their last evaluation is used): " + ", ".join(unfinished)
+    episodes = sorted({json.loads(f.read_text()).get("episodes_per_task") for f in files}, key=str)
+    text += (
+        f"\n\nSuccess %, best / final evaluated checkpoint, mean ± std over seeds; "
+        f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}."
+    )
+    if out is not None:
+        chart = bar_chart(runs, out.with_suffix(".png"))
+        write_text_atomic(out, text + f"\n\n![success rates]({chart.name})\n")
+    return text
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="prise-report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("runs", nargs="+", help="run folders, folders of runs, or results.json files")
+    parser.add_argument(
+        "--out", type=Path, help="write the table here (markdown) and a bar chart beside it (.png)"
+    )
+    args = parser.parse_args(argv)
+    try:
+        print(report(args.runs, args.out))
+    except (FileNotFoundError, ValueError) as err:
+        print(f"prise-report: error: {err}", file=sys.stderr)
+        return 1
+    if args.out is not None:
+        print(f"\nwritten: {args.out} and {args.out.with_suffix('.png')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,259 @@
+"""`prise-study`: the MetaWorld 5-shot study end to end, resumable, then its report.
+
+Steps (each skipped when its output is complete, resumed from ``last.ckpt`` when it was stopped):
+
+1. demos: ``prise-data metaworld`` for the pretraining tasks and the held-out tasks;
+2. stage I + II: ``prise fit`` of the pretraining config (one pretraining, seed 0);
+3. per method, held-out task and seed: ``prise fit`` of the method's config with rollouts;
+4. ``prise-report`` over the few-shot runs: ``<root>/report.md`` and ``report.png``.
+
+Scales: ``quickstart`` (a few minutes on 2 CPU cores: 10 pretraining tasks, PRISE vs BC on two
+held-out tasks), ``cpu`` (the paper's protocol with state observations, sized for 2 cores) and
+``paper`` (pixels and the paper's sizes; meant for GPUs).
+
+    prise-study quickstart
+    prise-study cpu --seeds 0 1 2
+    prise-study paper --seeds 0 1 2 3 --devices 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from prise.atomic_write import write_text_atomic
+from prise.callbacks.rollout_evaluation import RESULTS_FILE
+from prise.data.suites import HELDOUT5
+from prise.report import report
+from prise.tracking.run_naming import RunName, run_folder, task_set_label
+
+STAGE1_CKPT = "prise_stage1.ckpt"
+QUICKSTART_PRETRAIN_TASKS = (
+    "reach-v3", "push-v3", "pick-place-v3", "push-wall-v3", "stick-push-v3",
+    "pick-out-of-hole-v3", "shelf-place-v3", "sweep-v3", "coffee-push-v3", "door-open-v3",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Method:
+    """A few-shot method: its config and whether it starts from the stage-I checkpoint."""
+
+    name: str  # the module's method_name (run folders are named after it)
+    config: str
+    pretrained: bool
+
+
+@dataclass
+class Scale:
+    """Everything that differs between the quickstart, the CPU study and the paper's."""
+
+    root: str
+    data_dir: str
+    obs: str
+    pretrain_tasks: Sequence[str]
+    pretrain_demos: int
+    fewshot_tasks: Sequence[str]
+    pretrain_config: str
+    methods: Sequence[Method]
+    fewshot_demos: int = 5
+    generate_args: list[str] = field(default_factory=list)
+
+
+def _cpu_methods(folder: str) -> list[Method]:
+    return [
+        Method("bc_scratch", f"{folder}/bc_state.yaml", False),
+        Method("bc_pretrained", f"{folder}/bc_state.yaml", True),
+        Method("prise_nobpe", f"{folder}/fewshot_nobpe_state.yaml", True),
+        Method("prise", f"{folder}/fewshot_state.yaml", True),
+    ]
+
+
+SCALES: dict[str, Scale] = {
+    "quickstart": Scale(
+        root="runs/quickstart", data_dir="data/quickstart", obs="state",
+        pretrain_tasks=QUICKSTART_PRETRAIN_TASKS, pretrain_demos=20,
+        fewshot_tasks=("stick-pull-v3", "pick-place-wall-v3"),
+        pretrain_config="configs/quickstart/pretrain.yaml",
+        methods=[Method("bc_scratch", "configs/quickstart/bc.yaml", False),
+                 Method("prise", "configs/quickstart/fewshot.yaml", True)],
+    ),
+    "cpu": Scale(
+        root="runs/metaworld_cpu", data_dir="data/metaworld_state", obs="state",
+        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
+        pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_cpu_methods("configs/metaworld"),
+    ),
+    "paper": Scale(
+        root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",
+        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
+        pretrain_config="configs/metaworld/pretrain.yaml",
+        methods=[
+            Method("bc_scratch", "configs/metaworld/bc.yaml", False),
+            Method("bc_pretrained", "configs/metaworld/bc.yaml", True),
+            Method("prise_nobpe", "configs/metaworld/fewshot_nobpe.yaml", True),
+            Method("prise", "configs/metaworld/fewshot.yaml", True),
+        ],
+        generate_args=["--compression", "lzf"],
+    ),
+}  # fmt: skip
+
+
+def _run(cmd: list[str], log: Path | None = None) -> None:
+    print("$ " + " ".join(cmd), flush=True)
+    start = time.perf_counter()
+    if log is None:
+        result = subprocess.run(cmd, check=False)
+    else:  # keep the study's own output short: each run's output goes to its log file
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with log.open("w") as f:
+            result = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, check=False)
+    if result.returncode != 0:
+        where = f"; its output is in {log}" if log else ""
+        raise RuntimeError(f"command failed with exit code {result.returncode}{where}: {' '.join(cmd)}")
+    print(f"  done in {time.perf_counter() - start:.0f} s", flush=True)
+
+
+def _logger_override(root: Path, experiment: str, folder: Path) -> Path:
+    """A config fragment putting a run under ``root/experiment`` (lists cannot be indexed from the CLI)."""
+    loggers = [
+        {
+            "class_path": "lightning.pytorch.loggers.CSVLogger",
+            "init_args": {"save_dir": str(root), "name": experiment},
+        },
+        {"class_path": "prise.tracking.wandb_logger.WandbRunLogger", "init_args": {"project": "prise"}},
+    ]
+    path = folder / f"{experiment}_loggers.yaml"
+    write_text_atomic(path, yaml.safe_dump({"trainer": {"logger": loggers}}))
+    return path
+
+
+def _finished(folder: Path, pretraining: bool) -> bool:
+    if pretraining:
+        return (folder / "checkpoints" / STAGE1_CKPT).is_file()
+    results = folder / "eval" / RESULTS_FILE
+    return results.is_file() and bool(json.loads(results.read_text()).get("finished"))
+
+
+class Study:
+    """The study at one scale, under its root folder.
+
+    Args:
+        scale: a `Scale` (see `SCALES`).
+        seeds: training seeds of the few-shot runs.
+        tasks: held-out tasks (default: the scale's).
+        methods: method names to run (default: all of the scale's).
+        devices: devices per run (with more than one, runs use DDP).
+    """
+
+    def __init__(
+        self,
+        scale: Scale,
+        seeds: Sequence[int] = (0,),
+        tasks: Sequence[str] | None = None,
+        methods: Sequence[str] | None = None,
+        devices: int = 1,
+    ) -> None:
+        self.scale, self.seeds, self.devices = scale, list(seeds), devices
+        self.tasks = list(tasks or scale.fewshot_tasks)
+        known = {m.name: m for m in scale.methods}
+        unknown = [m for m in methods or [] if m not in known]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; this scale has {list(known)}")
+        self.methods = [known[m] for m in methods] if methods else list(scale.methods)
+        self.root = Path(scale.root)
+
+    def generate(self) -> None:
+        s = self.scale
+        for tasks, demos in ((s.pretrain_tasks, s.pretrain_demos), (s.fewshot_tasks, s.fewshot_demos)):
+            _run([sys.executable, "-m", "prise.data.cli", "metaworld", "--tasks", *tasks, "--demos", str(demos),
+                  "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
+
+    def fit(self, experiment: str, config: str, run: RunName, overrides: list[str]) -> Path:
+        """One ``prise fit``, skipped if finished, resumed if stopped; returns its run folder."""
+        base = self.root / experiment
+        folder = run_folder(base, run.name, resume=True)
+        pretraining = experiment == "pretrain"
+        if folder.exists() and _finished(folder, pretraining):
+            print(f"skip (finished): {folder}")
+            return folder
+        resume = (folder / "checkpoints" / "last.ckpt").is_file()
+        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config,
+               "--config", str(_logger_override(self.root, experiment, self.root / ".configs")),
+               f"--data.init_args.data_dir={self.scale.data_dir}", *overrides]  # fmt: skip
+        if self.devices > 1:
+            cmd += [f"--trainer.devices={self.devices}", "--trainer.strategy=ddp"]
+        if resume:
+            cmd += ["--ckpt_path=last"]
+            print(f"resume: {folder}")
+        log = self.root / "logs" / f"{experiment}-{run.name}.log"
+        _run(cmd, log)
+        folder = run_folder(base, run.name, resume=True)
+        if not _finished(folder, pretraining):
+            raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
+        return folder
+
+    def pretrain(self) -> Path:
+        s = self.scale
+        tasks = list(s.pretrain_tasks)
+        run = RunName("pretrain", "metaworld", task_set_label(tasks), 0)
+        return self.fit("pretrain", s.pretrain_config, run, ["--seed_everything=0",
+                        "--data.init_args.tasks=[" + ",".join(tasks) + "]"])  # fmt: skip
+
+    def fewshot(self, stage1: Path) -> list[Path]:
+        folders = []
+        for seed in self.seeds:
+            for task in self.tasks:
+                for m in self.methods:
+                    overrides = [f"--seed_everything={seed}", f"--data.init_args.tasks=[{task}]"]
+                    if m.pretrained:
+                        overrides.append(f"--model.init_args.pretrained={stage1}")
+                    run = RunName(m.name, "metaworld", task_set_label([task]), seed)
+                    folders.append(self.fit("fewshot", m.config, run, overrides))
+        return folders
+
+    def run(self) -> str:
+        """Every step; returns the report (also written to ``<root>/report.md``)."""
+        start = time.perf_counter()
+        self.generate()
+        stage1 = self.pretrain() / "checkpoints" / STAGE1_CKPT
+        folders = self.fewshot(stage1)
+        text = report(folders, self.root / "report.md")
+        minutes, seconds = divmod(int(time.perf_counter() - start), 60)
+        print(f"\n{text}\n\nreport: {self.root / 'report.md'} (chart: {self.root / 'report.png'})")
+        print(f"study wall time: {minutes} min {seconds} s")
+        print("run folders (metrics.csv, config.yaml, plots/, eval/results.json, eval/videos/, wandb/):")
+        for f in [stage1.parent.parent, *folders]:
+            print(f"  {f}")
+        print(
+            "upload the offline wandb runs later with:  wandb sync " + f"{self.root}/*/*/wandb/offline-run-*"
+        )
+        return text
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="prise-study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("scale", choices=sorted(SCALES), help="quickstart, cpu (state) or paper (pixels)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default: 0)")
+    parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
+    parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
+    parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
+    args = parser.parse_args(argv)
+    try:
+        Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices).run()
+    except (RuntimeError, ValueError) as err:
+        print(f"prise-study: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

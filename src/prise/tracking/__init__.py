@@ -1,0 +1,1 @@
+"""Experiment tracking: wandb runs that work offline, and run names that say what ran."""

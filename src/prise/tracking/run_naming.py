@@ -1,0 +1,65 @@
+"""Run names that say what ran: ``<method>-<suite>-<task set>-s<seed>``, grouped without the seed.
+
+The run name is also the run folder's name (``runs/<experiment>/<run name>``), so a training
+resumed with ``--ckpt_path last`` finds its own folder, and a new run of the same experiment
+gets the next free folder (``...-s0-1``) instead of overwriting one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from prise.data.suites import LIBERO_SUITES, METAWORLD_SUITES, MT50
+
+
+@dataclass(frozen=True)
+class RunName:
+    """What identifies a run: its method, suite, task set and seed."""
+
+    method: str
+    suite: str
+    tasks: str
+    seed: int | None
+
+    @property
+    def group(self) -> str:
+        """The experiment: every seed of it shares this group."""
+        return f"{self.method}-{self.suite}-{self.tasks}"
+
+    @property
+    def name(self) -> str:
+        return f"{self.group}-s{'none' if self.seed is None else self.seed}"
+
+
+def task_set_label(tasks: Sequence[str]) -> str:
+    """A suite's name as is (``mt45``), one or two tasks by name (``hand-insert``), else a count."""
+    tasks = list(tasks)
+    if len(tasks) == 1 and tasks[0] in (*METAWORLD_SUITES, *LIBERO_SUITES):
+        return tasks[0]
+    if len(tasks) <= 2:
+        return "+".join(t.removesuffix("-v3") for t in tasks)
+    return f"{len(tasks)}tasks"
+
+
+def suite_of(tasks: Sequence[str], data_dir: str | Path) -> str:
+    """``metaworld`` or ``libero`` from the task names, else the data folder's name."""
+    if all(t in METAWORLD_SUITES or t in MT50 for t in tasks):
+        return "metaworld"
+    if any("libero" in t.lower() for t in (*tasks, str(data_dir))):
+        return "libero"
+    return Path(data_dir).name
+
+
+def run_folder(root: Path, name: str, resume: bool) -> Path:
+    """``root/name`` or, when taken, the next free ``root/name-N``; with ``resume``, the newest
+    existing one (the run a ``--ckpt_path last`` continues)."""
+    taken = [root / name] if (root / name).exists() else []
+    n = 1
+    while (root / f"{name}-{n}").exists():
+        taken.append(root / f"{name}-{n}")
+        n += 1
+    if resume and taken:
+        return taken[-1]
+    return root / name if not taken else root / f"{name}-{n}"

@@ -1,0 +1,89 @@
+"""A pretraining killed midway continues with ``prise fit ... --ckpt_path last``: same run folder,
+same step, callbacks' state restored, and the vocabulary is still built at the end."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE
+from prise.tokenizer import SkillTokenizer
+
+from .conftest import STATE_TASKS
+
+CONFIG = Path(__file__).parents[1] / "configs" / "metaworld" / "pretrain_state.yaml"
+EPOCHS = 40
+
+
+def _load(path: Path) -> dict | None:
+    try:  # Lightning may be writing it right now
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def _usage_history(ckpt: dict) -> list[dict]:
+    (state,) = [v for k, v in ckpt["callbacks"].items() if k.startswith("CodeUsagePlot")]
+    return state["history"]
+
+
+@pytest.mark.slow
+def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path: Path) -> None:
+    config = yaml.safe_load(CONFIG.read_text())
+    config["trainer"].update(max_epochs=EPOCHS, max_time=None, log_every_n_steps=1, limit_val_batches=1)
+    config["trainer"]["logger"] = config["trainer"]["logger"][:1]  # CSV only: keep the test lean
+    (tmp_path / "pretrain.yaml").write_text(yaml.safe_dump(config))
+    cmd = [
+        str(Path(sys.executable).with_name("prise")), "fit", "--config", str(tmp_path / "pretrain.yaml"),
+        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+        "--data.init_args.batch_size=16", "--data.init_args.task_embedding=onehot",
+        "--trainer.enable_progress_bar=false",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    run = tmp_path / "runs" / "metaworld_pretrain_state" / "pretrain-metaworld-reach+drawer-close-s0"
+    last = run / "checkpoints" / "last.ckpt"
+
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline, killed_at = time.time() + 300, None
+    while time.time() < deadline and proc.poll() is None:
+        ckpt = _load(last) if last.is_file() else None
+        if ckpt is not None and ckpt["epoch"] >= 2:
+            proc.send_signal(signal.SIGKILL)  # no clean shutdown: as if the machine went away
+            killed_at = ckpt
+            break
+        time.sleep(0.2)
+    proc.wait(timeout=60)
+    assert killed_at is not None, "the run finished (or failed) before it could be killed"
+    assert not (run / "checkpoints" / FINAL_CKPT).exists()  # stage II never ran
+    ckpt = _load(last)
+    assert ckpt is not None
+    stopped_step, stopped_epochs = ckpt["global_step"], len(_usage_history(ckpt))
+    assert stopped_step > 0 and stopped_epochs >= 2
+
+    done = subprocess.run([*cmd, "--ckpt_path", "last"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-4000:]
+    assert f"Restored all states from the checkpoint at {last}" in done.stderr
+    assert [p.name for p in run.parent.iterdir()] == [run.name]  # resumed in place, no new folder
+
+    final = _load(run / "checkpoints" / FINAL_CKPT)
+    assert final is not None and final["epoch"] == EPOCHS  # written after the last epoch
+    history = _usage_history(final)  # callback state: the epochs before the kill are still there
+    assert [h["epoch"] for h in history] == list(range(EPOCHS))
+    assert history[:stopped_epochs] == _usage_history(ckpt)
+    assert len(SkillTokenizer.load(run / VOCAB_FILE)) > 0
+
+    with (run / "metrics.csv").open() as f:
+        rows = [r for r in csv.DictReader(f) if r.get("train/loss")]
+    steps = [int(r["step"]) for r in rows]  # CSVLogger had not flushed the killed run's rows
+    assert steps and min(steps) >= stopped_step - 1  # the resumed run went on from its step
+    assert max(steps) == final["global_step"] - 1
