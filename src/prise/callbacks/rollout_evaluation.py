@@ -81,6 +81,11 @@ class RolloutEvaluation(pl.Callback):
         self.last_evaluated_step: int | None = None
         self.history: list[dict[str, Any]] = []
         self.finished = False
+        # kept between evaluations (spawning workers and building envs costs seconds); the key
+        # says which task's envs it holds
+        self._pool: EnvPool | None = None
+        self._pool_task: str | None = None
+        self._limit = 0
 
     # --- hooks ----------------------------------------------------------------------------------
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -97,6 +102,27 @@ class RolloutEvaluation(pl.Callback):
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         if trainer.state.fn == "validate":
             self.evaluate(trainer, pl_module)
+
+    def teardown(self, trainer: pl.Trainer, pl_module: pl.LightningModule, stage: str) -> None:
+        self.close()
+
+    def on_exception(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, exception: BaseException
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the environment workers (they are kept between evaluations)."""
+        if self._pool is not None:
+            self._pool.close()
+        self._pool, self._pool_task = None, None
+
+    def _pool_for(self, size: int) -> EnvPool:
+        if self._pool is None or self._pool.size != size:
+            self.close()
+            workers = max(1, (os.cpu_count() or 2) - 1) if self.workers is None else self.workers
+            self._pool = EnvPool(size, workers)
+        return self._pool
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -133,20 +159,20 @@ class RolloutEvaluation(pl.Callback):
         local: dict[str, list[tuple[int, bool, int]]] = {}
         frames: dict[str, list[np.ndarray]] = {}
         episodes = list(range(self.episodes_per_task))[rank::world]
-        workers = max(1, (os.cpu_count() or 2) - 1) if self.workers is None else self.workers
-        pool = EnvPool(max(1, min(self.num_envs, len(episodes))), workers) if episodes else None
         try:
-            for task in tasks if pool is not None else []:
+            for task in tasks if episodes else []:
                 task_id, reader = readers[task]
                 agent = self.agent_for(pl_module, dm.task_emb[task_id], dm.history)
+                pool = self._pool_for(max(1, min(self.num_envs, len(episodes))))
                 local[task], video = self._run_task(
                     pool, agent, task, reader, episodes, record=self.video and rank == 0
                 )
                 if video:
                     frames[task] = video
+        except BaseException:
+            self.close()
+            raise
         finally:
-            if pool is not None:
-                pool.close()
             pl_module.train(was_training)
         gathered = self._gather(local, world)
         result = self._summarize(trainer, pl_module, gathered)
@@ -164,8 +190,9 @@ class RolloutEvaluation(pl.Callback):
             functools.partial(make_selected_env, task, reader.env_args, seed, record and j == 0, reader.obs_keys)
             for j in range(pool.size)
         ]  # fmt: skip
-        limit = pool.make(factories)
-        limit = min(limit, self.max_steps or limit)
+        if self._pool_task != task:  # the same envs serve every evaluation of a one-task run
+            self._limit, self._pool_task = pool.make(factories), task
+        limit = min(self._limit, self.max_steps or self._limit)
         plays = []
         for j, ep in enumerate(episodes):
             rng = np.random.default_rng([self.seed, zlib.crc32(task.encode()), ep])
@@ -192,7 +219,7 @@ class RolloutEvaluation(pl.Callback):
     def _summarize(
         self, trainer: pl.Trainer, pl_module: pl.LightningModule, rows: dict[str, Any]
     ) -> dict[str, Any]:
-        tasks, mean = {}, MeanMetric()
+        tasks = {}
         for task, eps in rows.items():
             rate = float(np.mean([s for _, s, _ in eps])) if eps else 0.0
             tasks[task] = {
@@ -201,11 +228,10 @@ class RolloutEvaluation(pl.Callback):
                 "successes": int(sum(s for _, s, _ in eps)),
                 "mean_length": float(np.mean([n for _, _, n in eps])) if eps else 0.0,
             }
-            mean.update(rate)
         return {
             "epoch": trainer.current_epoch,
             "step": trainer.global_step,  # the checkpoint step evaluated
-            "mean_success": float(mean.compute()) if tasks else 0.0,
+            "mean_success": float(np.mean([t["success_rate"] for t in tasks.values()])) if tasks else 0.0,
             "tasks": tasks,
         }
 
@@ -225,7 +251,10 @@ class RolloutEvaluation(pl.Callback):
                     )
         self.history.append(result)
         self._write_summary(trainer)
-        metrics = {"eval/mean_success": result["mean_success"]}
+        mean = MeanMetric()  # torchmetrics: the logged mean over tasks
+        for r in result["tasks"].values():
+            mean.update(r["success_rate"])
+        metrics = {"eval/mean_success": float(mean.compute()) if result["tasks"] else 0.0}
         for task, r in result["tasks"].items():
             metrics[f"eval/success/{task}"] = r["success_rate"]
             metrics[f"eval/length/{task}"] = r["mean_length"]

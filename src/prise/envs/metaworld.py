@@ -9,6 +9,7 @@ Observation keys (the contract with the data and the models):
 
 from __future__ import annotations
 
+import functools
 import gc
 import os
 from typing import Any
@@ -86,6 +87,15 @@ def image_key(camera: str) -> str:
     return f"{camera}_rgb"
 
 
+@functools.lru_cache(maxsize=16)
+def _benchmark(task: str, seed: int) -> Any:
+    """``metaworld.MT1(task, seed)``: its 50 goal variations. Building one costs ~0.6 s (it builds an
+    env to sample them) and it is read-only, so the environments of one process share it."""
+    import metaworld
+
+    return metaworld.MT1(task, seed=seed)
+
+
 class MetaWorldEnv:
     """One MetaWorld v3 task whose ``reset``/``step`` return our observation dict.
 
@@ -110,10 +120,8 @@ class MetaWorldEnv:
         fast_render: bool = True,
         renderable: bool = False,
     ) -> None:
-        import metaworld
-
         self.task, self.pixels, self.camera, self.size = task, pixels, camera, size
-        self.benchmark = metaworld.MT1(task, seed=seed)
+        self.benchmark = _benchmark(task, seed)
         self.variations = list(self.benchmark.train_tasks)
         kwargs: dict[str, Any] = {}
         if pixels or renderable:

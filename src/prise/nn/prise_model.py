@@ -126,6 +126,20 @@ class PriseModel(nn.Module):
 
     # --- stage II: one code per step of whole episodes -------------------------------------------
     @torch.no_grad()
+    def episode_latents(
+        self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None, chunk: int = 512
+    ) -> torch.Tensor:
+        """``z_t`` ``(L, D)`` of every step of an episode (``obs[key]: (L, ...)``, ``task_emb: (E,)``),
+        each from its start-padded T-step history, as in training."""
+        length = next(iter(obs.values())).shape[0]
+        emb = task_emb[None] if task_emb is not None else None
+        tokens = self.obs_encoder({k: v[None] for k, v in obs.items()}, emb)[0]  # (L, M, D), each frame once
+        hist = torch.as_tensor(history_steps(length, self.history), device=tokens.device)
+        return torch.cat(
+            [self.transformer.latest(tokens[hist[s : s + chunk]]) for s in range(0, length, chunk)]
+        )
+
+    @torch.no_grad()
     def episode_codes(
         self,
         obs: Mapping[str, torch.Tensor],
@@ -134,13 +148,5 @@ class PriseModel(nn.Module):
         chunk: int = 512,
     ) -> torch.Tensor:
         """Codes ``(L,)`` of an episode: ``obs[key]: (L, ...)``, ``actions: (L, A)``, ``task_emb: (E,)``."""
-        length = actions.shape[0]
-        emb = task_emb[None] if task_emb is not None else None
-        tokens = self.obs_encoder({k: v[None] for k, v in obs.items()}, emb)[0]  # (L, M, D), each frame once
-        hist = torch.as_tensor(history_steps(length, self.history), device=tokens.device)
-        codes = []
-        for start in range(0, length, chunk):
-            idx = hist[start : start + chunk]
-            z = self.transformer.latest(tokens[idx])  # (n, D)
-            codes.append(self.quantizer.codes_of(self.action_encoder(z, actions[start : start + chunk])))
-        return torch.cat(codes)
+        z = self.episode_latents(obs, task_emb, chunk)
+        return self.quantizer.codes_of(self.action_encoder(z, actions))

@@ -1,0 +1,40 @@
+"""notebooks/skills.ipynb runs top to bottom (nbclient) on a tiny finished run and shows its plots."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from prise.lit.skill_policy import SkillPolicy
+from prise.tokenizer import SkillTokenizer
+
+from .test_skill_policy import _ckpt, _fit_with_rollouts
+
+NOTEBOOK = Path(__file__).parents[1] / "notebooks" / "skills.ipynb"
+
+
+@pytest.mark.slow
+def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    trainer, _ = stage1_run
+    run = Path(trainer.log_dir)
+    fewshot = _fit_with_rollouts(
+        SkillPolicy(_ckpt(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
+    )
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    os.environ.update(PRISE_RUN=str(run), PRISE_FEWSHOT_RUNS=str(Path(fewshot.log_dir).parent))
+    try:
+        NotebookClient(nb, timeout=300, kernel_name="python3",
+                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()  # fmt: skip
+    finally:
+        del os.environ["PRISE_RUN"], os.environ["PRISE_FEWSHOT_RUNS"]
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    text = "".join(o.get("text", "") for o in outputs)
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    tokenizer = SkillTokenizer.load(run / "skill_vocabulary.json")
+    assert f"{len(tokenizer)} tokens over {tokenizer.num_codes} codes" in text
+    assert "most used tokens" in text and "| PRISE |" in text
+    assert len(images) >= 5  # lengths, decoded skills, usage, usage over training, success curves

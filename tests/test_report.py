@@ -1,0 +1,59 @@
+"""`prise-report`: results.json files -> the method x task table (mean ± std over seeds) and a chart."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from prise.report import main, report
+
+
+def _results(folder: Path, method: str, seed: int, evals: list[dict[str, float]]) -> None:
+    """A results.json as RolloutEvaluation writes it: one evaluation per dict of task -> rate."""
+    evaluations = [
+        {"epoch": i, "step": 10 * (i + 1), "mean_success": sum(e.values()) / len(e),
+         "tasks": {t: {"success_rate": r, "episodes": 10, "successes": int(10 * r), "mean_length": 100.0}
+                   for t, r in e.items()}}
+        for i, e in enumerate(evals)
+    ]  # fmt: skip
+    data = {"method": method, "seed": seed, "episodes_per_task": 10, "eval_seed": 1000, "finished": True,
+            "final_mean_success": evaluations[-1]["mean_success"],
+            "best_mean_success": max(e["mean_success"] for e in evaluations), "evaluations": evaluations}  # fmt: skip
+    (folder / "eval").mkdir(parents=True)
+    (folder / "eval" / "results.json").write_text(json.dumps(data))
+
+
+def test_table_has_best_and_final_mean_and_std_over_seeds(tmp_path: Path) -> None:
+    _results(tmp_path / "a", "prise", 0, [{"t1-v3": 0.4}, {"t1-v3": 0.8}, {"t1-v3": 0.6}])
+    _results(tmp_path / "b", "prise", 1, [{"t1-v3": 0.2}, {"t1-v3": 0.4}])
+    _results(tmp_path / "c", "bc_scratch", 0, [{"t1-v3": 0.1}])
+    text = report([tmp_path], tmp_path / "out" / "report.md")
+    lines = text.splitlines()
+    assert lines[0] == "| method | t1 | mean | seeds |"
+    # best: 0.8 and 0.4 -> 60 ± 20; final: 0.6 and 0.4 -> 50 ± 10
+    assert lines[2] == "| BC scratch | 10.0 / 10.0 | **10.0 / 10.0** | 1 |"
+    assert lines[3] == "| PRISE | 60.0 ± 20.0 / 50.0 ± 10.0 | **60.0 ± 20.0 / 50.0 ± 10.0** | 2 |"
+    assert (tmp_path / "out" / "report.md").read_text().startswith(lines[0])
+    assert Image.open(tmp_path / "out" / "report.png").size[0] > 100
+
+
+def test_best_checkpoint_is_the_best_mean_over_tasks(tmp_path: Path) -> None:
+    # one multitask run: the second evaluation has the best mean, though t2 peaked in the first
+    _results(
+        tmp_path / "m", "prise", 0, [{"t1": 0.0, "t2": 0.9}, {"t1": 1.0, "t2": 0.5}, {"t1": 0.2, "t2": 0.2}]
+    )
+    row = report([tmp_path]).splitlines()[2]
+    assert row == "| PRISE | 100.0 / 20.0 | 50.0 / 20.0 | **75.0 / 20.0** | 1 |"
+
+
+def test_bad_input_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path / "missing")]) == 1
+    assert "missing: no such run folder" in capsys.readouterr().err
+    (tmp_path / "r" / "eval").mkdir(parents=True)
+    (tmp_path / "r" / "eval" / "results.json").write_text('{"method": "prise"}')
+    assert main([str(tmp_path / "r")]) == 1
+    err = capsys.readouterr().err
+    assert "results.json: not a RolloutEvaluation results file" in err and "evaluations" in err
