@@ -111,14 +111,15 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
     frame = np.asarray(gif.convert("RGB"))
     assert frame.std() > 10  # a real picture of the scene
 
-    # `validate` with a checkpoint runs the same evaluation and appends it.
-    trainer.validate(
-        trainer.lightning_module,
-        datamodule=trainer.datamodule,
-        ckpt_path=trainer.checkpoint_callback.best_model_path,
-        verbose=False,
-    )
-    assert len(json.loads((run / "eval" / "results.json").read_text())["evaluations"]) == 2
+    # `validate` of a checkpoint in a new Trainer (as `prise validate --ckpt_path` does) runs the
+    # same evaluation, appends it under the checkpoint's step, and keeps the run marked finished.
+    ckpt = trainer.checkpoint_callback.best_model_path
+    evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=40)
+    fresh = pl.Trainer(accelerator="cpu", logger=CSVLogger(tmp_path, name="fs", version=run.name), callbacks=[evaluation],
+                       enable_progress_bar=False, enable_model_summary=False)  # fmt: skip
+    fresh.validate(trainer.lightning_module, datamodule=trainer.datamodule, ckpt_path=ckpt, verbose=False)
+    after = json.loads((run / "eval" / "results.json").read_text())
+    assert [e["step"] for e in after["evaluations"]] == [trainer.global_step] * 2 and after["finished"]
 
 
 def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:

@@ -86,6 +86,7 @@ class RolloutEvaluation(pl.Callback):
         self._pool: EnvPool | None = None
         self._pool_task: str | None = None
         self._limit = 0
+        self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
 
     # --- hooks ----------------------------------------------------------------------------------
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -123,6 +124,12 @@ class RolloutEvaluation(pl.Callback):
             workers = max(1, (os.cpu_count() or 2) - 1) if self.workers is None else self.workers
             self._pool = EnvPool(size, workers)
         return self._pool
+
+    def on_load_checkpoint(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, checkpoint: dict[str, Any]
+    ) -> None:
+        if trainer.state.fn != "fit":
+            self._loaded = (int(checkpoint.get("epoch", 0)), int(checkpoint.get("global_step", 0)))
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -229,8 +236,9 @@ class RolloutEvaluation(pl.Callback):
                 "mean_length": float(np.mean([n for _, _, n in eps])) if eps else 0.0,
             }
         return {
-            "epoch": trainer.current_epoch,
-            "step": trainer.global_step,  # the checkpoint step evaluated
+            # the checkpoint evaluated: in `validate` the loaded one (the trainer's counters are 0 there)
+            "epoch": trainer.current_epoch if self._loaded is None else self._loaded[0],
+            "step": trainer.global_step if self._loaded is None else self._loaded[1],
             "mean_success": float(np.mean([t["success_rate"] for t in tasks.values()])) if tasks else 0.0,
             "tasks": tasks,
         }
@@ -264,18 +272,21 @@ class RolloutEvaluation(pl.Callback):
 
     def _write_summary(self, trainer: pl.Trainer) -> None:
         module = trainer.lightning_module
+        path = run_dir(trainer) / "eval" / RESULTS_FILE
+        # a later `validate` (from a checkpoint saved before the end) must not unmark a finished run
+        finished = self.finished or (path.is_file() and bool(json.loads(path.read_text()).get("finished")))
         summary = {
             "method": self.method or getattr(module, "method_name", type(module).__name__),
             "seed": int(os.environ.get("PL_GLOBAL_SEED", -1)),
             "tasks": sorted(self.history[-1]["tasks"]),
             "episodes_per_task": self.episodes_per_task,
             "eval_seed": self.seed,
-            "finished": self.finished,  # training ran to its end (not killed or still running)
+            "finished": finished,  # training ran to its end (not killed or still running)
             "final_mean_success": self.history[-1]["mean_success"],
             "best_mean_success": max(h["mean_success"] for h in self.history),
             "evaluations": self.history,
         }
-        write_text_atomic(run_dir(trainer) / "eval" / RESULTS_FILE, json.dumps(summary, indent=2))
+        write_text_atomic(path, json.dumps(summary, indent=2))
 
     def _plot(self, trainer: pl.Trainer, out: Path) -> None:
         """Success rate over training, mean and per task: ``plots/success_rate.png``, and to wandb."""

@@ -4,8 +4,9 @@ Environment ``i`` lives in worker ``i % workers``; one message per worker carrie
 all its environments, so a step costs one round trip per worker, not per environment. Requests
 can be left in flight (:meth:`EnvPool.step_async`, :meth:`EnvPool.step_wait`) so that the policy
 computes one group's actions while the workers step another's. Results come back stacked
-(`StepBatch`). A step may carry the next episode's reset arguments: a worker resets an environment as soon as its episode ends (success
-or the last allowed step) and returns the new first observation, saving a round trip per episode.
+(`StepBatch`). A step may carry the next episode's reset arguments: a worker resets an
+environment as soon as its episode ends (success or the last allowed step) and returns the new
+first observation, saving a round trip per episode.
 Workers are spawned (not forked) so that no GL or MuJoCo state is inherited; ``workers=0`` keeps
 every environment in this process (simplest to debug).
 """
