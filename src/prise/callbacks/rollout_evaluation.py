@@ -259,7 +259,7 @@ class RolloutEvaluation(pl.Callback):
                     )
         self.history.append(result)
         self._write_summary(trainer)
-        mean = MeanMetric()  # torchmetrics: the logged mean over tasks
+        mean = MeanMetric(sync_on_compute=False)  # rank 0 only: the rates are already gathered
         for r in result["tasks"].values():
             mean.update(r["success_rate"])
         metrics = {"eval/mean_success": float(mean.compute()) if result["tasks"] else 0.0}
