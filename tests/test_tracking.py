@@ -29,6 +29,21 @@ def test_a_new_run_never_reuses_a_folder_and_resume_takes_the_newest(tmp_path: P
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-2"
 
 
+def test_csv_logger_is_pointed_at_another_run_folder(tmp_path: Path) -> None:
+    """`prise validate --ckpt_path <run>/checkpoints/X` logs into <run>, whatever the config's save_dir."""
+    from lightning.pytorch.loggers import CSVLogger
+
+    from prise.cli import point_csv_logger
+
+    csv = CSVLogger(tmp_path / "elsewhere", name="exp")
+    run = tmp_path / "runs" / "fewshot" / "prise-metaworld-x-s0"
+    point_csv_logger(csv, run)
+    assert Path(csv.log_dir) == run and Path(csv.save_dir) / csv.name / str(csv.version) == run
+    csv.log_metrics({"eval/mean_success": 0.5}, step=1)
+    csv.save()
+    assert (run / "metrics.csv").is_file() and not (tmp_path / "elsewhere").exists()
+
+
 def test_wandb_is_offline_unless_logged_in_or_asked(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv("WANDB_MODE", raising=False)
     monkeypatch.delenv("WANDB_API_KEY", raising=False)

@@ -48,6 +48,13 @@ class LoggerSaveConfigCallback(SaveConfigCallback):
 RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
 
 
+def point_csv_logger(csv: CSVLogger, folder: Path) -> None:
+    """Make ``csv`` log into ``folder`` (= ``save_dir/name/version``), before it writes anything."""
+    # Lightning's CSVLogger reads _save_dir, its Fabric base class _root_dir: set both
+    csv._save_dir = csv._root_dir = str(folder.parent.parent)
+    csv._name, csv._version = folder.parent.name, folder.name
+
+
 class PriseCLI(LightningCLI):
     """LightningCLI with PRISE's defaults: any LightningModule / LightningDataModule by class path,
     and run folders and wandb runs named after what runs (`prise.tracking.run_naming`)."""
@@ -82,11 +89,7 @@ class PriseCLI(LightningCLI):
         if csv is not None:
             if csv._version is None:
                 folder = self._choose_folder(Path(csv.root_dir), run.name, ckpt)
-                csv._root_dir, csv._name, csv._version = (
-                    str(folder.parent.parent),
-                    folder.parent.name,
-                    folder.name,
-                )
+                point_csv_logger(csv, folder)
             else:
                 folder = Path(csv.log_dir)
         if rank_zero_only.rank != 0:
