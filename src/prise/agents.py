@@ -73,6 +73,34 @@ def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.nd
     return policy.latent_from_tokens(history.push(policy.step_tokens(new, emb), idx))
 
 
+class _LatentAgent:
+    """What both agents share: the task embedding on the policy's device, each environment's
+    token history, and ``z_t`` of environments ``idx``."""
+
+    def __init__(
+        self, policy: LatentPolicy, task_emb: np.ndarray | None, history: int, device: torch.device | str
+    ) -> None:
+        self.policy, self.device = policy, torch.device(device)
+        self.task_emb = (
+            None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
+        )
+        self.history = TokenHistory(history)
+
+    def reset(self, n: int) -> None:
+        """Start ``n`` new episodes."""
+        self.history.reset(n)
+
+    def restart(self, idx: Sequence[int]) -> None:
+        """Environments ``idx`` start new episodes."""
+        self.history.restart(idx)
+
+    def _latents(
+        self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None
+    ) -> tuple[list[int], torch.Tensor]:
+        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
+        return idx, _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+
+
 class TokenPolicy(LatentPolicy, Protocol):
     """What `SkillAgent` needs of a skill-token policy (`SkillPolicy` provides it)."""
 
@@ -82,7 +110,7 @@ class TokenPolicy(LatentPolicy, Protocol):
     def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor: ...
 
 
-class SkillAgent:
+class SkillAgent(_LatentAgent):
     """Plays skill tokens code by code in ``n`` environments at once.
 
     Args:
@@ -94,6 +122,8 @@ class SkillAgent:
         device: where the policy runs.
     """
 
+    policy: TokenPolicy
+
     def __init__(
         self,
         policy: TokenPolicy,
@@ -102,30 +132,26 @@ class SkillAgent:
         max_open_loop: int | None = None,
         device: torch.device | str = "cpu",
     ) -> None:
-        self.policy, self.max_open_loop, self.device = policy, max_open_loop, torch.device(device)
-        self.task_emb = (
-            None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
-        )
-        self.history = TokenHistory(history)
+        super().__init__(policy, task_emb, history, device)
+        self.max_open_loop = max_open_loop
         self.queues: list[deque[int]] = []
         self.tokens_picked = 0
 
     def reset(self, n: int) -> None:
         """Start ``n`` new episodes."""
-        self.history.reset(n)
+        super().reset(n)
         self.queues = [deque() for _ in range(n)]
 
     def restart(self, idx: Sequence[int]) -> None:
         """Environments ``idx`` start new episodes."""
-        self.history.restart(idx)
+        super().restart(idx)
         for i in idx:
             self.queues[i].clear()
 
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
         """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
-        idx = list(range(len(self.queues))) if idx is None else list(idx)
-        z = _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+        idx, z = self._latents(obs, idx)
         empty = [j for j, i in enumerate(idx) if not self.queues[i]]
         if empty:
             tokens = self.policy.pick_tokens(z[empty]).tolist()
@@ -143,7 +169,7 @@ class ActionPolicy(LatentPolicy, Protocol):
     def act_from_latent(self, z: torch.Tensor) -> torch.Tensor: ...
 
 
-class ActionAgent:
+class ActionAgent(_LatentAgent):
     """Acts with a policy over raw actions (the BC baselines), one action per step.
 
     Args:
@@ -153,6 +179,8 @@ class ActionAgent:
         device: where the policy runs.
     """
 
+    policy: ActionPolicy
+
     def __init__(
         self,
         policy: ActionPolicy,
@@ -160,23 +188,10 @@ class ActionAgent:
         history: int,
         device: torch.device | str = "cpu",
     ) -> None:
-        self.policy, self.device = policy, torch.device(device)
-        self.task_emb = (
-            None if task_emb is None else torch.as_tensor(task_emb, dtype=torch.float32, device=self.device)
-        )
-        self.history = TokenHistory(history)
-
-    def reset(self, n: int) -> None:
-        """Start ``n`` new episodes."""
-        self.history.reset(n)
-
-    def restart(self, idx: Sequence[int]) -> None:
-        """Environments ``idx`` start new episodes."""
-        self.history.restart(idx)
+        super().__init__(policy, task_emb, history, device)
 
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
         """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
-        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
-        z = _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+        _, z = self._latents(obs, idx)
         return self.policy.act_from_latent(z).float().cpu().numpy()

@@ -40,6 +40,7 @@ class RunResult:
     path: Path
     method: str
     seed: int
+    episodes_per_task: int | None
     finished: bool
     best: dict[str, float]
     final: dict[str, float]
@@ -70,7 +71,7 @@ def load_run(path: Path) -> RunResult:
         best = max(evals, key=lambda e: e["mean_success"])
         return RunResult(
             path=path, method=str(data["method"]), seed=int(data["seed"]),
-            finished=bool(data.get("finished", True)),
+            episodes_per_task=data.get("episodes_per_task"), finished=bool(data.get("finished", True)),
             best={t: r["success_rate"] for t, r in best["tasks"].items()},
             final={t: r["success_rate"] for t, r in evals[-1]["tasks"].items()},
         )  # fmt: skip
@@ -153,7 +154,7 @@ def report(paths: Iterable[str | Path], out: Path | None = None) -> str:
     unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
     if unfinished:
         text += "\n\nStill running or stopped early (their last evaluation is used): " + ", ".join(unfinished)
-    episodes = sorted({json.loads(f.read_text()).get("episodes_per_task") for f in files}, key=str)
+    episodes = sorted({r.episodes_per_task for r in runs}, key=str)
     text += (
         f"\n\nSuccess %, best / final evaluated checkpoint, mean ± std over seeds; "
         f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}."

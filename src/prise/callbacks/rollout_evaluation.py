@@ -182,7 +182,7 @@ class RolloutEvaluation(pl.Callback):
         finally:
             pl_module.train(was_training)
         gathered = self._gather(local, world)
-        result = self._summarize(trainer, pl_module, gathered)
+        result = self._summarize(trainer, gathered)
         self.last_evaluated_step = trainer.global_step
         if trainer.is_global_zero:
             self._write(trainer, result, frames)
@@ -223,10 +223,10 @@ class RolloutEvaluation(pl.Callback):
                 merged.setdefault(task, []).extend(rows)
         return {t: sorted(rows) for t, rows in merged.items()}
 
-    def _summarize(
-        self, trainer: pl.Trainer, pl_module: pl.LightningModule, rows: dict[str, Any]
-    ) -> dict[str, Any]:
+    def _summarize(self, trainer: pl.Trainer, rows: dict[str, Any]) -> dict[str, Any]:
         tasks = {}
+        # every rank holds the gathered rows already, so the mean needs no sync (float64: 0.2 stays 0.2)
+        mean = MeanMetric(sync_on_compute=False).set_dtype(torch.float64)
         for task, eps in rows.items():
             rate = float(np.mean([s for _, s, _ in eps])) if eps else 0.0
             tasks[task] = {
@@ -235,11 +235,12 @@ class RolloutEvaluation(pl.Callback):
                 "successes": int(sum(s for _, s, _ in eps)),
                 "mean_length": float(np.mean([n for _, _, n in eps])) if eps else 0.0,
             }
+            mean.update(rate)
         return {
             # the checkpoint evaluated: in `validate` the loaded one (the trainer's counters are 0 there)
             "epoch": trainer.current_epoch if self._loaded is None else self._loaded[0],
             "step": trainer.global_step if self._loaded is None else self._loaded[1],
-            "mean_success": float(np.mean([t["success_rate"] for t in tasks.values()])) if tasks else 0.0,
+            "mean_success": float(mean.compute()) if tasks else 0.0,
             "tasks": tasks,
         }
 
@@ -259,10 +260,7 @@ class RolloutEvaluation(pl.Callback):
                     )
         self.history.append(result)
         self._write_summary(trainer)
-        mean = MeanMetric(sync_on_compute=False)  # rank 0 only: the rates are already gathered
-        for r in result["tasks"].values():
-            mean.update(r["success_rate"])
-        metrics = {"eval/mean_success": float(mean.compute()) if result["tasks"] else 0.0}
+        metrics = {"eval/mean_success": result["mean_success"]}
         for task, r in result["tasks"].items():
             metrics[f"eval/success/{task}"] = r["success_rate"]
             metrics[f"eval/length/{task}"] = r["mean_length"]

@@ -105,23 +105,25 @@ def _reset_one(
     return obs, env.render() if render else None
 
 
+def _remake(envs: Sequence[Any], factories: Sequence[EnvFactory]) -> list[Any]:
+    for env in envs:
+        env.close()
+    return [f() for f in factories]
+
+
 def _worker(conn: Connection) -> None:
     envs: list[Any] = []
     try:
         while True:
             cmd, arg = conn.recv()
             if cmd == "make":
-                for env in envs:
-                    env.close()
-                envs = [f() for f in arg]
+                envs = _remake(envs, arg)
                 conn.send([env.max_path_length for env in envs])
             elif cmd == "reset":
                 conn.send([_reset_one(envs[i], kw, r) for i, kw, r in arg])
             elif cmd == "step":
                 ids, requests = arg
                 conn.send(_step_envs([envs[i] for i in ids], requests))
-            elif cmd == "render":
-                conn.send(envs[arg].render())
             elif cmd == "close":
                 for env in envs:
                     env.close()
@@ -172,10 +174,8 @@ class EnvPool:
         if len(factories) != self.size:
             raise ValueError(f"EnvPool.make needs {self.size} factories, got {len(factories)}")
         if self.in_process:
-            for env in self.envs:
-                env.close()
-            self.envs = [f() for f in factories]
-            return int(self.envs[0].max_path_length)
+            self.envs = _remake(self.envs, factories)
+            return int(min(env.max_path_length for env in self.envs))
         for w, conn in enumerate(self.conns):
             conn.send(("make", list(factories[w :: self.workers])))
         return int(min(min(conn.recv()) for conn in self.conns))
@@ -222,21 +222,6 @@ class EnvPool:
         groups = self._by_worker(idx)
         parts = [([pos for pos, _ in groups[w]], self.conns[w].recv()) for w in workers]
         return StepBatch.merge(parts, len(idx))
-
-    def step(self, requests: Sequence[StepRequest], idx: Sequence[int]) -> StepBatch:
-        """Step environments ``idx`` and wait for them."""
-        self.step_async(requests, idx)
-        return self.step_wait()
-
-    def render(self, i: int) -> np.ndarray:
-        """A frame of environment ``i`` (nothing may be in flight)."""
-        if self.in_process:
-            return self.envs[i].render()
-        if self.pending:
-            raise RuntimeError("EnvPool.render while steps are in flight; call step_wait first")
-        conn = self.conns[i % self.workers]
-        conn.send(("render", i // self.workers))
-        return conn.recv()
 
     def close(self) -> None:
         """Close every environment and stop the workers."""
