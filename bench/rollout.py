@@ -3,12 +3,19 @@
 For 1 and 2 worker processes, in state and in pixel mode, prints JSON with
 ``policy_steps_per_s`` (SkillAgent over `run_episodes`, the RolloutEvaluation loop),
 ``bare_steps_per_s`` (the same loop and pool with random actions, same run) and ``ratio``
-(target >= 0.8), each the best of ``--repeats`` alternating measurements. The pool holds ``--envs`` environments (RolloutEvaluation's default batch);
-every environment plays two episodes of ``--steps`` steps, so resets inside the loop count too.
-The policy is a freshly initialized PRISE network of the configs' sizes (its weights do not
-change the cost).
+(target >= 0.8), each the best of ``--repeats`` alternating measurements. The pool holds
+``--envs`` environments; every environment plays two episodes of ``--steps`` steps, so resets
+inside the loop count too. The policy is a freshly initialized PRISE network of the configs'
+sizes, seeded: its actions change what the physics costs, so an unseeded one makes runs
+incomparable.
 
-    python bench/rollout.py [--steps 200] [--envs 10]
+Where the ratio comes from: ``cpu_ms_per_step`` is the CPU time of this process and the workers
+together per environment step, ``cores_busy`` the cores they kept busy on average. When the
+workers take every core, ``ratio ~ cpu_ratio * cores_busy.policy / cores_busy.bare`` with
+``cpu_ratio = cpu_ms_per_step.bare / cpu_ms_per_step.policy``: the policy's own compute then
+caps the ratio however well it overlaps the simulation.
+
+    python bench/rollout.py [--steps 200] [--envs 20] [--modes state pixels] [--workers 1 2]
 """
 
 from __future__ import annotations
@@ -19,10 +26,12 @@ import json
 import os
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import psutil
 import torch
 
 from prise.agents import SkillAgent
@@ -80,11 +89,28 @@ class RandomAgent:
         return self.rng.uniform(-1, 1, size=(len(next(iter(obs.values()))), 4)).astype(np.float32)
 
 
-def run(pool: EnvPool, steps: int, agent: Any) -> float:
+@dataclass
+class Measurement:
+    """One run of the loop: environment steps per second, CPU ms per step, cores kept busy."""
+
+    steps_per_s: float = 0.0
+    cpu_ms_per_step: float = 0.0
+    cores_busy: float = 0.0
+
+
+def run(pool: EnvPool, steps: int, agent: Any) -> Measurement:
     plays = [Episode({"variation": i, "seed": i}) for i in range(2 * pool.size)]
+    procs = [psutil.Process()] + [psutil.Process(p.pid) for p in pool.procs]
+    cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
     start = time.perf_counter()
     _, total = run_episodes(pool, agent, plays, steps)
-    return total / (time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    cpu = sum(sum(p.cpu_times()[:2]) for p in procs) - cpu0
+    return Measurement(total / wall, 1e3 * cpu / total, cpu / wall)
+
+
+def best(a: Measurement, b: Measurement) -> Measurement:
+    return a if a.steps_per_s >= b.steps_per_s else b
 
 
 def main() -> None:
@@ -95,28 +121,37 @@ def main() -> None:
     parser.add_argument("--pixel-steps", type=int, default=50, help="steps per episode, pixel mode")
     parser.add_argument("--envs", type=int, default=20, help="environments in the pool")
     parser.add_argument("--repeats", type=int, default=2, help="measurements of each, best kept")
+    parser.add_argument(
+        "--modes", nargs="+", default=list(MODES), choices=list(MODES), help="observation modes"
+    )
+    parser.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="worker counts to measure")
     args = parser.parse_args()
     result: dict[str, Any] = {"task": TASK, "cpu_count": os.cpu_count(), "envs": args.envs}
     with tempfile.TemporaryDirectory() as tmp, torch.no_grad():
-        for mode in ("state", "pixels"):
+        for mode in args.modes:
+            torch.manual_seed(0)
             policy = policy_for(mode, Path(tmp))
-            for workers in (1, 2):
+            for workers in args.workers:
                 pool = EnvPool(args.envs, workers=workers)
                 try:
                     pool.make([functools.partial(make, mode, s) for s in range(args.envs)])
                     steps = args.steps if mode == "state" else args.pixel_steps
                     agent = SkillAgent(policy, np.zeros(384, dtype=np.float32), history=10)
-                    bare, with_policy = 0.0, 0.0
+                    bare, with_policy = Measurement(), Measurement()
                     for _ in range(args.repeats):  # alternate, keep the best of each (noise)
-                        bare = max(bare, run(pool, steps, RandomAgent()))
-                        with_policy = max(with_policy, run(pool, steps, agent))
+                        bare = best(bare, run(pool, steps, RandomAgent()))
+                        with_policy = best(with_policy, run(pool, steps, agent))
                 finally:
                     pool.close()
                 result[f"{mode}_{workers}_workers"] = {
-                    "policy_steps_per_s": round(with_policy, 1),
-                    "bare_steps_per_s": round(bare, 1),
-                    "ratio": round(with_policy / bare, 3),
-                }
+                    "policy_steps_per_s": round(with_policy.steps_per_s, 1),
+                    "bare_steps_per_s": round(bare.steps_per_s, 1),
+                    "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3),
+                    "cpu_ms_per_step": {"bare": round(bare.cpu_ms_per_step, 3),
+                                        "policy": round(with_policy.cpu_ms_per_step, 3)},
+                    "cpu_ratio": round(bare.cpu_ms_per_step / with_policy.cpu_ms_per_step, 3),
+                    "cores_busy": {"bare": round(bare.cores_busy, 2), "policy": round(with_policy.cores_busy, 2)},
+                }  # fmt: skip
     print(json.dumps(result, indent=2))
 
 

@@ -76,6 +76,8 @@ def test_latest_equals_the_full_forward_at_the_last_step() -> None:
     with torch.no_grad():  # the inference fast path, as in rollouts
         assert torch.allclose(tr.latest(x), tr(x)[:, -1], atol=1e-5)
     assert torch.allclose(tr.latest(x[:, :3]), tr(x[:, :3])[:, -1], atol=1e-5)  # autograd path
+    tr.train()  # training also calls latest; dropout is 0 here, so it must still agree
+    assert torch.allclose(tr.latest(x), tr(x)[:, -1], atol=1e-5)
 
 
 def test_quantizer_straight_through_and_usage() -> None:

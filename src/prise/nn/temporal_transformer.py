@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import functools
+
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
 def block_causal_mask(steps: int, modalities: int, device: torch.device | None = None) -> torch.Tensor:
     """``(S*M, S*M)`` bool mask, True where attention is *blocked*: a token sees every modality of
-    its own step and of earlier steps, nothing later."""
+    its own step and of earlier steps, nothing later. Cached: treat the result as read-only."""
+    return _block_causal_mask(steps, modalities, torch.device("cpu") if device is None else torch.device(device))
+
+
+@functools.lru_cache(maxsize=64)
+def _block_causal_mask(steps: int, modalities: int, device: torch.device) -> torch.Tensor:
     step_of = torch.arange(steps * modalities, device=device) // modalities
     return step_of[None, :] > step_of[:, None]
 
@@ -68,16 +76,38 @@ class TemporalTransformer(nn.Module):
         """``z_t`` for each sequence: the output at the last step, ``(N, D)``.
 
         Equal to ``forward(tokens)[:, -1]``, but the last layer computes only the last step's
-        tokens (nothing later depends on the others): a rollout step costs ~1/depth less.
+        tokens (nothing later depends on the others), and the layers run as plain tensor ops
+        (`nn.TransformerEncoderLayer`'s per-call checks cost as much as a small batch's compute):
+        this is the rollout step.
         """
         n, steps, m, d = tokens.shape
         x = self._embed(tokens)
         *body, last = self.layers.layers
-        mask = block_causal_mask(steps, m, tokens.device)
+        allowed = ~block_causal_mask(steps, m, tokens.device)
         for layer in body:
-            x = layer(x, src_mask=mask)
-        h = last.norm1(x)
-        # the last step attends to every step, so its queries need no mask
-        q = x[:, -m:] + last.dropout1(last.self_attn(h[:, -m:], h, h, need_weights=False)[0])
-        q = q + last._ff_block(last.norm2(q))
-        return self.norm(q.mean(dim=1))
+            x = self._block(layer, x, allowed)
+        return self.norm(self._block(last, x, None, queries=m).mean(dim=1))
+
+    def _block(
+        self, layer: nn.TransformerEncoderLayer, x: torch.Tensor, allowed: torch.Tensor | None, queries: int = 0
+    ) -> torch.Tensor:
+        """``layer(x)`` (pre-norm) for the last ``queries`` tokens (0: all); ``allowed`` masks attention."""
+        h = layer.norm1(x)
+        y = x[:, -queries:] if queries else x
+        y = y + layer.dropout1(self._attention(layer.self_attn, h, allowed, queries))
+        return y + layer._ff_block(layer.norm2(y))
+
+    def _attention(
+        self, attn: nn.MultiheadAttention, h: torch.Tensor, allowed: torch.Tensor | None, queries: int
+    ) -> torch.Tensor:
+        """``attn(h[:, -queries:], h, h)``, projecting queries only for those tokens."""
+        n, length, d = h.shape
+        heads, w, b = attn.num_heads, attn.in_proj_weight, attn.in_proj_bias
+        if queries:
+            q = F.linear(h[:, -queries:], w[:d], b[:d]).view(n, queries, heads, d // heads).transpose(1, 2)
+            k, v = F.linear(h, w[d:], b[d:]).view(n, length, 2, heads, d // heads).permute(2, 0, 3, 1, 4)
+        else:
+            q, k, v = F.linear(h, w, b).view(n, length, 3, heads, d // heads).permute(2, 0, 3, 1, 4)
+        dropout = attn.dropout if self.training else 0.0
+        out = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=dropout)
+        return attn.out_proj(out.transpose(1, 2).reshape(n, out.shape[2], d))
