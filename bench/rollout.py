@@ -6,13 +6,15 @@ For 1 and 2 worker processes, in state and in pixel mode, prints JSON with
 (target >= 0.8), each the best of ``--repeats`` alternating measurements. The pool holds
 ``--envs`` environments; every environment plays two episodes of ``--steps`` steps, so resets
 inside the loop count too. The policy is a freshly initialized PRISE network of the configs'
-sizes, seeded: its actions change what the physics costs, so an unseeded one makes runs
-incomparable.
+sizes, acting at the configs' precision (bf16 autocast for pixels, as RolloutEvaluation does
+under bf16-mixed), seeded: its actions change what the physics costs, so an unseeded network
+made runs incomparable.
 
-Where the ratio comes from: ``cpu_ms_per_step`` is the CPU time of this process and the workers
-together per environment step, ``cores_busy`` the cores they kept busy on average. When the
+Where the ratio comes from: ``cpu_ms_per_step`` is the CPU time per environment step of this
+process (``loop``: the runner and the agent) and of the workers (``envs``), ``cores_busy`` the
+cores they kept busy on average. When the
 workers take every core, ``ratio ~ cpu_ratio * cores_busy.policy / cores_busy.bare`` with
-``cpu_ratio = cpu_ms_per_step.bare / cpu_ms_per_step.policy``: the policy's own compute then
+``cpu_ratio`` the bare run's CPU per step over the policy run's: the policy's own compute then
 caps the ratio however well it overlaps the simulation.
 
     python bench/rollout.py [--steps 200] [--envs 20] [--modes state pixels] [--workers 1 2]
@@ -45,11 +47,13 @@ from prise.tokenizer import SkillTokenizer
 
 TASK = "drawer-close-v3"
 MODES: dict[str, dict[str, Any]] = {
-    "state": {
+    "state": {  # precision: the configs' trainer precision, which RolloutEvaluation acts at
+        "precision": "32-true",
         "obs_shapes": {"state": [39]},
         "model": {"encoders": {"state": "mlp"}, "latent_dim": 64, "depth": 2, "heads": 4},
     },
     "pixels": {
+        "precision": "bf16-mixed",
         "obs_shapes": {"corner_rgb": [84, 84, 3], "proprio": [8]},
         "model": {
             "encoders": {"corner_rgb": "drq", "proprio": "mlp"},
@@ -91,22 +95,28 @@ class RandomAgent:
 
 @dataclass
 class Measurement:
-    """One run of the loop: environment steps per second, CPU ms per step, cores kept busy."""
+    """One run of the loop: environment steps per second; CPU ms per step of this process (the
+    loop and the agent) and of the env workers; cores kept busy."""
 
     steps_per_s: float = 0.0
-    cpu_ms_per_step: float = 0.0
+    loop_cpu_ms: float = 0.0
+    env_cpu_ms: float = 0.0
     cores_busy: float = 0.0
+
+    @property
+    def cpu_ms(self) -> float:
+        return self.loop_cpu_ms + self.env_cpu_ms
 
 
 def run(pool: EnvPool, steps: int, agent: Any) -> Measurement:
     plays = [Episode({"variation": i, "seed": i}) for i in range(2 * pool.size)]
     procs = [psutil.Process()] + [psutil.Process(p.pid) for p in pool.procs]
-    cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
+    cpu0 = np.array([sum(p.cpu_times()[:2]) for p in procs])
     start = time.perf_counter()
     _, total = run_episodes(pool, agent, plays, steps)
     wall = time.perf_counter() - start
-    cpu = sum(sum(p.cpu_times()[:2]) for p in procs) - cpu0
-    return Measurement(total / wall, 1e3 * cpu / total, cpu / wall)
+    cpu = np.array([sum(p.cpu_times()[:2]) for p in procs]) - cpu0
+    return Measurement(total / wall, 1e3 * cpu[0] / total, 1e3 * cpu[1:].sum() / total, cpu.sum() / wall)
 
 
 def best(a: Measurement, b: Measurement) -> Measurement:
@@ -131,6 +141,7 @@ def main() -> None:
         for mode in args.modes:
             torch.manual_seed(0)
             policy = policy_for(mode, Path(tmp))
+            bf16 = MODES[mode]["precision"] == "bf16-mixed"
             for workers in args.workers:
                 pool = EnvPool(args.envs, workers=workers)
                 try:
@@ -140,16 +151,20 @@ def main() -> None:
                     bare, with_policy = Measurement(), Measurement()
                     for _ in range(args.repeats):  # alternate, keep the best of each (noise)
                         bare = best(bare, run(pool, steps, RandomAgent()))
-                        with_policy = best(with_policy, run(pool, steps, agent))
+                        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+                            with_policy = best(with_policy, run(pool, steps, agent))
                 finally:
                     pool.close()
                 result[f"{mode}_{workers}_workers"] = {
+                    "precision": MODES[mode]["precision"],
                     "policy_steps_per_s": round(with_policy.steps_per_s, 1),
                     "bare_steps_per_s": round(bare.steps_per_s, 1),
                     "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3),
-                    "cpu_ms_per_step": {"bare": round(bare.cpu_ms_per_step, 3),
-                                        "policy": round(with_policy.cpu_ms_per_step, 3)},
-                    "cpu_ratio": round(bare.cpu_ms_per_step / with_policy.cpu_ms_per_step, 3),
+                    "cpu_ms_per_step": {
+                        name: {"loop": round(m.loop_cpu_ms, 3), "envs": round(m.env_cpu_ms, 3)}
+                        for name, m in (("bare", bare), ("policy", with_policy))
+                    },
+                    "cpu_ratio": round(bare.cpu_ms / with_policy.cpu_ms, 3),
                     "cores_busy": {"bare": round(bare.cores_busy, 2), "policy": round(with_policy.cores_busy, 2)},
                 }  # fmt: skip
     print(json.dumps(result, indent=2))

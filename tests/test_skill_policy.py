@@ -130,3 +130,34 @@ def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
         results["method"] == "bc_scratch"
         and results["evaluations"][0]["tasks"][FEWSHOT_TASK]["episodes"] == 1
     )
+
+
+class _AutocastRecorder(RolloutEvaluation):
+    """Notes, at every act, whether bf16 autocast is on."""
+
+    def __init__(self, **kw) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(**kw)
+        self.autocast: list[bool] = []
+
+    def agent_for(self, pl_module, task_emb, history):  # type: ignore[no-untyped-def]
+        agent = super().agent_for(pl_module, task_emb, history)
+        act = agent.act
+
+        def recording_act(obs, idx=None):  # type: ignore[no-untyped-def]
+            self.autocast.append(torch.is_autocast_enabled("cpu"))
+            return act(obs, idx)
+
+        agent.act = recording_act
+        return agent
+
+
+@pytest.mark.parametrize(("precision", "autocast"), [("32-true", False), ("bf16-mixed", True)])
+def test_rollouts_act_at_the_trainers_precision(
+    pretrain_data: Path, tmp_path: Path, precision: str, autocast: bool
+) -> None:
+    model = BCPolicy(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2)
+    evaluation = _AutocastRecorder(episodes_per_task=1, num_envs=1, workers=0, max_steps=5, video=False)
+    trainer = pl.Trainer(accelerator="cpu", precision=precision, logger=False, callbacks=[evaluation],  # type: ignore[arg-type]
+                         enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
+    trainer.validate(model, datamodule=_dm(pretrain_data), verbose=False)
+    assert len(evaluation.autocast) == 5 and set(evaluation.autocast) == {autocast}

@@ -7,6 +7,7 @@ seed_everything: 0
 trainer:
   accelerator: auto
   devices: 1
+  precision: bf16-mixed  # as the pretraining (the frozen encoder was trained under it); rollouts too
   max_epochs: 300
   log_every_n_steps: 10
   logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>

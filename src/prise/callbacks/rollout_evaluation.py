@@ -163,19 +163,11 @@ class RolloutEvaluation(pl.Callback):
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
         pl_module.eval()
-        local: dict[str, list[tuple[int, bool, int]]] = {}
-        frames: dict[str, list[np.ndarray]] = {}
         episodes = list(range(self.episodes_per_task))[rank::world]
         try:
-            for task in tasks if episodes else []:
-                task_id, reader = readers[task]
-                agent = self.agent_for(pl_module, dm.task_emb[task_id], dm.history)
-                pool = self._pool_for(max(1, min(self.num_envs, len(episodes))))
-                local[task], video = self._run_task(
-                    pool, agent, task, reader, episodes, record=self.video and rank == 0
-                )
-                if video:
-                    frames[task] = video
+            # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
+            with trainer.precision_plugin.forward_context():
+                local, frames = self._run_tasks(pl_module, dm, readers, tasks, episodes, rank)
         except BaseException:
             self.close()
             raise
@@ -187,6 +179,24 @@ class RolloutEvaluation(pl.Callback):
         if trainer.is_global_zero:
             self._write(trainer, result, frames)
         return result
+
+    def _run_tasks(
+        self, pl_module: pl.LightningModule, dm: Any, readers: dict[str, tuple[int, Any]],
+        tasks: list[str], episodes: list[int], rank: int,
+    ) -> tuple[dict[str, list[tuple[int, bool, int]]], dict[str, list[np.ndarray]]]:  # fmt: skip
+        """This rank's ``episodes`` of every task: (episode, success, length) rows, and videos."""
+        local: dict[str, list[tuple[int, bool, int]]] = {}
+        frames: dict[str, list[np.ndarray]] = {}
+        for task in tasks if episodes else []:
+            task_id, reader = readers[task]
+            agent = self.agent_for(pl_module, dm.task_emb[task_id], dm.history)
+            pool = self._pool_for(max(1, min(self.num_envs, len(episodes))))
+            local[task], video = self._run_task(
+                pool, agent, task, reader, episodes, record=self.video and rank == 0
+            )
+            if video:
+                frames[task] = video
+        return local, frames
 
     def _run_task(
         self, pool: EnvPool, agent: Any, task: str, reader: Any, episodes: list[int], record: bool

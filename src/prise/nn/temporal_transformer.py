@@ -12,7 +12,9 @@ from torch import nn
 def block_causal_mask(steps: int, modalities: int, device: torch.device | None = None) -> torch.Tensor:
     """``(S*M, S*M)`` bool mask, True where attention is *blocked*: a token sees every modality of
     its own step and of earlier steps, nothing later. Cached: treat the result as read-only."""
-    return _block_causal_mask(steps, modalities, torch.device("cpu") if device is None else torch.device(device))
+    return _block_causal_mask(
+        steps, modalities, torch.device("cpu") if device is None else torch.device(device)
+    )
 
 
 @functools.lru_cache(maxsize=64)
@@ -89,7 +91,11 @@ class TemporalTransformer(nn.Module):
         return self.norm(self._block(last, x, None, queries=m).mean(dim=1))
 
     def _block(
-        self, layer: nn.TransformerEncoderLayer, x: torch.Tensor, allowed: torch.Tensor | None, queries: int = 0
+        self,
+        layer: nn.TransformerEncoderLayer,
+        x: torch.Tensor,
+        allowed: torch.Tensor | None,
+        queries: int = 0,
     ) -> torch.Tensor:
         """``layer(x)`` (pre-norm) for the last ``queries`` tokens (0: all); ``allowed`` masks attention."""
         h = layer.norm1(x)
