@@ -202,12 +202,12 @@ class RolloutEvaluation(pl.Callback):
         self, pool: EnvPool, agent: Any, task: str, reader: Any, episodes: list[int], record: bool
     ) -> tuple[list[tuple[int, bool, int]], list[np.ndarray]]:
         """``episodes`` of one task; returns (episode, success, length) each and a video (of the first)."""
-        seed = task_seed(self.seed, task)  # one goal-variation set per task, whichever env plays
-        factories = [
-            functools.partial(make_selected_env, task, reader.env_args, seed, record and j == 0, reader.obs_keys)
-            for j in range(pool.size)
-        ]  # fmt: skip
         if self._pool_task != task:  # the same envs serve every evaluation of a one-task run
+            seed = task_seed(self.seed, task)  # one goal-variation set per task, whichever env plays
+            factories = [
+                functools.partial(make_selected_env, task, reader.env_args, seed, record and j == 0, reader.obs_keys)
+                for j in range(pool.size)
+            ]  # fmt: skip
             self._limit, self._pool_task = pool.make(factories), task
         limit = min(self._limit, self.max_steps or self._limit)
         plays = []

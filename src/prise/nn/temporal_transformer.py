@@ -9,16 +9,10 @@ import torch.nn.functional as F
 from torch import nn
 
 
+@functools.lru_cache(maxsize=64)
 def block_causal_mask(steps: int, modalities: int, device: torch.device | None = None) -> torch.Tensor:
     """``(S*M, S*M)`` bool mask, True where attention is *blocked*: a token sees every modality of
     its own step and of earlier steps, nothing later. Cached: treat the result as read-only."""
-    return _block_causal_mask(
-        steps, modalities, torch.device("cpu") if device is None else torch.device(device)
-    )
-
-
-@functools.lru_cache(maxsize=64)
-def _block_causal_mask(steps: int, modalities: int, device: torch.device) -> torch.Tensor:
     step_of = torch.arange(steps * modalities, device=device) // modalities
     return step_of[None, :] > step_of[:, None]
 
