@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from prise.data.datamodule import DemoDataModule
-from prise.data.metaworld_generator import GenerationConfig, generate
+from prise.metaworld_demos import GenerationConfig, generate
 
 TASKS = ["reach-v3", "drawer-close-v3", "button-press-v3"]
 

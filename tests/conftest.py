@@ -19,7 +19,7 @@ STATE_TASKS = ["reach-v3", "drawer-close-v3"]
 @pytest.fixture(scope="session")
 def state_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 tasks x 3 successful scripted demos, state observations."""
-    from prise.data.metaworld_generator import GenerationConfig, generate
+    from prise.metaworld_demos import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_state")
     generate(STATE_TASKS, out, GenerationConfig(demos=3, obs="state", seed=0))
@@ -29,7 +29,7 @@ def state_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def pixel_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 tasks x 2 demos with 84x84 corner frames, written by two worker processes."""
-    from prise.data.metaworld_generator import GenerationConfig, generate
+    from prise.metaworld_demos import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_pixels")
     generate(STATE_TASKS, out, GenerationConfig(demos=2, obs="pixels", seed=0), workers=2)
@@ -107,7 +107,7 @@ PRETRAIN_TASKS = ["reach-v3", "drawer-close-v3", "button-press-topdown-v3", "doo
 @pytest.fixture(scope="session")
 def pretrain_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """4 tasks x 6 noisy scripted demos (state), enough for stage I to learn something."""
-    from prise.data.metaworld_generator import GenerationConfig, generate
+    from prise.metaworld_demos import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_pretrain")
     generate(PRETRAIN_TASKS, out, GenerationConfig(demos=6, obs="state", seed=1, noise=0.1))
@@ -125,12 +125,17 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  
     from prise.callbacks.skill_tokenization import SkillTokenization
     from prise.data.datamodule import DemoDataModule
     from prise.lit.pretraining import PrisePretraining
+    from prise.nn.prise_model import NetworkSpec
 
     root = tmp_path_factory.mktemp("pretrain_run")
     pl.seed_everything(0)
     dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
                         val_fraction=0.0, shift_pad=0, task_embedding="minilm")  # fmt: skip
-    model = PrisePretraining(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, lr=1e-3)
+    model = PrisePretraining(
+        NetworkSpec(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16),
+        lr=1e-3,
+        data_spec=dm.data_spec,
+    )
     trainer = pl.Trainer(
         max_steps=300, accelerator="cpu", logger=CSVLogger(root, name="run"), log_every_n_steps=5,
         callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],

@@ -36,9 +36,7 @@ def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untype
     with pytest.raises(SystemExit):
         cli_main(["fit", "--model.help", "PrisePretraining"])
     out = capsys.readouterr().out
-    assert "--model.num_codes" in out and "codebook size (paper: 10)" in out.replace("\n", " ").replace(
-        "  ", " "
-    )
+    assert "--model.network.num_codes" in out and "codebook size" in out.replace("\n", " ").replace("  ", " ")
 
 
 def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
@@ -53,13 +51,13 @@ def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeyp
         "--trainer.logger=lightning.pytorch.loggers.WandbLogger",
         f"--trainer.logger.save_dir={tmp_path}", "--trainer.logger.offline=true", "--trainer.logger.project=prise-test",
         f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
-        "--data.init_args.task_embedding=onehot", "--model.init_args.num_codes=7",
+        "--data.init_args.task_embedding=onehot", "--model.init_args.network.num_codes=7",
     ])  # fmt: skip
     run = cli.trainer.logger.experiment
     config = dict(run.config)
     run_folder = Path(cli.trainer.logger.save_dir) / "prise-test" / run.id
     wandb.finish()
-    assert config["model"]["init_args"]["num_codes"] == 7
+    assert config["model"]["init_args"]["network"]["num_codes"] == 7
     assert config["data"]["init_args"]["tasks"] == STATE_TASKS
     assert config["trainer"]["max_steps"] == 2 and config["trainer"]["callbacks"]
     # Stage-II artifacts sit beside Lightning's checkpoints in the wandb run's folder.

@@ -14,7 +14,7 @@ import pytest
 import torch
 import yaml
 
-from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE
+from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from prise.lit.pretraining import VOCAB_KEY
 from prise.tokenizer import SkillTokenizer
 
@@ -44,7 +44,7 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
     assert [r.name for r in runs] == ["pretrain-metaworld-reach+drawer-close-s0"]  # only rank 0 writes
     run = runs[0]
     vocab = SkillTokenizer.load(run / VOCAB_FILE)
-    ckpt = torch.load(run / "checkpoints" / FINAL_CKPT, map_location="cpu", weights_only=False)
+    ckpt = torch.load(run / "checkpoints" / STAGE1_CKPT, map_location="cpu", weights_only=False)
     assert ckpt[VOCAB_KEY]["tokens"] == [list(t) for t in vocab.tokens]
     assert ckpt["global_step"] == 4
     assert list((run / "wandb").glob("offline-run-*"))  # the wandb run, offline by default
@@ -58,7 +58,7 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
     task = STATE_TASKS[0]
     _prise_fit([
         "--config", str(tmp_path / "fewshot.yaml"), "--trainer.max_steps=3",
-        f"--model.init_args.pretrained={run / 'checkpoints' / FINAL_CKPT}",
+        f"--model.init_args.pretrained={run / 'checkpoints' / STAGE1_CKPT}",
         f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{task}]",
         "--data.init_args.batch_size=16", "--data.init_args.task_embedding=minilm",
     ], tmp_path)  # fmt: skip

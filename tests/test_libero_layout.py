@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from prise.data.cli import main as prise_data
 from prise.data.datamodule import DemoDataModule
 from prise.data.demo_file import inspect_demo_file
 from prise.data.demo_reader import DemoReader
+from prise.data_cli import main as prise_data
 
 from .conftest import LIBERO_FILE, LIBERO_LANG, libero_frame_pattern, write_libero_file
 
@@ -85,7 +85,7 @@ def test_flat_libero_folder_uses_the_benchmark_task_names(tmp_path: Path) -> Non
     import pytest
     from libero.libero import benchmark
 
-    from prise.data.suites import resolve_task_files
+    from prise.data.task_files import resolve_task_files
 
     names = benchmark.get_benchmark_dict()["libero_10"]().get_task_names()
     for name in names[:9]:

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from prise.data import metaworld_generator
-from prise.data.cli import main as prise_data
 from prise.data.demo_file import inspect_demo_file
 from prise.data.demo_reader import DemoReader
-from prise.data.metaworld_generator import GenerationConfig, generate
+from prise.data_cli import main as prise_data
 from prise.envs.metaworld import MetaWorldEnv
+from prise.metaworld_demos import GenerationConfig, generate
 
 from .conftest import STATE_TASKS
 

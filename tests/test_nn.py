@@ -10,8 +10,8 @@ from prise.nn.decoders import DeterministicDecoder, GMMDecoder
 from prise.nn.drq_encoder import DrQEncoder
 from prise.nn.latent_dynamics import BYOLHeads, LatentDynamics
 from prise.nn.observation_encoder import ObservationEncoder
-from prise.nn.prise_model import PriseModel
-from prise.nn.quantizer import VectorQuantizer
+from prise.nn.prise_model import NetworkSpec, PriseModel
+from prise.nn.quantizer import VectorQuantizer, codes_used, perplexity
 from prise.nn.resnet_film import ResNetFiLMEncoder
 from prise.nn.temporal_transformer import TemporalTransformer, block_causal_mask
 
@@ -90,7 +90,9 @@ def test_quantizer_straight_through_and_usage() -> None:
         q.grad, torch.ones(7, 3) + 0.25 * 2 * (q - vq.embed(codes)).detach() / (3 * 7)
     )
     assert vq.codebook.weight.grad is not None  # the codebook term trains the codes
-    assert vq.counts.sum() == 7 and 1.0 <= vq.perplexity(codes) <= 4.0
+    counts = vq.code_counts(codes)
+    assert counts.sum() == 7 and 1.0 <= perplexity(counts) <= 4.0
+    assert len(vq.record_usage(counts)) == 0 and vq.counts.sum() == 7  # no restarts asked for
 
 
 def test_quantizer_restarts_dead_codes() -> None:
@@ -100,8 +102,17 @@ def test_quantizer_restarts_dead_codes() -> None:
     with torch.no_grad():
         vq.codebook.weight.copy_(torch.tensor([[0.0, 0.0], [50.0, 50.0], [60.0, 60.0], [70.0, 70.0]]))
     q = torch.randn(64, 2) * 0.1  # every query lands on code 0
-    vq(q)
+    _, codes, _ = vq(q)
+    dead = vq.record_usage(vq.code_counts(codes))
+    assert dead.tolist() == [1, 2, 3]
+    vq.restart_codes(dead, q[:3])
     assert vq.codebook.weight[1:].abs().max() < 1.0  # the unused codes moved onto the data
+
+
+def test_perplexity_and_codes_used() -> None:
+    assert perplexity(torch.tensor([5.0, 5.0, 5.0, 5.0])).item() == pytest.approx(4.0)
+    assert perplexity(torch.tensor([9.0, 0.0, 0.0])).item() == pytest.approx(1.0)
+    assert codes_used(torch.tensor([990.0, 9.0, 1.0, 0.0])) == 1  # codes under 1% of steps do not count
 
 
 def test_heads_shapes_and_gradients() -> None:
@@ -138,8 +149,8 @@ def test_decoders_fit_a_target(cls: type) -> None:
 
 
 def _tiny_model(**kw) -> PriseModel:  # type: ignore[no-untyped-def]
-    return PriseModel({"state": (5,)}, action_dim=2, task_emb_dim=3, history=3, latent_dim=16, depth=1, heads=2,
-                      dropout=0.0, num_codes=4, code_dim=8, **kw)  # fmt: skip
+    spec = NetworkSpec(latent_dim=16, depth=1, heads=2, dropout=0.0, num_codes=4, code_dim=8, **kw)
+    return PriseModel({"state": (5,)}, action_dim=2, task_emb_dim=3, history=3, spec=spec)
 
 
 def _batch(b: int = 6, steps: int = 5) -> dict:  # type: ignore[type-arg]
@@ -175,8 +186,8 @@ def test_episode_codes_match_window_codes() -> None:
 
 
 def test_each_frame_goes_through_the_cnn_once() -> None:
-    model = PriseModel({"rgb": (16, 16, 3)}, action_dim=2, task_emb_dim=0, history=4, latent_dim=16, depth=1,
-                       heads=2, num_codes=4, code_dim=8, encoders={"rgb": "drq"})  # fmt: skip
+    spec = NetworkSpec(latent_dim=16, depth=1, heads=2, num_codes=4, code_dim=8, encoders={"rgb": "drq"})
+    model = PriseModel({"rgb": (16, 16, 3)}, action_dim=2, task_emb_dim=0, history=4, spec=spec)
     seen: list[int] = []
     model.obs_encoder.encoders["rgb"].register_forward_hook(
         lambda m, args, out: seen.append(args[0].shape[0])

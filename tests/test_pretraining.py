@@ -7,12 +7,14 @@ import json
 from pathlib import Path
 
 import lightning.pytorch as pl
+import numpy as np
 import pytest
 import torch
 
-from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE, SkillTokenization
+from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE, SkillTokenization
 from prise.data.datamodule import DemoDataModule
 from prise.lit.pretraining import VOCAB_KEY, PrisePretraining
+from prise.nn.prise_model import NetworkSpec
 from prise.tokenizer import SkillTokenizer
 
 from .conftest import PRETRAIN_TASKS
@@ -55,10 +57,10 @@ def test_stage2_writes_vocabulary_and_checkpoint(trained: tuple[pl.Trainer, Pris
     assert stats["trajectories"] == 24 and stats["compression_ratio"] > 1.0
     assert (run / "plots" / "token_lengths.png").exists()
     assert read_metrics(run / "metrics.csv")["stage2/vocab_size"][-1] == len(vocab)
-    ckpt = torch.load(run / "checkpoints" / FINAL_CKPT, map_location="cpu", weights_only=False)
+    ckpt = torch.load(run / "checkpoints" / STAGE1_CKPT, map_location="cpu", weights_only=False)
     assert SkillTokenizer.from_dict(ckpt[VOCAB_KEY]).tokens == vocab.tokens
     # The checkpoint alone rebuilds the network and carries the vocabulary: enough for stage III.
-    loaded = PrisePretraining.load_from_checkpoint(run / "checkpoints" / FINAL_CKPT, map_location="cpu")
+    loaded = PrisePretraining.load_from_checkpoint(run / "checkpoints" / STAGE1_CKPT, map_location="cpu")
     assert loaded.skill_vocabulary is not None and loaded.model is not None
     for a, b in zip(loaded.model.state_dict().values(), model.model.state_dict().values(), strict=True):
         assert torch.equal(a.cpu(), b.cpu())
@@ -71,14 +73,19 @@ def test_stage2_codes_are_those_the_quantizer_gives(trained: tuple[pl.Trainer, P
     assert len(corpus) == 24 and sum(len(c) for c in corpus) == sum(
         int(r.lengths.sum()) for r in trainer.datamodule.readers
     )
-    assert callback.stats["codes_used"] == len({int(c) for seq in corpus for c in seq})
+    counts = np.bincount(np.concatenate(corpus), minlength=10)
+    assert callback.stats["codes_used"] == int((counts >= 0.01 * counts.sum()).sum()) >= 4
 
 
 def test_runs_under_bf16_mixed(pretrain_data: Path, tmp_path: Path) -> None:
     pl.seed_everything(0)
     dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS[:2], history=3, future=2, batch_size=16, val_fraction=0.0,
                         task_embedding="onehot")  # fmt: skip
-    model = PrisePretraining(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm", beta=0.01)
+    model = PrisePretraining(
+        NetworkSpec(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm"),
+        beta=0.01,
+        data_spec=dm.data_spec,
+    )
     trainer = pl.Trainer(max_steps=3, accelerator="cpu", precision="bf16-mixed", logger=False, enable_checkpointing=False,
                          enable_progress_bar=False, default_root_dir=tmp_path)  # fmt: skip
     trainer.fit(model, datamodule=dm)

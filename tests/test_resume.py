@@ -15,7 +15,7 @@ import pytest
 import torch
 import yaml
 
-from prise.callbacks.skill_tokenization import FINAL_CKPT, VOCAB_FILE
+from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from prise.tokenizer import SkillTokenizer
 
 from .conftest import STATE_TASKS
@@ -63,7 +63,7 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
         time.sleep(0.2)
     proc.wait(timeout=60)
     assert killed_at is not None, "the run finished (or failed) before it could be killed"
-    assert not (run / "checkpoints" / FINAL_CKPT).exists()  # stage II never ran
+    assert not (run / "checkpoints" / STAGE1_CKPT).exists()  # stage II never ran
     ckpt = _load(last)
     assert ckpt is not None
     stopped_step, stopped_epochs = ckpt["global_step"], len(_usage_history(ckpt))
@@ -75,7 +75,7 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     assert f"Restored all states from the checkpoint at {last}" in done.stderr
     assert [p.name for p in run.parent.iterdir()] == [run.name]  # resumed in place, no new folder
 
-    final = _load(run / "checkpoints" / FINAL_CKPT)
+    final = _load(run / "checkpoints" / STAGE1_CKPT)
     assert final is not None and final["epoch"] == EPOCHS  # written after the last epoch
     history = _usage_history(final)  # callback state: the epochs before the kill are still there
     assert [h["epoch"] for h in history] == list(range(EPOCHS))

@@ -16,6 +16,7 @@ from prise.callbacks.rollout_evaluation import RolloutEvaluation
 from prise.data.datamodule import DemoDataModule
 from prise.lit.bc_policy import BCPolicy
 from prise.lit.skill_policy import SkillPolicy
+from prise.nn.prise_model import NetworkSpec
 
 FEWSHOT_TASK = "reach-v3"
 
@@ -76,9 +77,10 @@ def test_multitask_trains_only_the_token_head(stage1_run) -> None:  # type: igno
 
 
 def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
-    policy = SkillPolicy(_ckpt(stage1_run))
-    with pytest.raises(ValueError, match="does not match the stage-I checkpoint"):
-        policy._check_data(_dm(pretrain_data, history=6))
+    with pytest.raises(
+        ValueError, match="does not match the stage-I checkpoint.*history: checkpoint 4, data 6"
+    ):
+        SkillPolicy(_ckpt(stage1_run), data_spec=_dm(pretrain_data, history=6).data_spec)
 
 
 def _fit_with_rollouts(model: pl.LightningModule, data: Path, root: Path) -> pl.Trainer:
@@ -123,7 +125,11 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
 
 
 def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
-    model = BCPolicy(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, lr=1e-3)
+    model = BCPolicy(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+        lr=1e-3,
+        data_spec=_dm(pretrain_data).data_spec,
+    )
     trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
     assert (
@@ -132,15 +138,11 @@ def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
     )
 
 
-class _AutocastRecorder(RolloutEvaluation):
-    """Notes, at every act, whether bf16 autocast is on."""
+class _AutocastRecorder(BCPolicy):
+    """Notes, at every act of its agents, whether bf16 autocast is on."""
 
-    def __init__(self, **kw) -> None:  # type: ignore[no-untyped-def]
-        super().__init__(**kw)
-        self.autocast: list[bool] = []
-
-    def agent_for(self, pl_module, task_emb, history):  # type: ignore[no-untyped-def]
-        agent = super().agent_for(pl_module, task_emb, history)
+    def make_agent(self, task_emb, max_open_loop=None):  # type: ignore[no-untyped-def]
+        agent = super().make_agent(task_emb, max_open_loop)
         act = agent.act
 
         def recording_act(obs, idx=None):  # type: ignore[no-untyped-def]
@@ -155,9 +157,14 @@ class _AutocastRecorder(RolloutEvaluation):
 def test_rollouts_act_at_the_trainers_precision(
     pretrain_data: Path, tmp_path: Path, precision: str, autocast: bool
 ) -> None:
-    model = BCPolicy(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2)
-    evaluation = _AutocastRecorder(episodes_per_task=1, num_envs=1, workers=0, max_steps=5, video=False)
+    dm = _dm(pretrain_data)
+    model = _AutocastRecorder(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+        data_spec=dm.data_spec,
+    )
+    model.autocast = []
+    evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=5, video=False)
     trainer = pl.Trainer(accelerator="cpu", precision=precision, logger=False, callbacks=[evaluation],  # type: ignore[arg-type]
                          enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
-    trainer.validate(model, datamodule=_dm(pretrain_data), verbose=False)
-    assert len(evaluation.autocast) == 5 and set(evaluation.autocast) == {autocast}
+    trainer.validate(model, datamodule=dm, verbose=False)
+    assert len(model.autocast) == 5 and set(model.autocast) == {autocast}

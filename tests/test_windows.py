@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from prise.data.datamodule import DemoDataModule
-from prise.data.windows import history_steps, window_index
+from prise.data.windows import window_index
 
 
 def brute_force(t: int, length: int, history: int, future: int) -> tuple[list[int], list[int], list[bool]]:
@@ -46,11 +46,6 @@ def test_out_of_range_step_and_bad_sizes() -> None:
         window_index(5, length=5, history=2, future=1)
     with pytest.raises(ValueError, match="history"):
         window_index(0, length=5, history=0, future=1)
-
-
-def test_history_steps_for_whole_episodes() -> None:
-    h = history_steps(length=4, history=3)
-    assert h.tolist() == [[0, 0, 0], [0, 0, 1], [0, 1, 2], [1, 2, 3]]
 
 
 def test_dataset_windows_hold_the_right_data(state_data: Path) -> None:

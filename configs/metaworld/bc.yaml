@@ -1,57 +1,12 @@
 # BC from scratch over raw actions, 5 demos, pixels + proprio as in the paper. A GPU run.
 # Run:  prise fit --config configs/metaworld/bc.yaml --data.init_args.tasks='[hand-insert-v3]'
-# BC with PRISE's pretrained encoder: add
+# BC pretrained: add
 #   --model.init_args.pretrained=runs/metaworld_pretrain/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
-seed_everything: 0
-trainer:
-  accelerator: auto
-  devices: 1
-  precision: bf16-mixed  # as the pixel pretraining; rollouts act at it too
-  max_epochs: 300
-  log_every_n_steps: 10
-  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
-    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
-      init_args:
-        save_dir: runs
-        name: metaworld_bc
-    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
-      init_args:
-        project: prise
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        save_last: true
-    - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
-      init_args:
-        episodes_per_task: 10
-        every_n_epochs: 30
-        num_envs: 10
-        video: true
+config: fewshot.yaml
+experiment: metaworld_bc
 model:
   class_path: prise.lit.bc_policy.BCPolicy
   init_args:
     pretrained: null
-    decoder: deterministic
-    encoders:
-      corner_rgb: drq
-      proprio: mlp
-    latent_dim: 256
-    depth: 4
-    heads: 8
-    dropout: 0.1
+    network: {encoders: {corner_rgb: drq, proprio: mlp}, latent_dim: 256, depth: 4, heads: 8, dropout: 0.1, decoder: deterministic}
     lr: 0.0001
-data:
-  class_path: prise.data.datamodule.DemoDataModule
-  init_args:
-    data_dir: data/metaworld
-    tasks: [hand-insert-v3]
-    max_demos_per_task: 5
-    history: 10
-    future: 3
-    obs_keys:
-      corner_rgb: corner_rgb
-      proprio: proprio
-    batch_size: 64
-    val_fraction: 0.0
-    shift_pad: 4
-    task_embedding: minilm

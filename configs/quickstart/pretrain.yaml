@@ -1,59 +1,19 @@
 # Quickstart stage I + II: 10 MetaWorld tasks x 20 state demos, about 3.5 minutes on 2 CPU cores.
 # Part of `make quickstart` (prise-study quickstart); by hand:
-#   prise-data metaworld --tasks <the tasks below> --demos 20 --obs state --out data/quickstart
+#   prise-data metaworld --tasks <the tasks of data.yaml> --demos 20 --obs state --out data/quickstart
 #   prise fit --config configs/quickstart/pretrain.yaml
-seed_everything: 0
-trainer:
-  accelerator: cpu
-  devices: 1
-  precision: 32-true
-  max_epochs: 12
-  max_time: "00:00:03:30"
-  log_every_n_steps: 10
-  limit_val_batches: 20
-  logger:  # run folder: <save_dir>/<name>/<method>-<suite>-<tasks>-s<seed>
-    - class_path: lightning.pytorch.loggers.CSVLogger  # metrics.csv, for scripts
-      init_args:
-        save_dir: runs/quickstart
-        name: pretrain
-    - class_path: prise.tracking.wandb_logger.WandbRunLogger  # offline unless logged in
-      init_args:
-        project: prise
-  callbacks:
-    - class_path: lightning.pytorch.callbacks.ModelCheckpoint
-      init_args:
-        save_last: true
-    - class_path: prise.callbacks.code_usage_plot.CodeUsagePlot
-    - class_path: prise.callbacks.skill_tokenization.SkillTokenization
-      init_args:
-        vocab_size: 100
-        min_frequency: 5
-        max_token_length: 20
+config: data.yaml
+experiment: quickstart_pretrain
+trainer.max_epochs: 12
+trainer.max_time: "00:00:03:30"
+trainer.limit_val_batches: 20
+trainer.callbacks:
+  - class_path: prise.callbacks.code_usage_plot.CodeUsagePlot
+  - class_path: prise.callbacks.skill_tokenization.SkillTokenization
+    init_args: {vocab_size: 100, min_frequency: 5, max_token_length: 20}
 model:
   class_path: prise.lit.pretraining.PrisePretraining
   init_args:
-    encoders:
-      state: mlp
-    latent_dim: 64
-    depth: 2
-    heads: 4
-    dropout: 0.0
-    num_codes: 10
-    code_dim: 32
-    decoder: deterministic
+    network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, num_codes: 10, code_dim: 32, decoder: deterministic}
     beta: 1.0
     lr: 0.0003
-data:
-  class_path: prise.data.datamodule.DemoDataModule
-  init_args:
-    data_dir: data/quickstart
-    tasks: [reach-v3, push-v3, pick-place-v3, push-wall-v3, stick-push-v3, pick-out-of-hole-v3, shelf-place-v3, sweep-v3, coffee-push-v3, door-open-v3]
-    history: 10
-    future: 3
-    obs_keys:
-      state: state
-    batch_size: 256
-    num_workers: 0
-    val_fraction: 0.05
-    shift_pad: 0
-    task_embedding: minilm

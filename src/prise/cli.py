@@ -1,11 +1,16 @@
-"""`prise fit|validate|test --config FILE`: the LightningCLI of the framework.
+"""`prise fit|validate|test --config FILE`: the LightningCLI of the framework, and `prise eval`.
 
 Models and datamodules are chosen by ``class_path`` in the config (subclass mode), so every
-``__init__`` argument of a LightningModule is a documented config option:
+``__init__`` argument of a LightningModule is a documented config option. What a model must know
+of its data (``data_spec``) is linked from the datamodule. Every run gets a `ModelCheckpoint`
+(``--checkpoint.*``; ``last.ckpt`` kept) and a run folder named after what runs:
+
+    runs/<experiment>/<method>-<suite>-<tasks>-s<seed>/      (default)
+    DIR/<method>-<suite>-<tasks>-s<seed>/                    (--trainer.default_root_dir=DIR)
 
     prise fit --config configs/metaworld/pretrain_state.yaml
     prise fit --config configs/metaworld/pretrain.yaml --print_config
-    prise fit --help
+    prise eval --ckpt_path runs/.../checkpoints/last.ckpt --episodes 20
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from lightning.pytorch import LightningModule, Trainer  # noqa: E402
-from lightning.pytorch.cli import LightningCLI, SaveConfigCallback  # noqa: E402
+from lightning.pytorch.callbacks import ModelCheckpoint  # noqa: E402
+from lightning.pytorch.cli import LightningArgumentParser, LightningCLI, SaveConfigCallback  # noqa: E402
 from lightning.pytorch.loggers import CSVLogger, WandbLogger  # noqa: E402
 from lightning.pytorch.utilities import rank_zero_only  # noqa: E402
 
@@ -34,6 +40,8 @@ import prise.lit.skill_policy  # noqa: E402,F401
 from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label  # noqa: E402
 from prise.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 
+RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
+
 
 class LoggerSaveConfigCallback(SaveConfigCallback):
     """Writes ``config.yaml`` into the run folder and, under wandb, uploads the full resolved config
@@ -45,19 +53,21 @@ class LoggerSaveConfigCallback(SaveConfigCallback):
                 logger.experiment.config.update(self.config.as_dict(), allow_val_change=True)
 
 
-RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
-
-
-def point_csv_logger(csv: CSVLogger, folder: Path) -> None:
-    """Make ``csv`` log into ``folder`` (= ``save_dir/name/version``), before it writes anything."""
-    # Lightning's CSVLogger reads _save_dir, its Fabric base class _root_dir: set both
-    csv._save_dir = csv._root_dir = str(folder.parent.parent)
-    csv._name, csv._version = folder.parent.name, folder.name
-
-
 class PriseCLI(LightningCLI):
     """LightningCLI with PRISE's defaults: any LightningModule / LightningDataModule by class path,
-    and run folders and wandb runs named after what runs (`prise.tracking.run_naming`)."""
+    ``data_spec`` linked from the datamodule, a checkpoint callback, and run folders and wandb runs
+    named after what runs (`prise.tracking.run_naming`)."""
+
+    def add_arguments_to_parser(self, parser: LightningArgumentParser) -> None:
+        parser.add_argument(
+            "--experiment", type=str, default="default",
+            help="runs go to <logger save_dir>/<experiment>/<run name> (see --trainer.default_root_dir)",
+        )  # fmt: skip
+        parser.link_arguments(
+            "data", "model.init_args.data_spec", compute_fn=_data_spec, apply_on="instantiate"
+        )
+        parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
+        parser.set_defaults({"checkpoint.save_last": True})
 
     def before_fit(self) -> None:
         self.name_run()
@@ -69,11 +79,11 @@ class PriseCLI(LightningCLI):
         self.name_run()
 
     def name_run(self) -> None:
-        """Choose the run folder (``<save_dir>/<experiment>/<run name>``) and name the wandb run.
+        """Choose the run folder and point the CSV and wandb loggers at it (new logger objects,
+        built with their public arguments, replace the configured ones).
 
         ``fit --ckpt_path last`` continues the newest folder of that name; ``validate``/``test``
-        with a checkpoint file write into that checkpoint's run folder. A logger ``version`` set
-        in the config wins."""
+        with a checkpoint file write into that checkpoint's run folder."""
         cfg = self.config[self.subcommand]
         ckpt, seed = cfg.get("ckpt_path"), cfg.get("seed_everything")
         tasks = list(getattr(self.datamodule, "tasks", []) or [])
@@ -83,20 +93,21 @@ class PriseCLI(LightningCLI):
             tasks=task_set_label(tasks),
             seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
         )
-        loggers = self.trainer.loggers
+        loggers = list(self.trainer.loggers)
         csv = next((lg for lg in loggers if isinstance(lg, CSVLogger)), None)
-        folder: Path | None = None
-        if csv is not None:
-            if csv._version is None:
-                folder = self._choose_folder(Path(csv.root_dir), run.name, ckpt)
-                point_csv_logger(csv, folder)
-            else:
-                folder = Path(csv.log_dir)
-        if rank_zero_only.rank != 0:
-            return  # only rank 0 writes: its folder is what counts (checkpoint paths are broadcast)
-        for lg in loggers:
-            if isinstance(lg, WandbRunLogger):
-                lg.set_run(run.name, run.group, folder or Path(lg.save_dir or "runs") / run.name)
+        if csv is None:
+            return
+        root_dir = cfg.trainer.get("default_root_dir")
+        root = Path(root_dir) if root_dir else Path(csv.save_dir) / str(cfg.get("experiment") or "default")
+        folder = self._choose_folder(root, run.name, ckpt)
+        others = [lg for lg in loggers if lg is not csv]
+        new_csv = CSVLogger(folder.parent, name="", version=folder.name)  # log_dir == folder
+        if rank_zero_only.rank == 0:  # only rank 0 logs to wandb
+            others = [
+                lg.for_run(run.name, run.group, folder) if isinstance(lg, WandbRunLogger) else lg
+                for lg in others
+            ]
+        self.trainer.loggers = [new_csv, *others]  # the CSV logger first: its folder is the run's
 
     def _choose_folder(self, root: Path, name: str, ckpt: str | None) -> Path:
         if self.subcommand != "fit" and ckpt and Path(ckpt).parent.name == "checkpoints":
@@ -111,8 +122,12 @@ class PriseCLI(LightningCLI):
         return folder
 
 
+def _data_spec(datamodule: object) -> dict | None:
+    return getattr(datamodule, "data_spec", None)
+
+
 def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
-    """Entry point of `prise`; ``args`` and ``run`` let tests drive it in-process."""
+    """Entry point of `prise fit|validate|test`; ``args`` and ``run`` let tests drive it in-process."""
     return PriseCLI(
         model_class=None,
         datamodule_class=None,
@@ -126,8 +141,13 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
     )
 
 
-def main() -> None:
+def main() -> int:
+    if len(sys.argv) > 1 and sys.argv[1] == "eval":
+        from prise.eval_cli import main as eval_main
+
+        return eval_main(sys.argv[2:])
     cli_main()
+    return 0
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ highest mean success; its per-task rates are read there. A bar chart PNG goes be
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from prise.atomic_write import write_text_atomic
-from prise.callbacks.rollout_evaluation import RESULTS_FILE
+from prise.eval.results import RESULTS_FILE, ResultsFile
 
 METHOD_LABELS = {
     "bc_scratch": "BC scratch",
@@ -62,21 +61,14 @@ def find_results(paths: Iterable[str | Path]) -> list[Path]:
 
 
 def load_run(path: Path) -> RunResult:
-    """Read one results file; a clear error names the file and the missing key."""
-    try:
-        data = json.loads(path.read_text())
-        evals = data["evaluations"]
-        if not evals:
-            raise ValueError("no evaluations")
-        best = max(evals, key=lambda e: e["mean_success"])
-        return RunResult(
-            path=path, method=str(data["method"]), seed=int(data["seed"]),
-            episodes_per_task=data.get("episodes_per_task"), finished=bool(data.get("finished", True)),
-            best={t: r["success_rate"] for t, r in best["tasks"].items()},
-            final={t: r["success_rate"] for t, r in evals[-1]["tasks"].items()},
-        )  # fmt: skip
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
-        raise ValueError(f"{path}: not a RolloutEvaluation results file ({err!r})") from err
+    """Read one results file (schema-checked; a clear error names the file and the key)."""
+    results = ResultsFile.read(path)
+    best, final = results.best(), results.final()
+    return RunResult(
+        path=path, method=results.method, seed=results.seed, episodes_per_task=results.episodes_per_task,
+        finished=results.finished, best={t: r.success_rate for t, r in best.tasks.items()},
+        final={t: r.success_rate for t, r in final.tasks.items()},
+    )  # fmt: skip
 
 
 def _cell(values: Sequence[float]) -> str:

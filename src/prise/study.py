@@ -19,7 +19,6 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -27,15 +26,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
-from prise.atomic_write import write_text_atomic
-from prise.callbacks.rollout_evaluation import RESULTS_FILE
-from prise.data.suites import HELDOUT5
+from prise.core.suites import HELDOUT5
+from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
-from prise.tracking.run_naming import RunName, run_folder, task_set_label
+from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
-STAGE1_CKPT = "prise_stage1.ckpt"
 QUICKSTART_PRETRAIN_TASKS = (
     "reach-v3", "push-v3", "pick-place-v3", "push-wall-v3", "stick-push-v3",
     "pick-out-of-hole-v3", "shelf-place-v3", "sweep-v3", "coffee-push-v3", "door-open-v3",
@@ -120,25 +115,13 @@ def _run(cmd: list[str], log: Path | None = None) -> None:
     print(f"  done in {time.perf_counter() - start:.0f} s", flush=True)
 
 
-def _logger_override(root: Path, experiment: str, folder: Path) -> Path:
-    """A config fragment putting a run under ``root/experiment`` (lists cannot be indexed from the CLI)."""
-    loggers = [
-        {
-            "class_path": "lightning.pytorch.loggers.CSVLogger",
-            "init_args": {"save_dir": str(root), "name": experiment},
-        },
-        {"class_path": "prise.tracking.wandb_logger.WandbRunLogger", "init_args": {"project": "prise"}},
-    ]
-    path = folder / f"{experiment}_loggers.yaml"
-    write_text_atomic(path, yaml.safe_dump({"trainer": {"logger": loggers}}))
-    return path
-
-
 def _finished(folder: Path, pretraining: bool) -> bool:
     if pretraining:
         return (folder / "checkpoints" / STAGE1_CKPT).is_file()
-    results = folder / "eval" / RESULTS_FILE
-    return results.is_file() and bool(json.loads(results.read_text()).get("finished"))
+    try:
+        return ResultsFile.read(folder / "eval" / RESULTS_FILE).finished
+    except ResultsError:
+        return False
 
 
 class Study:
@@ -172,7 +155,7 @@ class Study:
     def generate(self) -> None:
         s = self.scale
         for tasks, demos in ((s.pretrain_tasks, s.pretrain_demos), (s.fewshot_tasks, s.fewshot_demos)):
-            _run([sys.executable, "-m", "prise.data.cli", "metaworld", "--tasks", *tasks, "--demos", str(demos),
+            _run([sys.executable, "-m", "prise.data_cli", "metaworld", "--tasks", *tasks, "--demos", str(demos),
                   "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
 
     def fit(self, experiment: str, config: str, run: RunName, overrides: list[str]) -> Path:
@@ -184,8 +167,7 @@ class Study:
             print(f"skip (finished): {folder}")
             return folder
         resume = (folder / "checkpoints" / "last.ckpt").is_file()
-        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config,
-               "--config", str(_logger_override(self.root, experiment, self.root / ".configs")),
+        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, f"--trainer.default_root_dir={base}",
                f"--data.init_args.data_dir={self.scale.data_dir}", *overrides]  # fmt: skip
         if self.devices > 1:
             cmd += [f"--trainer.devices={self.devices}", "--trainer.strategy=ddp"]

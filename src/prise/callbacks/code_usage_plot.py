@@ -5,10 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 import lightning.pytorch as pl
-import numpy as np
 
 from prise.callbacks.plots import bar_plot, line_plot, log_image
 from prise.callbacks.run_folder import run_dir
+from prise.nn.quantizer import codes_used, perplexity
 
 
 class CodeUsagePlot(pl.Callback):
@@ -34,11 +34,9 @@ class CodeUsagePlot(pl.Callback):
             return
         counts = pl_module.model.quantizer.counts.cpu()  # this epoch's assignments
         share = (counts / counts.sum().clamp(min=1)).numpy()
-        used = share[share > 0]
         self.history.append({
             "epoch": trainer.current_epoch, "step": trainer.global_step,
-            "codes_in_use": int((share >= 0.01).sum()),  # at least 1% of the steps
-            "perplexity": float(np.exp(-(used * np.log(used)).sum())) if used.size else 0.0,
+            "codes_in_use": codes_used(counts), "perplexity": float(perplexity(counts)),
         })  # fmt: skip
         folder = run_dir(trainer) / "plots"
         path = bar_plot(folder / "code_usage.png", list(range(len(share))), share.tolist(),

@@ -9,24 +9,24 @@ from __future__ import annotations
 
 import json
 import logging
-import sys
 from collections import Counter
 from typing import Any
 
 import lightning.pytorch as pl
 import numpy as np
 import torch
-from rich.progress import track
 
 from prise.atomic_write import write_text_atomic
 from prise.callbacks.plots import bar_plot, histogram, log_image
 from prise.callbacks.run_folder import run_dir
+from prise.lit.episode_codes import encode_episodes
+from prise.nn.quantizer import codes_used
 from prise.tokenizer import SkillTokenizer
+from prise.tracking.run_naming import STAGE1_CKPT
 
 log = logging.getLogger(__name__)
 
 VOCAB_FILE = "skill_vocabulary.json"
-FINAL_CKPT = "prise_stage1.ckpt"
 
 
 class SkillTokenization(pl.Callback):
@@ -59,7 +59,6 @@ class SkillTokenization(pl.Callback):
         self.use_bpe, self.top_k = use_bpe, top_k
         self.stats: dict[str, Any] = {}
 
-    @torch.no_grad()
     def encode_corpus(
         self, trainer: pl.Trainer, pl_module: pl.LightningModule, limit: int | None = None
     ) -> list[np.ndarray]:
@@ -70,22 +69,12 @@ class SkillTokenization(pl.Callback):
                 "SkillTokenization needs a datamodule with episodes() (e.g. DemoDataModule) passed to fit"
             )
         episodes = dm.episodes("train")
-        model = pl_module.model
-        was_training = model.training
-        model.eval()
-        corpus = []
-        try:
-            for i in track(range(len(episodes) if limit is None else min(limit, len(episodes))),
-                           description="stage II: encoding trajectories", disable=not sys.stderr.isatty()):  # fmt: skip
-                ep = episodes[i]
-                obs = {k: v.to(pl_module.device) for k, v in ep["obs"].items()}
-                codes = model.episode_codes(
-                    obs, ep["actions"].to(pl_module.device), ep["task_emb"].to(pl_module.device)
-                )
-                corpus.append(codes.cpu().numpy())
-        finally:
-            model.train(was_training)
-        return corpus
+        if limit is not None:
+            episodes = [episodes[i] for i in range(min(limit, len(episodes)))]
+        encoded = encode_episodes(
+            pl_module.model, episodes, pl_module.device, "stage II: encoding trajectories"
+        )
+        return [codes for _, codes in encoded]
 
     def build(self, corpus: list[np.ndarray], num_codes: int) -> SkillTokenizer:
         if not self.use_bpe:
@@ -101,10 +90,11 @@ class SkillTokenization(pl.Callback):
         n_tokens = int(sum(len(e) for e in encoded))
         usage = Counter(t for e in encoded for t in e)
         lengths = tokenizer.token_lengths
+        all_codes = np.concatenate(corpus) if corpus else np.zeros(0, dtype=np.int64)
         return {
             "vocab_size": len(tokenizer),
             "num_codes": tokenizer.num_codes,
-            "codes_used": int(len(np.unique(np.concatenate(corpus)))) if corpus else 0,
+            "codes_used": codes_used(torch.as_tensor(np.bincount(all_codes, minlength=tokenizer.num_codes))),
             "trajectories": len(corpus),
             "corpus_codes": n_codes,
             "corpus_tokens": n_tokens,
@@ -133,7 +123,7 @@ class SkillTokenization(pl.Callback):
         vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree
         pl_module.skill_vocabulary = vocab
         if not dry_run:
-            trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / FINAL_CKPT)
+            trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / STAGE1_CKPT)
 
     def _write(self, trainer: pl.Trainer, tokenizer: SkillTokenizer) -> None:
         out = run_dir(trainer)

@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import h5py
 import lightning.pytorch as pl
 import numpy as np
 from torch.utils.data import DataLoader
 
+from prise.core.eval_task import EvalTask
+from prise.core.seeding import task_rng
 from prise.data.augmentation import WindowAugmentation
 from prise.data.demo_dataset import DemoEpisodeDataset, DemoWindowDataset, EpisodeRef
-from prise.data.demo_file import language_of, read_json_attr
+from prise.data.demo_file import read_instruction
 from prise.data.demo_reader import DemoReader
-from prise.data.suites import resolve_task_files
 from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
+from prise.data.task_files import resolve_task_files
 
 
 def split_episodes(
@@ -26,7 +26,7 @@ def split_episodes(
     """Disjoint train/val episode indices of one task; at least one episode stays in train."""
     if not 0.0 <= val_fraction < 1.0:
         raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
-    order = np.random.default_rng([seed, zlib.crc32(task.encode())]).permutation(num_episodes)
+    order = task_rng(seed, task).permutation(num_episodes)
     n_val = min(int(round(val_fraction * num_episodes)), num_episodes - 1)
     return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
 
@@ -101,17 +101,10 @@ class DemoDataModule(pl.LightningDataModule):
         self.val_episodes: list[EpisodeRef] = []
         self.task_emb: np.ndarray | None = None
 
-    def _instructions(self, files: Sequence[Path]) -> list[str]:
-        out = []
-        for path in files:
-            with h5py.File(path, "r") as f:
-                out.append(language_of(path, read_json_attr(path, f["data"].attrs, "problem_info")))
-        return out
-
     def prepare_data(self) -> None:
         """Embed the instructions once (rank 0), so every rank then reads the cache."""
         files = resolve_task_files(self.tasks, self.data_dir)
-        task_embeddings(self._instructions(files), self.data_dir, self.task_embedding)
+        task_embeddings([read_instruction(f) for f in files], self.data_dir, self.task_embedding)
 
     def setup(self, stage: str | None = None) -> None:
         if self.readers is not None:
@@ -141,7 +134,29 @@ class DemoDataModule(pl.LightningDataModule):
         assert self.readers is not None
         return self.readers
 
-    # What models need to build themselves.
+    # What models need to build themselves, and to be evaluated without these files.
+    @property
+    def data_spec(self) -> dict[str, Any]:
+        """What a model must know of its data, as plain types (saved in its hyperparameters;
+        `prise` links it into the model's ``data_spec``)."""
+        return {
+            "obs_shapes": {k: list(v) for k, v in self.obs_shapes.items()},
+            "action_dim": int(self.action_dim),
+            "task_emb_dim": int(self.task_emb_dim),
+            "history": int(self.history),
+            "future": int(self.future),
+            "tasks": list(self.task_names),
+        }
+
+    def eval_tasks(self) -> list[EvalTask]:
+        """Each task's environment spec and embedding, kept in checkpoints for rollouts."""
+        readers = self._readers()
+        assert self.task_emb is not None
+        return [
+            EvalTask(r.task, dict(r.env_args), dict(r.obs_keys), tuple(float(x) for x in self.task_emb[i]))
+            for i, r in enumerate(readers)
+        ]
+
     @property
     def task_names(self) -> list[str]:
         return [r.task for r in self._readers()]

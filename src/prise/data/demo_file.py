@@ -25,8 +25,8 @@ import h5py
 import numpy as np
 
 from prise.atomic_write import temp_path_for
-from prise.data.image_convention import LIBERO_DEFAULT, UPRIGHT
-from prise.data.suites import task_name_of
+from prise.core.image_convention import LIBERO_DEFAULT, UPRIGHT
+from prise.core.suites import task_name_of
 
 REQUIRED_DEMO_KEYS = ("actions", "obs")
 
@@ -250,7 +250,7 @@ class DemoFileWriter:
         path: destination ``{task}_demo.hdf5``.
         problem_info: stored as JSON in ``data.attrs["problem_info"]`` (include ``language_instruction``).
         env_args: stored as JSON in ``data.attrs["env_args"]``: all that is needed to recreate the env.
-        image_convention: how stored images are oriented (see :mod:`prise.data.image_convention`).
+        image_convention: how stored images are oriented (see :mod:`prise.core.image_convention`).
         compression: h5py compression of low-dim datasets (``"gzip"``, ``"lzf"`` or ``None``).
         image_compression: h5py compression of image datasets. ``None`` (the default) loads training
             windows fastest (about twice lzf's rate); ``"lzf"`` makes files ~2.2x smaller.
@@ -319,3 +319,22 @@ class DemoFileWriter:
             os.replace(self.tmp_path, self.path)
         else:
             self.tmp_path.unlink(missing_ok=True)
+
+
+def read_generation_settings(path: str | Path) -> tuple[int, dict[str, Any]] | None:
+    """``(num_demos, env_args["generation"])`` of a generated file, or ``None`` if it is missing or
+    unreadable (the generator then writes it anew)."""
+    if not Path(path).exists():
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            args = json.loads(f["data"].attrs["env_args"])
+            return int(f["data"].attrs["num_demos"]), dict(args.get("generation", {}))
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def read_instruction(path: str | Path) -> str:
+    """A demo file's language instruction (``problem_info``), without reading its demos."""
+    with h5py.File(path, "r") as f:
+        return language_of(path, read_json_attr(path, f["data"].attrs, "problem_info"))

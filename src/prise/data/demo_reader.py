@@ -8,13 +8,15 @@ reader can be handed to DataLoader workers (fork or spawn) safely.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from prise.core.image_convention import LIBERO_DEFAULT, to_upright
+from prise.core.obs_keys import ObsKeys, normalize_obs_keys
+from prise.core.suites import task_name_of
 from prise.data.demo_file import (
     DemoFileError,
     demo_sort_key,
@@ -22,10 +24,6 @@ from prise.data.demo_file import (
     language_of,
     read_json_attr,
 )
-from prise.data.image_convention import LIBERO_DEFAULT, to_upright
-from prise.data.suites import task_name_of
-
-ObsKeys = Mapping[str, "str | Sequence[str]"]
 
 
 class DemoReader:
@@ -103,9 +101,8 @@ class DemoReader:
     def _resolve_keys(self, obs_keys: ObsKeys | None, available: list[str]) -> dict[str, list[str]]:
         if obs_keys is None:
             return {k: [k] for k in available}
-        resolved: dict[str, list[str]] = {}
-        for name, src in obs_keys.items():
-            sources = [src] if isinstance(src, str) else list(src)
+        resolved = normalize_obs_keys(obs_keys)
+        for name, sources in resolved.items():
             for s in sources:
                 if s not in available:
                     raise DemoFileError(
@@ -113,7 +110,6 @@ class DemoReader:
                         f"missing key (asked for by obs_keys.{name}); the file has {available}",
                         key=f"obs/{s}",
                     )
-            resolved[name] = sources
         return resolved
 
     def _read_full(self, d: h5py.Group, demo: str, n: int, name: str, sources: list[str]) -> np.ndarray:

@@ -46,12 +46,3 @@ def window_index(t: int, length: int, history: int, future: int) -> WindowIndex:
         action_steps=np.clip(raw_act, 0, length - 1),
         valid=raw_act < length,
     )
-
-
-def history_steps(length: int, history: int) -> np.ndarray:
-    """``(L, T)`` indices of every step's ``T``-step history in one episode, start-padded.
-
-    Used for whole-episode encoding (stage II), where each step needs its own latent state.
-    """
-    steps = np.arange(length)[:, None] + np.arange(-history + 1, 1)[None, :]
-    return np.clip(steps, 0, length - 1)

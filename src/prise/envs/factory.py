@@ -7,17 +7,7 @@ from typing import Any
 
 import numpy as np
 
-
-def select_obs(obs: Mapping[str, np.ndarray], obs_keys: Mapping[str, Sequence[str]]) -> dict[str, np.ndarray]:
-    """Choose, rename and concatenate environment observation keys exactly as `DemoReader` does for
-    the files (model key -> file keys; several low-dim keys are concatenated in order)."""
-    out = {}
-    for name, sources in obs_keys.items():
-        if len(sources) == 1:
-            out[name] = obs[sources[0]]
-        else:
-            out[name] = np.concatenate([np.asarray(obs[s], dtype=np.float32).reshape(-1) for s in sources])
-    return out
+from prise.core.obs_keys import select_obs
 
 
 class ObservationSelector:

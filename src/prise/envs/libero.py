@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from prise.data.image_convention import LIBERO_DEFAULT, to_upright
+from prise.core.image_convention import LIBERO_DEFAULT, to_upright
+from prise.core.suites import LIBERO_SUITES
 
-SUITES = ("libero_90", "libero_10")
 NOOP = np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32)  # hold still, gripper open
 
 
@@ -24,11 +24,11 @@ def find_task(task: str) -> tuple[str, int]:
     """(suite, index) of a LIBERO task name in libero_90 or libero_10."""
     from libero.libero import benchmark
 
-    for suite in SUITES:
+    for suite in LIBERO_SUITES:
         names = benchmark.get_benchmark_dict()[suite]().get_task_names()
         if task in names:
             return suite, names.index(task)
-    raise ValueError(f"{task!r} is not a task of {SUITES}")
+    raise ValueError(f"{task!r} is not a task of {LIBERO_SUITES}")
 
 
 def _quat2axisangle(quat: np.ndarray) -> np.ndarray:

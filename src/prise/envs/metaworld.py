@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from prise.data.image_convention import METAWORLD_CORNER, to_upright
+from prise.core.image_convention import METAWORLD_CORNER, to_upright
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 

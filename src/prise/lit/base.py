@@ -1,17 +1,45 @@
-"""What every PRISE LightningModule shares: one `_step` for training and validation, and Adam
-over the parameters that are not frozen."""
+"""What every PRISE LightningModule shares: one `_step` for training and validation, Adam over the
+parameters that are not frozen, and the tasks it can be evaluated on, kept in its checkpoints.
+
+A checkpoint of any of these modules is self-contained: its hyperparameters rebuild the network
+(``data_spec``, the network spec and, for stage III, the stage-I record), its ``state_dict`` holds
+every weight, and ``checkpoint["prise_eval_tasks"]`` names the environments to roll it out in
+(env_args, observation keys, task embedding), so evaluating it needs no data file.
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 import lightning.pytorch as pl
+import numpy as np
 import torch
+
+from prise.core.eval_task import EvalTask
+
+EVAL_TASKS_KEY = "prise_eval_tasks"
+MODULE_KEY = "prise_module"  # the class path, so `prise eval` rebuilds a checkpoint with no config
+
+
+def require_data_spec(data_spec: dict[str, Any] | None, module: str) -> dict[str, Any]:
+    """``data_spec`` or a clear error: `prise fit` links it from the datamodule."""
+    if data_spec is None:
+        raise ValueError(
+            f"{module} needs `data_spec` (what it reads: observation shapes, action width, history): "
+            "`prise` links it from the datamodule; in code pass `data_spec=datamodule.data_spec`"
+        )
+    return dict(data_spec)
 
 
 class PriseLightningModule(pl.LightningModule):
-    """Base class: subclasses implement ``_step(batch, split) -> loss`` and have ``lr`` and
-    ``weight_decay`` hyperparameters."""
+    """Base class: subclasses implement ``_step(batch, split) -> loss`` and ``make_agent``, and have
+    ``lr`` and ``weight_decay`` hyperparameters."""
+
+    method_name: str = "policy"  # results.json and run folders are named after it
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.eval_tasks: list[EvalTask] = []
 
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         raise NotImplementedError
@@ -25,3 +53,20 @@ class PriseLightningModule(pl.LightningModule):
     def configure_optimizers(self) -> torch.optim.Optimizer:
         params = [p for p in self.parameters() if p.requires_grad]  # frozen parts stay out
         return torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+
+    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> Any:
+        """A rollout agent over a batch of environments (see `prise.agents`)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot act in an environment")
+
+    # --- the tasks it is evaluated on travel with it ------------------------------------------
+    def setup(self, stage: str) -> None:
+        dm = self.trainer.datamodule
+        if dm is not None and hasattr(dm, "eval_tasks"):
+            self.eval_tasks = dm.eval_tasks()
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        checkpoint[EVAL_TASKS_KEY] = [t.to_dict() for t in self.eval_tasks]
+        checkpoint[MODULE_KEY] = f"{type(self).__module__}.{type(self).__qualname__}"
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        self.eval_tasks = [EvalTask.from_dict(t) for t in checkpoint.get(EVAL_TASKS_KEY, [])]

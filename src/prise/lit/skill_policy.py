@@ -19,9 +19,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from prise.agents import SkillAgent
 from prise.lit.base import PriseLightningModule
-from prise.lit.pretraining import load_stage1
-from prise.nn.prise_model import PriseModel
+from prise.lit.episode_codes import encode_episodes
+from prise.lit.stage1_record import check_data, stage1_model
 from prise.nn.token_head import TokenHead
 from prise.tokenizer import RelabelMode, SkillTokenizer
 
@@ -31,7 +32,7 @@ class SkillPolicy(PriseLightningModule):
 
     Args:
         pretrained: path of a stage-I checkpoint (``checkpoints/prise_stage1.ckpt``): encoders,
-            quantizer, decoder and skill vocabulary.
+            quantizer, decoder and skill vocabulary (read once; see ``stage1``).
         mode: ``multitask`` (cross-entropy only) or ``fewshot`` (plus the decoder fine-tuning loss).
         vocabulary: ``bpe`` (the checkpoint's skill tokens) or ``codes`` (PRISE without BPE: the C codes).
         relabel: ``greedy`` (longest vocabulary prefix; the paper) or ``bpe_first`` (the reference code).
@@ -42,11 +43,15 @@ class SkillPolicy(PriseLightningModule):
         layers: depth of the token head.
         lr: Adam learning rate of the token head (and of the decoder in few-shot mode).
         weight_decay: Adam weight decay.
+        data_spec: what the data looks like; `prise` links it from the datamodule and it must
+            match the stage-I data.
+        stage1: filled in from ``pretrained`` (network, data spec, vocabulary) and saved, so this
+            module's checkpoints rebuild without the stage-I file; leave unset.
     """
 
     def __init__(
         self,
-        pretrained: str,
+        pretrained: str | None = None,
         mode: Literal["multitask", "fewshot"] = "fewshot",
         vocabulary: Literal["bpe", "codes"] = "bpe",
         relabel: RelabelMode = "greedy",
@@ -56,27 +61,26 @@ class SkillPolicy(PriseLightningModule):
         layers: int = 3,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
+        data_spec: dict[str, Any] | None = None,
+        stage1: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
         if mode not in ("multitask", "fewshot"):
             raise ValueError(f"mode must be 'multitask' or 'fewshot', got {mode!r}")
-        stage1 = load_stage1(pretrained)
-        if stage1.model is None or (vocabulary == "bpe" and stage1.skill_vocabulary is None):
-            raise ValueError(
-                f"{pretrained}: not a finished stage-I checkpoint (no network or no skill vocabulary)"
-            )
-        self.data_spec: dict[str, Any] = dict(stage1.hparams["data_spec"])
-        self.prise: PriseModel = stage1.model
+        self.save_hyperparameters()
+        record, self.prise = stage1_model(pretrained, stage1)
+        if vocabulary == "bpe" and record.get("vocabulary") is None:
+            raise ValueError(f"{record['path']}: not a finished stage-I checkpoint (no skill vocabulary)")
+        self.hparams["stage1"] = record  # the checkpoint then rebuilds without the stage-I file
+        if data_spec is not None:
+            check_data(record, data_spec)
         num_codes = self.prise.quantizer.num_codes
         self.tokenizer = (
-            SkillTokenizer.from_dict(stage1.skill_vocabulary)
+            SkillTokenizer.from_dict(record["vocabulary"])
             if vocabulary == "bpe"
             else SkillTokenizer.codes_only(num_codes)
         )
-        self.head = TokenHead(
-            int(self.prise.transformer.norm.normalized_shape[0]), len(self.tokenizer), hidden_dim, layers
-        )
+        self.head = TokenHead(self.prise.spec.latent_dim, len(self.tokenizer), hidden_dim, layers)
         self.register_buffer(
             "codes_table", torch.as_tensor(self.tokenizer.codes_table(pad=0)), persistent=False
         )
@@ -92,41 +96,26 @@ class SkillPolicy(PriseLightningModule):
 
     # --- relabeling ----------------------------------------------------------------------------
     def setup(self, stage: str) -> None:
+        super().setup(stage)
         dm = self.trainer.datamodule
         if dm is None:
             raise ValueError("SkillPolicy needs a DemoDataModule to relabel its demonstrations")
         dm.setup(stage)
-        self._check_data(dm)
+        check_data(self.hparams.stage1, dm.data_spec)
         if self.targets is None:
             self.relabel_demos(dm)
-
-    def _check_data(self, dm: Any) -> None:
-        want = {k: list(v) for k, v in self.data_spec["obs_shapes"].items()}
-        have = {k: list(v) for k, v in dm.obs_shapes.items()}
-        if (
-            want != have
-            or dm.history != self.data_spec["history"]
-            or dm.task_emb_dim != self.data_spec["task_emb_dim"]
-        ):
-            raise ValueError(
-                f"the data does not match the stage-I checkpoint {self.hparams.pretrained}: checkpoint obs "
-                f"{want}, history {self.data_spec['history']}, task_emb {self.data_spec['task_emb_dim']}; data obs "
-                f"{have}, history {dm.history}, task_emb {dm.task_emb_dim} (set data.obs_keys / history / task_embedding)"
-            )
 
     @torch.no_grad()
     def relabel_demos(self, dm: Any) -> None:
         """Encode every demo (train and val) into codes and label each step with its target token."""
-        self.prise.eval()
         readers = dm.readers
         max_eps = max(r.num_episodes for r in readers)
         offsets = torch.full((len(readers), max_eps), -1, dtype=torch.long)
         chunks, start = [], 0
         for split in ("train", "val"):
-            episodes = dm.episodes(split)
-            for i in range(len(episodes)):
-                ep = episodes[i]
-                codes = self.prise.episode_codes(ep["obs"], ep["actions"], ep["task_emb"]).cpu().numpy()
+            for ep, codes in encode_episodes(
+                self.prise, dm.episodes(split), self.device, f"relabeling {split} demos"
+            ):
                 labels = self.tokenizer.relabel(codes, self.hparams.relabel)
                 offsets[int(ep["task_id"]), int(ep["episode"])] = start
                 chunks.append(labels)
@@ -186,6 +175,10 @@ class SkillPolicy(PriseLightningModule):
         self.prise.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
 
     # --- acting (used by the rollout agent) ------------------------------------------------------
+    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> SkillAgent:
+        """Plays tokens code by code, re-planning when a token is used up (or after ``max_open_loop``)."""
+        return SkillAgent(self, task_emb, self.prise.history, max_open_loop, self.device)
+
     method_name = property(lambda self: "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe")
 
     @torch.no_grad()

@@ -4,12 +4,12 @@ latent dynamics T with BYOL heads, and the action decoder psi (Zheng et al., 202
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import torch
 from torch import nn
 
-from prise.data.windows import history_steps
 from prise.nn.action_encoder import ActionEncoder
 from prise.nn.decoders import DeterministicDecoder, GMMDecoder
 from prise.nn.latent_dynamics import BYOLHeads, LatentDynamics
@@ -25,6 +25,78 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return (values * mask).sum() / mask.sum().clamp(min=1)
 
 
+@dataclass(frozen=True)
+class NetworkSpec:
+    """Sizes and kinds of the PRISE network, the one place they are declared.
+
+    Stage I builds all of it; the BC and ACT baselines build its state encoder (``encoders``,
+    ``latent_dim``, ``depth``, ``heads``, ``dropout``). Defaults are the paper's (Zheng et al.,
+    2024, App. B: a 4-layer, 8-head transformer, C = 10 codes).
+
+    Args:
+        encoders: per observation key, ``drq`` (84x84 frames), ``resnet_film`` (LIBERO 128x128
+            cameras, FiLM on the task) or ``mlp`` (low-dim); unnamed keys get a default by shape.
+        latent_dim: ``D``, width of tokens and latent states.
+        depth: temporal transformer layers.
+        heads: attention heads.
+        dropout: transformer dropout.
+        num_codes: ``C``, codebook size.
+        code_dim: width of a code vector.
+        vq_beta: VQ commitment weight.
+        restart_dead_codes: re-seed codes that fall out of use.
+        decoder: ``deterministic`` (L1; scripted MetaWorld demos) or ``gmm`` (NLL; human LIBERO demos).
+        gmm_modes: mixture components of the GMM decoder.
+    """
+
+    encoders: dict[str, EncoderKind] | None = None
+    latent_dim: int = 256
+    depth: int = 4
+    heads: int = 8
+    dropout: float = 0.1
+    num_codes: int = 10
+    code_dim: int = 64
+    vq_beta: float = 0.25
+    restart_dead_codes: bool = True
+    decoder: DecoderKind = "deterministic"
+    gmm_modes: int = 5
+
+    @staticmethod
+    def of(value: NetworkSpec | Mapping[str, Any] | None) -> NetworkSpec:
+        """A spec from itself, from its dict (as stored in checkpoints), or the defaults."""
+        if value is None:
+            return NetworkSpec()
+        return value if isinstance(value, NetworkSpec) else NetworkSpec(**dict(value))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain types only: checkpoints must load with torch's ``weights_only``."""
+        out = asdict(self)
+        out["encoders"] = dict(self.encoders) if self.encoders else None
+        return out
+
+
+def make_decoder(
+    kind: DecoderKind, latent_dim: int, code_dim: int, action_dim: int, gmm_modes: int
+) -> nn.Module:
+    """psi: the deterministic (L1) or GMM (NLL) action decoder."""
+    if kind == "deterministic":
+        return DeterministicDecoder(latent_dim, code_dim, action_dim)
+    if kind == "gmm":
+        return GMMDecoder(latent_dim, code_dim, action_dim, gmm_modes)
+    raise ValueError(f"decoder must be 'deterministic' or 'gmm', got {kind!r}")
+
+
+def state_encoder(
+    obs_shapes: Mapping[str, Sequence[int]], task_emb_dim: int, history: int, spec: NetworkSpec
+) -> tuple[ObservationEncoder, TemporalTransformer]:
+    """G: per-modality encoders and the block-causal temporal transformer (``z_t`` from T steps),
+    built from the encoder fields of ``spec``."""
+    obs_encoder = ObservationEncoder(obs_shapes, task_emb_dim, spec.latent_dim, spec.encoders)
+    transformer = TemporalTransformer(
+        spec.latent_dim, history, obs_encoder.num_modalities, spec.depth, spec.heads, spec.dropout
+    )
+    return obs_encoder, transformer
+
+
 class PriseModel(nn.Module):
     """All stage-I parts, with the window-level losses and whole-episode code encoding.
 
@@ -33,17 +105,7 @@ class PriseModel(nn.Module):
         action_dim: width of actions.
         task_emb_dim: width of ``task_emb`` (0: no task token).
         history: ``T``, steps behind each latent state.
-        encoders: per-key encoder kinds (default by shape).
-        latent_dim: token and latent width ``D``.
-        depth: transformer layers.
-        heads: attention heads.
-        dropout: transformer dropout.
-        num_codes: ``C``.
-        code_dim: width of codes.
-        vq_beta: commitment weight.
-        restart_dead_codes: re-seed unused codes.
-        decoder: ``deterministic`` (L1) or ``gmm`` (NLL).
-        gmm_modes: mixture components of the GMM decoder.
+        spec: the network sizes and kinds.
     """
 
     def __init__(
@@ -51,35 +113,17 @@ class PriseModel(nn.Module):
         obs_shapes: Mapping[str, Sequence[int]],
         action_dim: int,
         task_emb_dim: int,
-        history: int = 10,
-        encoders: Mapping[str, EncoderKind] | None = None,
-        latent_dim: int = 256,
-        depth: int = 4,
-        heads: int = 8,
-        dropout: float = 0.1,
-        num_codes: int = 10,
-        code_dim: int = 64,
-        vq_beta: float = 0.25,
-        restart_dead_codes: bool = True,
-        decoder: DecoderKind = "deterministic",
-        gmm_modes: int = 5,
+        history: int,
+        spec: NetworkSpec,
     ) -> None:
         super().__init__()
-        self.history = history
-        self.obs_encoder = ObservationEncoder(obs_shapes, task_emb_dim, latent_dim, encoders)
-        self.transformer = TemporalTransformer(
-            latent_dim, history, self.obs_encoder.num_modalities, depth, heads, dropout
-        )
-        self.action_encoder = ActionEncoder(latent_dim, action_dim, code_dim)
-        self.quantizer = VectorQuantizer(num_codes, code_dim, vq_beta, restart_dead_codes)
-        self.dynamics = LatentDynamics(latent_dim, code_dim)
-        self.byol = BYOLHeads(latent_dim)
-        if decoder == "deterministic":
-            self.decoder: nn.Module = DeterministicDecoder(latent_dim, code_dim, action_dim)
-        elif decoder == "gmm":
-            self.decoder = GMMDecoder(latent_dim, code_dim, action_dim, gmm_modes)
-        else:
-            raise ValueError(f"decoder must be 'deterministic' or 'gmm', got {decoder!r}")
+        self.history, self.spec = history, spec
+        self.obs_encoder, self.transformer = state_encoder(obs_shapes, task_emb_dim, history, spec)
+        self.action_encoder = ActionEncoder(spec.latent_dim, action_dim, spec.code_dim)
+        self.quantizer = VectorQuantizer(spec.num_codes, spec.code_dim, spec.vq_beta, spec.restart_dead_codes)
+        self.dynamics = LatentDynamics(spec.latent_dim, spec.code_dim)
+        self.byol = BYOLHeads(spec.latent_dim)
+        self.decoder = make_decoder(spec.decoder, spec.latent_dim, spec.code_dim, action_dim, spec.gmm_modes)
 
     # --- the state encoder G ------------------------------------------------------------------
     def window_latents(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
@@ -122,6 +166,7 @@ class PriseModel(nn.Module):
             "loss_act_decode": loss_act_decode,
             "loss_vq": loss_vq,
             "codes": codes[valid],
+            "queries": q.detach()[valid],  # for dead-code restarts
         }
 
     # --- stage II: one code per step of whole episodes -------------------------------------------
@@ -134,7 +179,9 @@ class PriseModel(nn.Module):
         length = next(iter(obs.values())).shape[0]
         emb = task_emb[None] if task_emb is not None else None
         tokens = self.obs_encoder({k: v[None] for k, v in obs.items()}, emb)[0]  # (L, M, D), each frame once
-        hist = torch.as_tensor(history_steps(length, self.history), device=tokens.device)
+        # each step's start-padded T-step history, as training windows pad (prise.data.windows)
+        steps = torch.arange(length, device=tokens.device)
+        hist = (steps[:, None] + torch.arange(1 - self.history, 1, device=tokens.device)[None]).clamp(min=0)
         return torch.cat(
             [self.transformer.latest(tokens[hist[s : s + chunk]]) for s in range(0, length, chunk)]
         )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import torch
-import torch.distributed as dist
 from torch import nn
 
 
@@ -54,7 +53,9 @@ class VectorQuantizer(nn.Module):
         """Quantize queries ``q`` ``(..., D)``; ``mask`` ``(...)`` marks real steps.
 
         Returns ``(e_st, codes, loss_vq)``: the straight-through code vectors (forward value ``e``,
-        gradient to ``q``), the code indices, and the VQ loss averaged over unmasked steps.
+        gradient to ``q``), the code indices, and the VQ loss averaged over unmasked steps. Usage
+        tracking and dead-code restarts are separate calls (`record_usage`, `restart_codes`), so
+        that the caller can first sum counts across processes.
         """
         codes = self.codes_of(q)
         e = self.embed(codes).to(q.dtype)
@@ -63,42 +64,45 @@ class VectorQuantizer(nn.Module):
         if mask is None:
             mask = torch.ones_like(per_step, dtype=torch.bool)
         loss_vq = (per_step * mask).sum() / mask.sum().clamp(min=1)
-        if self.training:
-            self._track(codes[mask], q.detach()[mask])
         e_st = q + (e - q).detach()  # straight-through estimator
         return e_st, codes, loss_vq
 
+    def code_counts(self, codes: torch.Tensor) -> torch.Tensor:
+        """How often each of the C codes occurs in ``codes`` (float, for summing across processes)."""
+        return torch.bincount(codes.flatten(), minlength=self.num_codes).float()
+
     @torch.no_grad()
-    def _track(self, codes: torch.Tensor, queries: torch.Tensor) -> None:
-        counts = torch.bincount(codes.flatten(), minlength=self.num_codes).float()
-        if dist.is_available() and dist.is_initialized():
-            dist.all_reduce(counts)
+    def record_usage(self, counts: torch.Tensor) -> torch.Tensor:
+        """Add a step's assignment ``counts`` (summed over every process) to the usage EMA and to
+        `counts`; returns the indices of codes that are now dead (below ``dead_threshold``)."""
         self.counts += counts
         share = counts / counts.sum().clamp(min=1)
         self.usage.mul_(self.usage_decay).add_((1 - self.usage_decay) * share)
-        if self.restart and queries.numel():
-            self._restart_dead(queries.reshape(-1, queries.shape[-1]))
+        if not self.restart:
+            return self.usage.new_zeros(0, dtype=torch.long)
+        return (self.usage < self.dead_threshold).nonzero().flatten()
 
     @torch.no_grad()
-    def _restart_dead(self, queries: torch.Tensor) -> None:
-        dead = (self.usage < self.dead_threshold).nonzero().flatten()
-        if dead.numel() == 0:
-            return
-        pick = torch.randint(0, queries.shape[0], (dead.numel(),), device=queries.device)
-        new = queries[pick].to(self.codebook.weight.dtype)
-        if dist.is_available() and dist.is_initialized():
-            dist.broadcast(new, src=0)  # every rank must restart to the same vectors
-        self.codebook.weight[dead] = new
+    def restart_codes(self, dead: torch.Tensor, vectors: torch.Tensor) -> None:
+        """Re-seed codes ``dead`` with ``vectors`` (recent queries; the same on every process)."""
+        self.codebook.weight[dead] = vectors.to(self.codebook.weight.dtype)
         self.usage[dead] = 1.0 / self.num_codes
-
-    def perplexity(self, codes: torch.Tensor) -> torch.Tensor:
-        """``exp(H)`` of the code distribution in ``codes`` (C when all codes are used evenly)."""
-        p = torch.bincount(codes.flatten(), minlength=self.num_codes).float()
-        p = p / p.sum().clamp(min=1)
-        return torch.exp(-(p * torch.log(p.clamp(min=1e-12))).sum())
 
     def reset_counts(self) -> torch.Tensor:
         """Return the assignment counts gathered since the last call, and zero them."""
         out = self.counts.clone()
         self.counts.zero_()
         return out
+
+
+def perplexity(counts: torch.Tensor) -> torch.Tensor:
+    """``exp(H)`` of the code distribution given by assignment ``counts`` (C when all codes are
+    used evenly, 1 when one code takes every step)."""
+    p = counts.float() / counts.sum().clamp(min=1)
+    return torch.exp(-(p * torch.log(p.clamp(min=1e-12))).sum())
+
+
+def codes_used(counts: torch.Tensor, min_share: float = 0.01) -> int:
+    """How many codes take at least ``min_share`` of the assignments (the one "codes used" metric
+    of stage I, stage II and the plots)."""
+    return int((counts.float() / counts.sum().clamp(min=1) >= min_share).sum())

@@ -11,7 +11,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from prise.data.suites import LIBERO_SUITES, METAWORLD_SUITES, MT50
+from prise.core.suites import LIBERO_SUITES, METAWORLD_SUITES, MT50
+
+STAGE1_CKPT = "prise_stage1.ckpt"  # <run>/checkpoints/: the finished stage-I checkpoint, vocabulary inside
 
 
 @dataclass(frozen=True)

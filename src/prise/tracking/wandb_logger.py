@@ -52,6 +52,7 @@ class WandbRunLogger(WandbLogger):
         save_dir: where wandb writes when no run folder is known (the run folder is used otherwise).
         entity: wandb team or user.
         tags: run tags.
+        id: wandb run id (default: a new one, or the run folder's ``wandb_id`` when resuming).
     """
 
     def __init__(
@@ -63,28 +64,26 @@ class WandbRunLogger(WandbLogger):
         save_dir: str = "runs",
         entity: str | None = None,
         tags: list[str] | None = None,
+        id: str | None = None,
     ) -> None:
+        self.project, self.requested_mode, self.entity, self.tags = project, mode, entity, tags
+        self.name_given, self.group_given = name, group
         self.mode = resolve_mode(mode)
         extra: dict[str, Any] = {"mode": self.mode} if self.mode != "offline" else {}
         super().__init__(
             name=name, save_dir=save_dir, project=project, offline=self.mode == "offline",
-            group=group, entity=entity, tags=tags, **extra,
+            group=group, entity=entity, tags=tags, id=id, **extra,
         )  # fmt: skip
-        self.name_given, self.group_given = name is not None, group is not None
 
-    def set_run(self, name: str, group: str, folder: Path) -> None:
-        """Name the run and keep its files in ``folder`` (before the run starts). The wandb run id
-        is kept in ``folder/wandb_id``, so a resumed training continues the same wandb run."""
-        if self._experiment is not None:
-            return
-        if not self.name_given:
-            self._wandb_init["name"] = name
-        if not self.group_given:
-            self._wandb_init["group"] = group
+    def for_run(self, name: str, group: str, folder: Path) -> WandbRunLogger:
+        """This logger's settings for one run: named ``name`` in ``group`` (unless set explicitly),
+        its files in ``folder``. The wandb run id is kept in ``folder/wandb_id``, so a resumed
+        training continues the same wandb run."""
         folder.mkdir(parents=True, exist_ok=True)
         id_file = folder / "wandb_id"
-        if self._id is None:
-            self._id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
-            write_text_atomic(id_file, self._id)
-        self._wandb_init.update(dir=str(folder), id=self._id)
-        self._save_dir = str(folder)
+        run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
+        write_text_atomic(id_file, run_id)
+        return WandbRunLogger(
+            project=self.project, mode=self.requested_mode, name=self.name_given or name,
+            group=self.group_given or group, save_dir=str(folder), entity=self.entity, tags=self.tags, id=run_id,
+        )  # fmt: skip

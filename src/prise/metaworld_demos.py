@@ -9,18 +9,17 @@ alone, so the data does not depend on the number of worker processes.
 from __future__ import annotations
 
 import multiprocessing as mp
-import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
-from prise.data.demo_file import DemoFileWriter, EpisodeRecord
-from prise.data.image_convention import UPRIGHT
-from prise.data.suites import DEMO_SUFFIX
+from prise.core.image_convention import UPRIGHT
+from prise.core.seeding import task_seed
+from prise.core.suites import DEMO_SUFFIX
+from prise.data.demo_file import DemoFileWriter, EpisodeRecord, read_generation_settings
 
 
 @dataclass(frozen=True)
@@ -68,30 +67,18 @@ class TaskResult:
 ProgressFn = Callable[[str, int], None]  # (task, episodes finished so far)
 
 
-def task_seed(seed: int, task: str) -> int:
-    """A per-task seed independent of worker scheduling."""
-    return (seed * 1_000_003 + zlib.crc32(task.encode())) % (2**31)
-
-
 def output_path(out_dir: str | Path, task: str) -> Path:
     return Path(out_dir) / f"{task}{DEMO_SUFFIX}"
 
 
 def is_complete(path: Path, cfg: GenerationConfig) -> bool:
     """A file counts as done when it holds at least the requested demos, made with the same settings."""
-    import json
-
-    if not path.exists():
+    recorded = read_generation_settings(path)
+    if recorded is None:
         return False
-    try:
-        with h5py.File(path, "r") as f:
-            args = json.loads(f["data"].attrs["env_args"])
-            num = int(f["data"].attrs["num_demos"])
-    except (OSError, KeyError, ValueError):
-        return False
+    num, generation = recorded
     want = {k: v for k, v in asdict(cfg).items() if k not in ("demos", "compression")}
-    have = {k: args.get("generation", {}).get(k) for k in want}
-    return num >= cfg.demos and have == want
+    return num >= cfg.demos and {k: generation.get(k) for k in want} == want
 
 
 def generate_task(

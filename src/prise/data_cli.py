@@ -24,8 +24,8 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from prise.core.suites import DEMO_SUFFIX, expand_metaworld_tasks
 from prise.data.demo_file import DemoFileError, DemoFileSummary, inspect_demo_file
-from prise.data.suites import DEMO_SUFFIX, expand_metaworld_tasks
 
 console = Console(stderr=True)
 
@@ -98,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_metaworld(args: argparse.Namespace) -> int:
-    from prise.data.metaworld_generator import GenerationConfig, generate
+    from prise.metaworld_demos import GenerationConfig, generate
 
     try:
         tasks = expand_metaworld_tasks(_split_tasks(args.tasks))

@@ -1,0 +1,20 @@
+# Stage I + II on LIBERO-90: ResNet-T encoders with FiLM on the task embedding, GMM decoder
+# (5 modes, beta=0.01), C=10, |V|=200, T=10, K=3.
+# Run:  prise fit --config configs/libero/libero90_pretrain.yaml --trainer.devices=8 --trainer.strategy=ddp
+config: data.yaml
+experiment: libero90_pretrain
+trainer.max_steps: 100000
+trainer.val_check_interval: 5000
+trainer.check_val_every_n_epoch: null
+trainer.limit_val_batches: 50
+checkpoint.every_n_train_steps: 10000
+trainer.callbacks:
+  - class_path: prise.callbacks.code_usage_plot.CodeUsagePlot
+  - class_path: prise.callbacks.skill_tokenization.SkillTokenization
+    init_args: {vocab_size: 200, min_frequency: 5, max_token_length: 20}
+model:
+  class_path: prise.lit.pretraining.PrisePretraining
+  init_args:
+    network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: mlp}, latent_dim: 256, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: gmm, gmm_modes: 5}
+    beta: 0.01
+    lr: 0.0001

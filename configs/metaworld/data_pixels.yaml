@@ -1,0 +1,19 @@
+# MetaWorld as in the paper, on a GPU: 84x84 corner frames + 8-d proprio.
+# prise-data metaworld --obs pixels --workers 8 --out data/metaworld
+config: ../common/gpu.yaml
+data:
+  class_path: prise.data.datamodule.DemoDataModule
+  init_args:
+    data_dir: data/metaworld
+    tasks: [mt45]
+    history: 10
+    future: 3
+    obs_keys:
+      corner_rgb: corner_rgb
+      proprio: proprio
+    batch_size: 64
+    num_workers: 8
+    val_fraction: 0.05
+    shift_pad: 4
+    task_embedding: minilm
+    pin_memory: true

@@ -1,0 +1,150 @@
+"""The results schema: one typed class for ``<run>/eval/results.json``, shared by the rollout
+callback (writes), `prise eval` (writes beside it), `prise-report` and `prise-study` (read).
+
+    {"version": 1, "method": "prise", "seed": 0, "tasks": [...], "episodes_per_task": 10,
+     "eval_seed": 1000, "finished": true, "final_mean_success": 0.4, "best_mean_success": 0.5,
+     "evaluations": [{"epoch": 19, "step": 60, "mean_success": 0.5,
+                      "tasks": {"hand-insert-v3": {"success_rate": 0.5, "episodes": 10,
+                                                   "successes": 5, "mean_length": 212.3}}}, ...]}
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from prise.atomic_write import write_text_atomic
+
+RESULTS_FILE = "results.json"
+SCHEMA_VERSION = 1
+
+
+class ResultsError(ValueError):
+    """A results file that is missing, malformed or of another schema; the message names it."""
+
+
+@dataclass(frozen=True)
+class TaskResult:
+    """One task's episodes in one evaluation."""
+
+    success_rate: float
+    episodes: int
+    successes: int
+    mean_length: float
+
+    @staticmethod
+    def of(rows: Sequence[tuple[int, bool, int]]) -> TaskResult:
+        """From ``(episode, success, length)`` rows."""
+        n = len(rows)
+        successes = sum(bool(s) for _, s, _ in rows)
+        return TaskResult(
+            successes / n if n else 0.0, n, successes, sum(length for _, _, length in rows) / n if n else 0.0
+        )
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One evaluated checkpoint: its epoch and step, and every task's result."""
+
+    epoch: int
+    step: int
+    tasks: dict[str, TaskResult]
+
+    @property
+    def mean_success(self) -> float:
+        """The paper's figure: the mean over tasks of the per-task success rate."""
+        return sum(t.success_rate for t in self.tasks.values()) / len(self.tasks) if self.tasks else 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"epoch": self.epoch, "step": self.step, "mean_success": self.mean_success,
+                "tasks": {k: asdict(v) for k, v in self.tasks.items()}}  # fmt: skip
+
+
+@dataclass
+class ResultsFile:
+    """Every evaluation of one run.
+
+    Args:
+        method: the method's name (``prise``, ``bc_scratch``, ...).
+        seed: the training seed (-1 when unknown).
+        episodes_per_task: episodes per task in each evaluation.
+        eval_seed: seed of the evaluation episodes (goal variations).
+        finished: training ran to its end (not killed, not still running).
+        evaluations: in the order they ran.
+        version: the schema version.
+    """
+
+    method: str
+    seed: int
+    episodes_per_task: int
+    eval_seed: int
+    finished: bool = False
+    evaluations: list[Evaluation] = field(default_factory=list)
+    version: int = SCHEMA_VERSION
+
+    @property
+    def tasks(self) -> list[str]:
+        return sorted(self.evaluations[-1].tasks) if self.evaluations else []
+
+    def best(self) -> Evaluation:
+        """The evaluation with the highest mean success (the earliest among equals)."""
+        return max(self.evaluations, key=lambda e: e.mean_success)
+
+    def final(self) -> Evaluation:
+        return self.evaluations[-1]
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "version": self.version, "method": self.method, "seed": self.seed, "tasks": self.tasks,
+            "episodes_per_task": self.episodes_per_task, "eval_seed": self.eval_seed, "finished": self.finished,
+        }  # fmt: skip
+        if self.evaluations:
+            out["final_mean_success"] = self.final().mean_success
+            out["best_mean_success"] = self.best().mean_success
+        out["evaluations"] = [e.to_dict() for e in self.evaluations]
+        return out
+
+    def write(self, path: str | Path) -> Path:
+        """Write atomically (a reader never sees half a file)."""
+        return write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=2))
+
+    @staticmethod
+    def read(path: str | Path) -> ResultsFile:
+        """Read and check a results file; errors name the file and the key."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError as err:
+            raise ResultsError(f"{path}: no such results file") from err
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise ResultsError(f"{path}: not JSON ({err})") from err
+        try:
+            return ResultsFile.from_dict(data)
+        except (KeyError, TypeError, ValueError) as err:
+            raise ResultsError(
+                f"{path}: not a results file of schema version {SCHEMA_VERSION} ({err!r})"
+            ) from err
+
+    @staticmethod
+    def from_dict(data: Mapping[str, Any]) -> ResultsFile:
+        version = int(data.get("version", SCHEMA_VERSION))  # files before the field were version 1
+        if version != SCHEMA_VERSION:
+            raise ValueError(f"schema version {version}; this prise reads version {SCHEMA_VERSION}")
+        evaluations = [
+            Evaluation(int(e["epoch"]), int(e["step"]), {
+                t: TaskResult(float(r["success_rate"]), int(r["episodes"]), int(r["successes"]),
+                              float(r["mean_length"]))
+                for t, r in e["tasks"].items()
+            })
+            for e in data["evaluations"]
+        ]  # fmt: skip
+        if not evaluations:
+            raise ValueError("no evaluations")
+        return ResultsFile(
+            method=str(data["method"]), seed=int(data["seed"]), episodes_per_task=int(data["episodes_per_task"]),
+            eval_seed=int(data["eval_seed"]), finished=bool(data.get("finished", False)),
+            evaluations=evaluations, version=version,
+        )  # fmt: skip

@@ -1,0 +1,111 @@
+"""`evaluate`: roll a policy out on tasks for given episodes, with a seed, over an env pool.
+
+Episode ``i`` of a task always plays the same goal variation and reset seed
+(`prise.core.seeding.episode_reset`), whichever environment, worker or DDP rank plays it, so
+evaluations of different checkpoints and methods see the same episodes.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from prise.core.eval_task import EvalTask
+from prise.core.seeding import episode_reset, task_seed
+from prise.envs.env_pool import EnvPool
+from prise.envs.episode_runner import Episode, run_episodes
+from prise.envs.factory import make_selected_env
+
+EpisodeRow = tuple[int, bool, int]  # (episode index, success, length)
+
+
+class TaskEnvs:
+    """An `EnvPool` holding one task's environments at a time, kept between evaluations (spawning
+    workers and building environments costs seconds; a one-task run builds them once).
+
+    Args:
+        workers: worker processes (0: in this process; ``None``: ``cpu_count - 1``, at least 1,
+            leaving a core for the policy).
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, (os.cpu_count() or 2) - 1) if workers is None else workers
+        self.pool: EnvPool | None = None
+        self.key: tuple[str, bool] | None = None  # (task, renderable) of the envs held
+        self.limit = 0
+
+    def get(self, task: EvalTask, size: int, seed: int, record: bool) -> tuple[EnvPool, int]:
+        """``size`` environments of ``task`` and their episode step limit."""
+        if self.pool is None or self.pool.size != size:
+            self.close()
+            self.pool = EnvPool(size, self.workers)
+        if self.key != (task.name, record):
+            env_seed = task_seed(seed, task.name)
+            factories = [
+                functools.partial(make_selected_env, task.name, task.env_args, env_seed, record and j == 0, task.obs_keys)
+                for j in range(size)
+            ]  # fmt: skip
+            self.limit, self.key = self.pool.make(factories), (task.name, record)
+        return self.pool, self.limit
+
+    def close(self) -> None:
+        """Stop the workers and close the environments."""
+        if self.pool is not None:
+            self.pool.close()
+        self.pool, self.key = None, None
+
+
+@dataclass
+class Rollouts:
+    """What `evaluate` played: per task, ``(episode, success, length)`` rows in episode order, and
+    the frames of each task's first episode when recorded."""
+
+    episodes: dict[str, list[EpisodeRow]] = field(default_factory=dict)
+    videos: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+
+def evaluate(
+    policy: Any,
+    tasks: Sequence[EvalTask],
+    episodes: Sequence[int],
+    seed: int,
+    envs: TaskEnvs,
+    num_envs: int = 10,
+    max_steps: int | None = None,
+    max_open_loop: int | None = None,
+    video: bool = False,
+) -> Rollouts:
+    """Play ``episodes`` (indices) of every task with ``policy.make_agent`` (a PRISE module).
+
+    Args:
+        policy: a module with ``make_agent(task_emb, max_open_loop)``, in eval mode.
+        tasks: the tasks (names, env_args, observation keys, embeddings).
+        episodes: which episode indices to play (e.g. this DDP rank's share).
+        seed: the evaluation seed (goal variations and environment seeds).
+        envs: the environments, kept between calls.
+        num_envs: environments stepped together (the policy's batch).
+        max_steps: episode step limit (default: the environment's own).
+        max_open_loop: skill policies play at most this many codes of a token before re-planning.
+        video: keep the frames of each task's first episode.
+    """
+    out = Rollouts()
+    if not episodes:
+        return out
+    for task in tasks:
+        record = video and episodes[0] == 0
+        pool, limit = envs.get(task, max(1, min(num_envs, len(episodes))), seed, record)
+        agent = policy.make_agent(task.embedding(), max_open_loop)
+        plays = [
+            Episode(episode_reset(seed, task.name, ep), record=record and j == 0)
+            for j, ep in enumerate(episodes)
+        ]
+        results, _ = run_episodes(pool, agent, plays, min(limit, max_steps or limit))
+        out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
+        if record:
+            out.videos[task.name] = results[0].frames
+    return out

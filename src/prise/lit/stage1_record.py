@@ -1,0 +1,74 @@
+"""What a stage-III module keeps of its stage-I checkpoint, so its own checkpoints stand alone.
+
+The record (network spec, data spec, skill vocabulary, where it was read from) is saved in the
+stage-III module's hyperparameters; the stage-I weights become part of its ``state_dict``. A
+stage-III checkpoint therefore rebuilds without the stage-I file, and a different file later
+placed at the same path is never read into it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from prise.lit.pretraining import VOCAB_KEY, build_prise_model
+from prise.nn.prise_model import PriseModel
+
+
+def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    """``(record, PriseModel state_dict)`` of a stage-I checkpoint, with errors that name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"stage-I checkpoint not found: {path} (run stage I first, or set `model.init_args.pretrained`)"
+        )
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises several types for files that are not checkpoints
+        raise ValueError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from err
+    hparams = checkpoint.get("hyper_parameters", {}) if isinstance(checkpoint, dict) else {}
+    if not hparams.get("data_spec") or "network" not in hparams:
+        raise ValueError(
+            f"{path}: not a PrisePretraining checkpoint (no network/data_spec in its hyperparameters)"
+        )
+    record = {
+        "path": str(path),
+        "network": dict(hparams["network"]),
+        "data_spec": dict(hparams["data_spec"]),
+        "vocabulary": checkpoint.get(VOCAB_KEY),
+        "global_step": int(checkpoint.get("global_step", 0)),
+    }
+    weights = {
+        k.removeprefix("model."): v for k, v in checkpoint["state_dict"].items() if k.startswith("model.")
+    }
+    return record, weights
+
+
+def stage1_model(pretrained: str | None, stage1: dict[str, Any] | None) -> tuple[dict[str, Any], PriseModel]:
+    """The stage-I network of a stage-III module: rebuilt from its saved ``stage1`` record (weights
+    then come from the module's own checkpoint), else read from the ``pretrained`` file."""
+    if stage1 is not None:
+        return dict(stage1), build_prise_model(stage1["network"], stage1["data_spec"])
+    if pretrained is None:
+        raise ValueError("a stage-I checkpoint is needed: set `pretrained`")
+    record, weights = read_stage1(pretrained)
+    model = build_prise_model(record["network"], record["data_spec"])
+    model.load_state_dict(weights)
+    return record, model
+
+
+def check_data(record: dict[str, Any], data_spec: dict[str, Any]) -> None:
+    """The stage-III data must look like the stage-I data (same keys, shapes, history, task token)."""
+    want, have = record["data_spec"], data_spec
+    keys = ("obs_shapes", "history", "task_emb_dim", "action_dim")
+    norm = {k: {n: list(s) for n, s in v.items()} if k == "obs_shapes" else v for k, v in want.items()}
+    got = {k: {n: list(s) for n, s in v.items()} if k == "obs_shapes" else v for k, v in have.items()}
+    diff = [k for k in keys if norm.get(k) != got.get(k)]
+    if diff:
+        raise ValueError(
+            f"the data does not match the stage-I checkpoint {record['path']}: "
+            + "; ".join(f"{k}: checkpoint {norm.get(k)}, data {got.get(k)}" for k in diff)
+            + " (set data.init_args.obs_keys / history / task_embedding as in pretraining)"
+        )
