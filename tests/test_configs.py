@@ -1,4 +1,7 @@
-"""Every config in configs/ parses against the signatures it names, and `--print_config` works."""
+"""Every config in configs/ parses against the signatures it names, and `--print_config` works.
+
+Experiment files are composed (`config: <parent>.yaml`); the pieces they include (common/, data*)
+are checked through the experiments that reach them."""
 
 from __future__ import annotations
 
@@ -11,28 +14,64 @@ import yaml
 
 from prise.cli import cli_main
 
-CONFIGS = sorted((Path(__file__).parents[1] / "configs").rglob("*.yaml"))
+CONFIGS = Path(__file__).parents[1] / "configs"
+ALL = sorted(CONFIGS.rglob("*.yaml"))
+EXPERIMENTS = [c for c in ALL if "experiment" in yaml.safe_load(c.read_text())]
+LINKED = {"self", "data_spec"}  # data_spec is linked from the datamodule, never written in a config
 
 
-@pytest.mark.parametrize("config", CONFIGS, ids=[str(c.relative_to(c.parents[1])) for c in CONFIGS])
+def _class(path: str) -> type:
+    module, _, name = path.rpartition(".")
+    return getattr(importlib.import_module(module), name)
+
+
+def _chain(config: Path) -> list[Path]:
+    """The file and every file it includes, parent last."""
+    out = [config]
+    while parent := yaml.safe_load(out[-1].read_text()).get("config"):
+        out.append((out[-1].parent / parent).resolve())
+    return out
+
+
+@pytest.mark.parametrize("config", EXPERIMENTS, ids=[str(c.relative_to(CONFIGS)) for c in EXPERIMENTS])
 def test_print_config(config: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as done:
         cli_main(["fit", "--config", str(config), "--print_config"])
     assert done.value.code in (0, None)
     printed = yaml.safe_load(capsys.readouterr().out)
     given = yaml.safe_load(config.read_text())
-    assert printed["model"]["class_path"].endswith(given["model"]["class_path"].split(".")[-1])
-    assert printed["data"]["init_args"]["tasks"] == given["data"]["init_args"]["tasks"]
+    model = next(m for c in _chain(config) if (m := yaml.safe_load(c.read_text()).get("model")))
+    assert printed["model"]["class_path"] == model["class_path"]
+    assert printed["experiment"] == given["experiment"]  # every experiment names its runs' folder
     # Every model option is spelled out, defaults included: the printed config is the full record.
-    module, _, name = printed["model"]["class_path"].rpartition(".")
-    signature = inspect.signature(getattr(importlib.import_module(module), name))
-    assert set(printed["model"]["init_args"]) == set(signature.parameters) - {"self"}
+    signature = inspect.signature(_class(printed["model"]["class_path"]))
+    assert set(printed["model"]["init_args"]) == set(signature.parameters) - LINKED
+    for part in [printed["data"], *printed["trainer"]["callbacks"], *printed["trainer"]["logger"]]:
+        cls = _class(part["class_path"])  # every class path resolves, every argument is its own
+        assert set(part.get("init_args", {})) <= set(inspect.signature(cls).parameters)
+    assert (
+        printed["trainer"]["logger"][0]["class_path"].endswith("CSVLogger")
+        and printed["checkpoint"]["save_last"]
+    )
+
+
+def test_every_piece_is_used() -> None:
+    reached = {p for c in EXPERIMENTS for p in _chain(c)}
+    assert {c.resolve() for c in ALL} == reached
+
+
+def test_variants_are_overrides(capsys: pytest.CaptureFixture[str]) -> None:
+    """PRISE without BPE is the few-shot config with one flag, not a file of its own."""
+    with pytest.raises(SystemExit):
+        cli_main(["fit", "--config", str(CONFIGS / "metaworld/fewshot_state.yaml"),
+                  "--model.init_args.vocabulary=codes", "--print_config"])  # fmt: skip
+    printed = yaml.safe_load(capsys.readouterr().out)
+    assert printed["model"]["init_args"]["vocabulary"] == "codes" and printed["trainer"]["max_epochs"] == 60
 
 
 def test_unknown_option_names_itself(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bad = tmp_path / "bad.yaml"
-    text = (Path(__file__).parents[1] / "configs" / "metaworld" / "pretrain_state.yaml").read_text()
-    bad.write_text(text.replace("history: 10", "histroy: 10"))
+    bad.write_text(f"config: {CONFIGS / 'metaworld' / 'pretrain_state.yaml'}\ndata.init_args.histroy: 10\n")
     with pytest.raises(SystemExit) as done:
         cli_main(["fit", "--config", str(bad), "--print_config"])
     assert done.value.code != 0

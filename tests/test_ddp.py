@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 import torch
-import yaml
 
 from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from prise.lit.pretraining import VOCAB_KEY
@@ -51,13 +50,20 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
     assert not list(run.rglob("*.tmp"))
 
     # Few-shot PRISE from that checkpoint: 3 episodes split over the 2 ranks (2 + 1), gathered.
-    config = yaml.safe_load((CONFIGS / "fewshot_state.yaml").read_text())
-    evaluation = config["trainer"]["callbacks"][1]["init_args"]
-    evaluation.update(episodes_per_task=3, every_n_epochs=0, max_steps=20, workers=0, video=False)
-    (tmp_path / "fewshot.yaml").write_text(yaml.safe_dump(config))
+    rollouts = {
+        "class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
+        "init_args": {
+            "episodes_per_task": 3,
+            "every_n_epochs": 0,
+            "max_steps": 20,
+            "workers": 0,
+            "video": False,
+        },
+    }
     task = STATE_TASKS[0]
     _prise_fit([
-        "--config", str(tmp_path / "fewshot.yaml"), "--trainer.max_steps=3",
+        "--config", str(CONFIGS / "fewshot_state.yaml"), "--trainer.max_steps=3",
+        f"--trainer.callbacks=[{json.dumps(rollouts)}]",
         f"--model.init_args.pretrained={run / 'checkpoints' / STAGE1_CKPT}",
         f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{task}]",
         "--data.init_args.batch_size=16", "--data.init_args.task_embedding=minilm",

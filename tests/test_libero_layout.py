@@ -95,3 +95,25 @@ def test_flat_libero_folder_uses_the_benchmark_task_names(tmp_path: Path) -> Non
     write_libero_file(tmp_path / f"{names[9]}_demo.hdf5", lengths=[3])
     files = resolve_task_files(["libero_10"], tmp_path)
     assert [f.name for f in files] == [f"{n}_demo.hdf5" for n in names]
+
+
+def test_inspect_output_is_whole_lines_and_json(libero_dir: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Printed to a pipe, a long path and instruction stay on one line; --json gives one object per file."""
+    import json
+
+    from .conftest import LIBERO_FILE, LIBERO_LANG
+
+    bad = tmp_path / "other" / "broken_demo.hdf5"
+    bad.parent.mkdir()
+    bad.write_bytes(b"not hdf5")
+    assert prise_data(["inspect", str(libero_dir / "libero_90")]) == 0
+    out = capsys.readouterr().out
+    path_line = next(line for line in out.splitlines() if LIBERO_FILE in line)
+    assert len(path_line) > 80 and path_line.strip().endswith(LIBERO_FILE)  # not wrapped at 80 columns
+    assert any(f'instruction: "{LIBERO_LANG}"' in line for line in out.splitlines())
+    assert prise_data(["inspect", "--json", str(libero_dir / "libero_90"), str(bad)]) == 1
+    objects = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [o["valid"] for o in objects] == [True, False]
+    assert objects[0]["language"] == LIBERO_LANG and objects[0]["num_demos"] == 12
+    assert objects[0]["obs"]["agentview_rgb"]["shape"] == [128, 128, 3]
+    assert str(bad) in objects[1]["error"]

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 
-from prise.data import metaworld_generator
+from prise import metaworld_demos as metaworld_generator
 from prise.data.demo_file import inspect_demo_file
 from prise.data.demo_reader import DemoReader
 from prise.data_cli import main as prise_data

@@ -56,4 +56,4 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     (tmp_path / "r" / "eval" / "results.json").write_text('{"method": "prise"}')
     assert main([str(tmp_path / "r")]) == 1
     err = capsys.readouterr().err
-    assert "results.json: not a RolloutEvaluation results file" in err and "evaluations" in err
+    assert "results.json: not a results file of schema version 1" in err and "evaluations" in err

@@ -4,6 +4,7 @@ same step, callbacks' state restored, and the vocabulary is still built at the e
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -13,7 +14,6 @@ from pathlib import Path
 
 import pytest
 import torch
-import yaml
 
 from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from prise.tokenizer import SkillTokenizer
@@ -38,12 +38,11 @@ def _usage_history(ckpt: dict) -> list[dict]:
 
 @pytest.mark.slow
 def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path: Path) -> None:
-    config = yaml.safe_load(CONFIG.read_text())
-    config["trainer"].update(max_epochs=EPOCHS, max_time=None, log_every_n_steps=1, limit_val_batches=1)
-    config["trainer"]["logger"] = config["trainer"]["logger"][:1]  # CSV only: keep the test lean
-    (tmp_path / "pretrain.yaml").write_text(yaml.safe_dump(config))
+    csv_only = [{"class_path": "lightning.pytorch.loggers.CSVLogger", "init_args": {"save_dir": "runs"}}]
     cmd = [
-        str(Path(sys.executable).with_name("prise")), "fit", "--config", str(tmp_path / "pretrain.yaml"),
+        str(Path(sys.executable).with_name("prise")), "fit", "--config", str(CONFIG),
+        f"--trainer.max_epochs={EPOCHS}", "--trainer.max_time=null", "--trainer.log_every_n_steps=1",
+        "--trainer.limit_val_batches=1", f"--trainer.logger={json.dumps(csv_only)}",  # CSV only: keep it lean
         f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
         "--data.init_args.batch_size=16", "--data.init_args.task_embedding=onehot",
         "--trainer.enable_progress_bar=false",

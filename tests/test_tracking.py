@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
 from prise import study
+from prise.eval.results import Evaluation, ResultsFile, TaskResult
 from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label
 from prise.tracking.wandb_logger import WandbRunLogger, resolve_mode
 
@@ -29,21 +29,6 @@ def test_a_new_run_never_reuses_a_folder_and_resume_takes_the_newest(tmp_path: P
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-2"
 
 
-def test_csv_logger_is_pointed_at_another_run_folder(tmp_path: Path) -> None:
-    """`prise validate --ckpt_path <run>/checkpoints/X` logs into <run>, whatever the config's save_dir."""
-    from lightning.pytorch.loggers import CSVLogger
-
-    from prise.cli import point_csv_logger
-
-    csv = CSVLogger(tmp_path / "elsewhere", name="exp")
-    run = tmp_path / "runs" / "fewshot" / "prise-metaworld-x-s0"
-    point_csv_logger(csv, run)
-    assert Path(csv.log_dir) == run and Path(csv.save_dir) / csv.name / str(csv.version) == run
-    csv.log_metrics({"eval/mean_success": 0.5}, step=1)
-    csv.save()
-    assert (run / "metrics.csv").is_file() and not (tmp_path / "elsewhere").exists()
-
-
 def test_wandb_is_offline_unless_logged_in_or_asked(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv("WANDB_MODE", raising=False)
     monkeypatch.delenv("WANDB_API_KEY", raising=False)
@@ -58,14 +43,15 @@ def test_wandb_is_offline_unless_logged_in_or_asked(monkeypatch: pytest.MonkeyPa
 
 def test_wandb_run_keeps_its_id_in_the_run_folder(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")
-    first = WandbRunLogger()
-    first.set_run("prise-metaworld-x-s0", "prise-metaworld-x", tmp_path / "run")
-    again = WandbRunLogger()  # a resumed training: same folder, same wandb run
-    again.set_run("prise-metaworld-x-s0", "prise-metaworld-x", tmp_path / "run")
-    assert first._wandb_init["id"] == again._wandb_init["id"] == (tmp_path / "run" / "wandb_id").read_text()
-    assert first._wandb_init["group"] == "prise-metaworld-x" and first._wandb_init["dir"] == str(
-        tmp_path / "run"
-    )
+    configured = WandbRunLogger(project="p", tags=["a"])
+    first = configured.for_run("prise-metaworld-x-s0", "prise-metaworld-x", tmp_path / "run")
+    again = WandbRunLogger(project="p").for_run(
+        "prise-metaworld-x-s0", "g", tmp_path / "run"
+    )  # a resumed run
+    assert first.version == again.version == (tmp_path / "run" / "wandb_id").read_text()
+    assert first.save_dir == str(tmp_path / "run") and first.name == "p" and first.tags == ["a"]
+    other = configured.for_run("prise-metaworld-y-s0", "prise-metaworld-y", tmp_path / "run2")
+    assert other.version != first.version
 
 
 def test_study_skips_finished_runs_and_resumes_stopped_ones(
@@ -76,8 +62,10 @@ def test_study_skips_finished_runs_and_resumes_stopped_ones(
     def fake_run(cmd: list[str], log: Path | None = None) -> None:  # stands in for `prise fit`
         commands.append(cmd)
         run = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0"
-        (run / "eval").mkdir(parents=True, exist_ok=True)
-        (run / "eval" / "results.json").write_text(json.dumps({"finished": True}))
+        evaluation = Evaluation(0, 10, {"stick-pull-v3": TaskResult(0.5, 2, 1, 100.0)})
+        ResultsFile("prise", 0, 2, 1000, finished=True, evaluations=[evaluation]).write(
+            run / "eval" / "results.json"
+        )
 
     monkeypatch.setattr(study, "_run", fake_run)
     scale = study.Scale(root=str(tmp_path), data_dir="d", obs="state", pretrain_tasks=["mt45"], pretrain_demos=1,
@@ -90,6 +78,7 @@ def test_study_skips_finished_runs_and_resumes_stopped_ones(
     s.fewshot(tmp_path / "stage1.ckpt")
     assert len(commands) == 1 and "--ckpt_path=last" in commands[0]
     assert f"--model.init_args.pretrained={tmp_path / 'stage1.ckpt'}" in commands[0]
+    assert f"--trainer.default_root_dir={tmp_path / 'fewshot'}" in commands[0]  # the run folder's parent
     s.fewshot(tmp_path / "stage1.ckpt")  # finished now: nothing runs
     assert len(commands) == 1
     with pytest.raises(ValueError, match="unknown methods"):

@@ -7,9 +7,11 @@ prise-data inspect data/metaworld
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 from rich.console import Console
@@ -27,7 +29,15 @@ from rich.table import Table
 from prise.core.suites import DEMO_SUFFIX, expand_metaworld_tasks
 from prise.data.demo_file import DemoFileError, DemoFileSummary, inspect_demo_file
 
-console = Console(stderr=True)
+
+def unwrapped_console(stderr: bool = False) -> Console:
+    """A console that wraps lines only for a person: printed to a pipe or file, lines stay whole
+    (rich would otherwise wrap and truncate at 80 columns, and a grep would miss them)."""
+    stream = sys.stderr if stderr else sys.stdout
+    return Console(stderr=stderr, soft_wrap=True, width=None if stream.isatty() else 10_000)
+
+
+console = unwrapped_console(stderr=True)
 
 
 def _split_tasks(values: Sequence[str]) -> list[str]:
@@ -94,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help=f"files or folders (folders are searched for *{DEMO_SUFFIX} and *.hdf5)",
     )
+    insp.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object per file (invalid files: valid=false, error)",
+    )
     return parser
 
 
@@ -152,7 +167,7 @@ def run_metaworld(args: argparse.Namespace) -> int:
             str(r.steps),
             "skipped (complete)" if r.skipped else "written",
         )
-    Console().print(table)
+    unwrapped_console().print(table)
     failed = sum(r.failures for r in results)
     tried = sum(r.successes + r.failures for r in results if not r.skipped)
     if tried:
@@ -195,15 +210,24 @@ def run_inspect(args: argparse.Namespace) -> int:
     if not files:
         console.print(f"[red]error:[/red] no .hdf5 files under {', '.join(map(str, args.paths))}")
         return 1
-    out = Console()
+    out = unwrapped_console()
     bad = 0
     for path in files:
         try:
-            print_summary(out, inspect_demo_file(path))
+            summary = inspect_demo_file(path)
         except DemoFileError as err:
             bad += 1
-            console.print(f"[red]invalid:[/red] {escape(str(err))}", soft_wrap=True)
-    out.print(f"{len(files) - bad} valid, {bad} invalid file(s)")
+            if args.json:
+                print(json.dumps({"path": str(path), "valid": False, "error": str(err)}), flush=True)
+            else:
+                console.print(f"[red]invalid:[/red] {escape(str(err))}")
+            continue
+        if args.json:
+            print(json.dumps({"valid": True, **asdict(summary)}), flush=True)
+        else:
+            print_summary(out, summary)
+    if not args.json:
+        out.print(f"{len(files) - bad} valid, {bad} invalid file(s)")
     return 1 if bad else 0
 
 

@@ -1,0 +1,110 @@
+"""Checkpoints stand alone: a few-shot policy trained through `prise fit` evaluates the same after
+its stage-I checkpoint is deleted, through `prise validate`, `load_from_checkpoint` and `prise eval`;
+and `--trainer.default_root_dir` puts the whole run folder where it says."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import lightning.pytorch as pl
+import pytest
+import torch
+
+from prise.cli import cli_main
+from prise.data.datamodule import DemoDataModule
+from prise.eval.results import ResultsFile
+from prise.eval_cli import load_policy
+from prise.eval_cli import main as eval_main
+from prise.lit.bc_policy import BCPolicy
+from prise.lit.skill_policy import SkillPolicy
+
+ROOT = Path(__file__).parents[1]
+ROLLOUTS = {"class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
+            "init_args": {"episodes_per_task": 2, "every_n_epochs": 2, "num_envs": 2, "workers": 0,
+                          "max_steps": 30, "video": False}}  # fmt: skip
+
+
+def _args(data: Path, stage1: Path, root: Path) -> list[str]:
+    return [
+        "--config", str(ROOT / "configs" / "metaworld" / "fewshot_state.yaml"),
+        f"--trainer.default_root_dir={root}", "--trainer.max_epochs=2", "--trainer.logger.init_args.project=t",
+        f"--trainer.callbacks=[{json.dumps(ROLLOUTS)}]",
+        f"--data.init_args.data_dir={data}", "--data.init_args.tasks=[reach-v3]", "--data.init_args.history=4",
+        f"--model.init_args.pretrained={stage1}", "--model.init_args.lr=0.001",
+    ]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
+    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setenv("WANDB_MODE", "disabled")
+    monkeypatch.chdir(tmp_path)
+    trainer, _ = stage1_run
+    stage1 = tmp_path / "stage1.ckpt"
+    shutil.copy(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt", stage1)
+    root = tmp_path / "my_runs"
+    cli_main(["fit", *_args(pretrain_data, stage1, root)])
+
+    # --trainer.default_root_dir: the whole run folder is DIR/<run name>, nothing in ./runs
+    run = root / "prise-metaworld-reach-s0"
+    assert {"metrics.csv", "config.yaml", "checkpoints", "eval"} <= {p.name for p in run.iterdir()}
+    assert not (tmp_path / "runs").exists()
+    fitted = ResultsFile.read(run / "eval" / "results.json")
+    assert fitted.finished and len(fitted.evaluations) == 1
+    final = fitted.final().tasks["reach-v3"]
+
+    stage1.unlink()  # from here on, only the few-shot checkpoint exists
+    ckpt = run / "checkpoints" / "last.ckpt"
+    cli_main(["validate", *_args(pretrain_data, stage1, root), f"--ckpt_path={ckpt}"])
+    validated = ResultsFile.read(run / "eval" / "results.json")
+    assert len(validated.evaluations) == 2 and validated.final().tasks["reach-v3"] == final
+
+    policy = SkillPolicy.load_from_checkpoint(ckpt, map_location="cpu")
+    assert policy.eval_tasks[0].name == "reach-v3" and len(policy.tokenizer) > 10
+    assert policy.hparams.stage1["vocabulary"] is not None
+
+    assert eval_main(["--ckpt_path", str(ckpt), "--episodes", "2", "--num_envs", "2", "--workers", "0",
+                      "--max_steps", "30"]) == 0  # fmt: skip
+    (written,) = (run / "eval").glob("eval-step*-2ep-seed1000.json")
+    assert ResultsFile.read(written).final().tasks["reach-v3"] == final
+
+
+def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    trainer, _ = stage1_run
+    stage1 = tmp_path / "stage1.ckpt"
+    shutil.copy(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt", stage1)
+    dm = DemoDataModule(pretrain_data, ["reach-v3"], history=4, obs_keys={"state": "state"}, val_fraction=0.0,
+                        shift_pad=0, max_demos_per_task=2)  # fmt: skip
+    bc = BCPolicy(pretrained=str(stage1), data_spec=dm.data_spec)
+    fit = pl.Trainer(max_steps=2, accelerator="cpu", logger=False, enable_checkpointing=False,
+                     enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
+    fit.fit(bc, datamodule=dm)
+    bc_ckpt = tmp_path / "bc.ckpt"
+    fit.save_checkpoint(bc_ckpt)
+    stage1.unlink()
+    loaded, _ = load_policy(bc_ckpt)
+    assert isinstance(loaded, BCPolicy) and loaded.method_name == "bc_pretrained"
+    assert [t.name for t in loaded.eval_tasks] == ["reach-v3"] and loaded.eval_tasks[0].env_args[
+        "type"
+    ] == "metaworld"
+    obs, emb = {"state": torch.randn(2, 4, 39)}, torch.randn(2, 384)  # two state windows, T = 4
+
+    def act(m: BCPolicy) -> torch.Tensor:
+        return m.eval().act_from_latent(m.latent_from_tokens(m.step_tokens(obs, emb)))
+
+    assert torch.equal(act(loaded), act(bc))
+
+
+def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    trainer, _ = stage1_run
+    stage1 = tmp_path / "stage1.ckpt"
+    shutil.copy(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt", stage1)
+    policy = SkillPolicy(str(stage1), mode="fewshot")
+    stage1.write_bytes(b"not a checkpoint any more")
+    rebuilt = SkillPolicy(**dict(policy.hparams))  # as load_from_checkpoint does
+    assert rebuilt.tokenizer.tokens == policy.tokenizer.tokens
+    with pytest.raises(ValueError, match="stage1.ckpt: not a readable checkpoint"):
+        SkillPolicy(str(stage1))
