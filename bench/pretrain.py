@@ -21,6 +21,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from prise.lit.pretraining import PrisePretraining
+from prise.nn.prise_model import NetworkSpec
 
 HISTORY, FUTURE = 10, 3
 SPEC = {
@@ -65,7 +66,7 @@ def loader(batch: int, n: int) -> DataLoader:
 
 def model() -> PrisePretraining:
     torch.manual_seed(0)
-    return PrisePretraining(encoders={"corner_rgb": "drq", "proprio": "mlp"}, data_spec=SPEC)
+    return PrisePretraining(NetworkSpec(encoders={"corner_rgb": "drq", "proprio": "mlp"}), data_spec=SPEC)
 
 
 class StepTimer(pl.Callback):

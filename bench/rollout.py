@@ -43,6 +43,7 @@ from prise.envs.factory import ObservationSelector
 from prise.envs.metaworld import MetaWorldEnv
 from prise.lit.pretraining import PrisePretraining
 from prise.lit.skill_policy import SkillPolicy
+from prise.nn.prise_model import NetworkSpec
 from prise.tokenizer import SkillTokenizer
 
 TASK = "drawer-close-v3"
@@ -68,7 +69,7 @@ MODES: dict[str, dict[str, Any]] = {
 def policy_for(mode: str, folder: Path) -> SkillPolicy:
     spec = {"obs_shapes": MODES[mode]["obs_shapes"], "action_dim": 4, "task_emb_dim": 384, "history": 10, "future": 3,
             "tasks": [TASK]}  # fmt: skip
-    stage1 = PrisePretraining(**MODES[mode]["model"], data_spec=spec)
+    stage1 = PrisePretraining(NetworkSpec(**MODES[mode]["model"]), data_spec=spec)
     path = folder / f"{mode}.ckpt"
     torch.save({"hyper_parameters": dict(stage1.hparams), "state_dict": stage1.state_dict(),
                 "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict()}, path)  # fmt: skip

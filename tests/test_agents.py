@@ -41,7 +41,7 @@ def test_act_plays_codes_in_order_then_queries_pi_again() -> None:
         played.append(int(action[0, 0]))
         seen_obs.append(float(action[0, 1]))
     assert played == [3, 1, 2, 0, 0, 1]  # token 4 = (3, 1, 2), then token 5 = (0, 0), then token 1
-    assert policy.calls == 3 and agent.tokens_picked == 3
+    assert policy.calls == 3
     assert seen_obs == [0, 1, 2, 3, 4, 5]  # each code is decoded on the current observation
 
 
@@ -98,5 +98,7 @@ def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: i
     for t in range(6):
         z = _latent(policy, history, {"state": states[t][None].numpy()}, [0], emb, torch.device("cpu"))
     idx = torch.tensor([2, 3, 4, 5])
-    expected = policy.prise.latent({"state": states[idx][None]}, emb[None])
+    expected = policy.prise.transformer.latest(
+        policy.prise.obs_encoder({"state": states[idx][None]}, emb[None])
+    )
     assert torch.allclose(z, expected, atol=1e-5)

@@ -181,7 +181,7 @@ def test_episode_codes_match_window_codes() -> None:
     assert codes.shape == (9,)
     for t in (0, 4, 8):  # the same step through the training-window path
         idx = torch.clamp(torch.arange(t - 2, t + 1), 0, 8)
-        z = model.latent({"state": obs["state"][idx][None]}, emb[None])
+        z = model.transformer.latest(model.obs_encoder({"state": obs["state"][idx][None]}, emb[None]))
         assert model.quantizer.codes_of(model.action_encoder(z, actions[t][None])).item() == codes[t].item()
 
 

@@ -36,7 +36,6 @@ def _args(data: Path, stage1: Path, root: Path) -> list[str]:
     ]  # fmt: skip
 
 
-@pytest.mark.slow
 def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch
 ) -> None:  # type: ignore[no-untyped-def]

@@ -62,12 +62,27 @@ def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> 
 
 
 def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
-    """With single-code tokens, the decoder loss covers one step whatever K is."""
+    """With single-code tokens, the decoder loss covers one step whatever K is: only a_t counts."""
     policy = SkillPolicy(_ckpt(stage1_run), mode="fewshot", vocabulary="codes", horizon=3)
     dm = _dm(pretrain_data)
     policy.relabel_demos(dm)
-    out = policy.losses(next(iter(dm.train_dataloader())))
-    assert torch.isfinite(out["loss_ft_decoder"]) and len(policy.tokenizer) == 10
+    assert len(policy.tokenizer) == 10 and policy.token_lengths.max() == 1
+    batch = next(iter(dm.train_dataloader()))
+    z = policy.prise.window_latents(batch["obs"], batch["task_emb"])
+    logits = policy.head(z[:, 0])
+    base = policy.ft_decoder_loss(z, logits, batch["actions"], batch["valid"])
+    later = batch["actions"].clone()
+    later[:, 1:] = -later[:, 1:]  # a_{t+1}, a_{t+2}, a_{t+3} changed: no effect
+    assert torch.equal(policy.ft_decoder_loss(z, logits, later, batch["valid"]), base)
+    first = batch["actions"].clone()
+    first[:, 0] = -first[:, 0]  # a_t changed: the loss moves
+    assert not torch.allclose(policy.ft_decoder_loss(z, logits, first, batch["valid"]), base)
+    # with BPE, tokens longer than one code reach a_{t+1}
+    bpe = SkillPolicy(_ckpt(stage1_run), mode="fewshot", vocabulary="bpe", horizon=3)
+    bpe.prise.load_state_dict(policy.prise.state_dict())
+    z, logits = bpe.prise.window_latents(batch["obs"], batch["task_emb"]), bpe.head(z[:, 0])
+    assert not torch.allclose(bpe.ft_decoder_loss(z, logits, later, batch["valid"]),
+                              bpe.ft_decoder_loss(z, logits, batch["actions"], batch["valid"]))  # fmt: skip
 
 
 def test_multitask_trains_only_the_token_head(stage1_run) -> None:  # type: ignore[no-untyped-def]
@@ -132,10 +147,12 @@ def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
     )
     trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
-    assert (
-        results["method"] == "bc_scratch"
-        and results["evaluations"][0]["tasks"][FEWSHOT_TASK]["episodes"] == 1
-    )
+    task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
+    assert results["method"] == "bc_scratch" and task["episodes"] == 1
+    # an episode ends at success or at max_steps: a failure plays all 40 steps
+    assert task["success_rate"] in (0.0, 1.0) and task["successes"] == int(task["success_rate"])
+    assert (1 <= task["mean_length"] < 40) if task["success_rate"] else task["mean_length"] == 40
+    assert results["final_mean_success"] == task["success_rate"]
 
 
 class _AutocastRecorder(BCPolicy):

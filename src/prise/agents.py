@@ -135,7 +135,6 @@ class SkillAgent(_LatentAgent):
         super().__init__(policy, task_emb, history, device)
         self.max_open_loop = max_open_loop
         self.queues: list[deque[int]] = []
-        self.tokens_picked = 0
 
     def reset(self, n: int) -> None:
         """Start ``n`` new episodes."""
@@ -155,7 +154,6 @@ class SkillAgent(_LatentAgent):
         empty = [j for j, i in enumerate(idx) if not self.queues[i]]
         if empty:
             tokens = self.policy.pick_tokens(z[empty]).tolist()
-            self.tokens_picked += len(tokens)
             for j, token in zip(empty, tokens, strict=True):
                 codes = self.policy.tokenizer.token_codes(int(token))
                 self.queues[idx[j]].extend(codes[: self.max_open_loop] if self.max_open_loop else codes)

@@ -39,11 +39,13 @@ QUICKSTART_PRETRAIN_TASKS = (
 
 @dataclass(frozen=True)
 class Method:
-    """A few-shot method: its config and whether it starts from the stage-I checkpoint."""
+    """A few-shot method: its config, whether it starts from the stage-I checkpoint, and the
+    overrides that make it a variant of that config (e.g. PRISE without BPE)."""
 
     name: str  # the module's method_name (run folders are named after it)
     config: str
     pretrained: bool
+    overrides: tuple[str, ...] = ()
 
 
 @dataclass
@@ -62,11 +64,14 @@ class Scale:
     generate_args: list[str] = field(default_factory=list)
 
 
+NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
+
+
 def _cpu_methods(folder: str) -> list[Method]:
     return [
         Method("bc_scratch", f"{folder}/bc_state.yaml", False),
         Method("bc_pretrained", f"{folder}/bc_state.yaml", True),
-        Method("prise_nobpe", f"{folder}/fewshot_nobpe_state.yaml", True),
+        Method("prise_nobpe", f"{folder}/fewshot_state.yaml", True, (NO_BPE,)),
         Method("prise", f"{folder}/fewshot_state.yaml", True),
     ]
 
@@ -92,7 +97,7 @@ SCALES: dict[str, Scale] = {
         methods=[
             Method("bc_scratch", "configs/metaworld/bc.yaml", False),
             Method("bc_pretrained", "configs/metaworld/bc.yaml", True),
-            Method("prise_nobpe", "configs/metaworld/fewshot_nobpe.yaml", True),
+            Method("prise_nobpe", "configs/metaworld/fewshot.yaml", True, (NO_BPE,)),
             Method("prise", "configs/metaworld/fewshot.yaml", True),
         ],
         generate_args=["--compression", "lzf"],
@@ -193,7 +198,11 @@ class Study:
         for seed in self.seeds:
             for task in self.tasks:
                 for m in self.methods:
-                    overrides = [f"--seed_everything={seed}", f"--data.init_args.tasks=[{task}]"]
+                    overrides = [
+                        f"--seed_everything={seed}",
+                        f"--data.init_args.tasks=[{task}]",
+                        *m.overrides,
+                    ]
                     if m.pretrained:
                         overrides.append(f"--model.init_args.pretrained={stage1}")
                     run = RunName(m.name, "metaworld", task_set_label([task]), seed)

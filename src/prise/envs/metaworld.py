@@ -21,7 +21,6 @@ from prise.core.image_convention import METAWORLD_CORNER, to_upright
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 PROPRIO_INDEX = np.r_[0:4, 18:22]
-METAWORLD_ACTION_DIM = 4
 
 INSTRUCTIONS: dict[str, str] = {
     "assembly": "pick up the nut and place it onto the peg",

@@ -15,7 +15,7 @@ import torch
 from prise.agents import ActionAgent
 from prise.lit.base import PriseLightningModule, require_data_spec
 from prise.lit.stage1_record import check_data, stage1_model
-from prise.nn.prise_model import NetworkSpec, make_decoder, masked_mean, state_encoder
+from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec, make_decoder, masked_mean, state_encoder
 
 
 class BCPolicy(PriseLightningModule):
@@ -38,7 +38,7 @@ class BCPolicy(PriseLightningModule):
         self,
         pretrained: str | None = None,
         freeze_encoder: bool = False,
-        network: NetworkSpec | None = None,
+        network: NetworkSpec = PAPER_NETWORK,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
         data_spec: dict[str, Any] | None = None,

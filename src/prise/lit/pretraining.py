@@ -12,7 +12,7 @@ from typing import Any
 import torch
 
 from prise.lit.base import PriseLightningModule, require_data_spec
-from prise.nn.prise_model import NetworkSpec, PriseModel
+from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec, PriseModel
 from prise.nn.quantizer import codes_used, perplexity
 
 VOCAB_KEY = "skill_vocabulary"
@@ -45,7 +45,7 @@ class PrisePretraining(PriseLightningModule):
 
     def __init__(
         self,
-        network: NetworkSpec | None = None,
+        network: NetworkSpec = PAPER_NETWORK,
         beta: float = 1.0,
         lr: float = 1e-4,
         weight_decay: float = 0.0,

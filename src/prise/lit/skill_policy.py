@@ -111,15 +111,18 @@ class SkillPolicy(PriseLightningModule):
         readers = dm.readers
         max_eps = max(r.num_episodes for r in readers)
         offsets = torch.full((len(readers), max_eps), -1, dtype=torch.long)
-        chunks, start = [], 0
+        refs, codes = [], []
         for split in ("train", "val"):
-            for ep, codes in encode_episodes(
+            for ep, ep_codes in encode_episodes(
                 self.prise, dm.episodes(split), self.device, f"relabeling {split} demos"
             ):
-                labels = self.tokenizer.relabel(codes, self.hparams.relabel)
-                offsets[int(ep["task_id"]), int(ep["episode"])] = start
-                chunks.append(labels)
-                start += len(labels)
+                refs.append((int(ep["task_id"]), int(ep["episode"])))
+                codes.append(ep_codes)
+        chunks = self.tokenizer.relabel_many(codes, self.hparams.relabel)  # one pass over every demo
+        start = 0
+        for (task_id, episode), labels in zip(refs, chunks, strict=True):
+            offsets[task_id, episode] = start
+            start += len(labels)
         self.targets = torch.as_tensor(np.concatenate(chunks), dtype=torch.long, device=self.device)
         self.offsets = offsets.to(self.device)
 

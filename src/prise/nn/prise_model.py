@@ -74,6 +74,9 @@ class NetworkSpec:
         return out
 
 
+PAPER_NETWORK = NetworkSpec()  # the paper's sizes, the default of every module's `network`
+
+
 def make_decoder(
     kind: DecoderKind, latent_dim: int, code_dim: int, action_dim: int, gmm_modes: int
 ) -> nn.Module:
@@ -140,10 +143,6 @@ class PriseModel(nn.Module):
         windows = tokens.unfold(1, self.history, 1).permute(0, 1, 4, 2, 3)  # (B, K+1, T, M, D)
         z = self.transformer.latest(windows.reshape(b * k1, self.history, m, d))
         return z.reshape(b, k1, d)
-
-    def latent(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        """``z_t`` ``(B, D)`` from ``T``-step histories ``obs[key]: (B, T, ...)``."""
-        return self.transformer.latest(self.obs_encoder(obs, task_emb))
 
     # --- stage-I losses ------------------------------------------------------------------------
     def pretrain_losses(self, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:

@@ -95,7 +95,9 @@ class TemporalTransformer(nn.Module):
         h = layer.norm1(x)
         y = x[:, -queries:] if queries else x
         y = y + layer.dropout1(self._attention(layer.self_attn, h, allowed, queries))
-        return y + layer._ff_block(layer.norm2(y))
+        # the layer's feed-forward block, from its public parts
+        ff = layer.linear2(layer.dropout(layer.activation(layer.linear1(layer.norm2(y)))))
+        return y + layer.dropout2(ff)
 
     def _attention(
         self, attn: nn.MultiheadAttention, h: torch.Tensor, allowed: torch.Tensor | None, queries: int
