@@ -107,3 +107,12 @@ def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -
     assert rebuilt.tokenizer.tokens == policy.tokenizer.tokens
     with pytest.raises(ValueError, match="stage1.ckpt: not a readable checkpoint"):
         SkillPolicy(str(stage1))
+
+
+def test_prise_eval_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert eval_main(["--ckpt_path", str(tmp_path / "missing.ckpt")]) == 1
+    assert "missing.ckpt: no such checkpoint" in capsys.readouterr().err
+    junk = tmp_path / "junk.ckpt"
+    junk.write_bytes(b"\x00not a checkpoint")
+    assert eval_main(["--ckpt_path", str(junk)]) == 1
+    assert "junk.ckpt: not a readable checkpoint" in capsys.readouterr().err
