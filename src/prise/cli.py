@@ -37,6 +37,10 @@ import prise.data.datamodule  # noqa: E402,F401
 import prise.lit.bc_policy  # noqa: E402,F401
 import prise.lit.pretraining  # noqa: E402,F401
 import prise.lit.skill_policy  # noqa: E402,F401
+from prise.data.demo_file import DemoFileError  # noqa: E402
+from prise.eval.results import ResultsError  # noqa: E402
+from prise.lit.base import NonFiniteLossError  # noqa: E402
+from prise.lit.stage1_record import Stage1CheckpointError, read_stage1  # noqa: E402
 from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label  # noqa: E402
 from prise.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 
@@ -68,6 +72,16 @@ class PriseCLI(LightningCLI):
         )
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
         parser.set_defaults({"checkpoint.save_last": True})
+
+    def before_instantiate_classes(self) -> None:
+        """Check what the user named before anything is built (so an error names it plainly,
+        not inside jsonargparse's report), and keep dry runs from writing checkpoints."""
+        cfg = self.config[self.subcommand] if self.subcommand else self.config
+        init = cfg.model.get("init_args") if cfg.get("model") else None
+        if init is not None and init.get("pretrained") and not init.get("stage1"):
+            read_stage1(init.pretrained)  # raises with the path and what was expected
+        if cfg.trainer.get("fast_dev_run"):
+            cfg.checkpoint.save_last = False  # Lightning still writes last.ckpt in a dry run otherwise
 
     def before_fit(self) -> None:
         self.name_run()
@@ -141,12 +155,35 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
     )
 
 
+# Mistakes a user can fix (a path, a file, a setting): one line naming the culprit, no traceback
+# (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
+EXPECTED_ERRORS = (DemoFileError, FileNotFoundError, Stage1CheckpointError, NonFiniteLossError, ResultsError)
+
+
+def _expected_cause(err: BaseException) -> BaseException | None:
+    """The innermost expected error behind ``err`` (jsonargparse and Lightning wrap them)."""
+    found, seen = None, set()
+    while err is not None and id(err) not in seen:
+        seen.add(id(err))
+        if isinstance(err, EXPECTED_ERRORS):
+            found = err
+        err = err.__cause__ or err.__context__
+    return found
+
+
 def main() -> int:
     if len(sys.argv) > 1 and sys.argv[1] == "eval":
         from prise.eval_cli import main as eval_main
 
         return eval_main(sys.argv[2:])
-    cli_main()
+    try:
+        cli_main()
+    except Exception as err:
+        cause = _expected_cause(err)
+        if cause is None or os.environ.get("PRISE_DEBUG"):
+            raise
+        print(f"prise: error: {cause}", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -31,7 +31,9 @@ def load_policy(path: str | Path, device: str = "cpu") -> tuple[PriseLightningMo
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for files that are not checkpoints
-        raise ValueError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from err
+        raise ValueError(
+            f"{path}: not a readable checkpoint ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+        ) from err
     class_path = checkpoint.get(MODULE_KEY) or checkpoint.get("hyper_parameters", {}).get("_class_path")
     if not class_path:
         raise ValueError(f"{path}: not a checkpoint of a PRISE module (no `{MODULE_KEY}` entry)")

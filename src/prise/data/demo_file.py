@@ -115,7 +115,8 @@ class DemoFileSummary:
     env_args: dict[str, Any] = field(default_factory=dict)
 
 
-def _check_finite(path: Path, demo: str, key: str, arr: np.ndarray) -> None:
+def check_finite(path: Path, demo: str, key: str, arr: np.ndarray) -> None:
+    """Refuse NaN or inf in a float array, naming the file, demo and key."""
     if np.issubdtype(arr.dtype, np.floating) and not np.isfinite(arr).all():
         bad = int((~np.isfinite(arr)).sum())
         raise DemoFileError(path, f"{bad} NaN/inf value(s); expected finite numbers", demo, key)
@@ -160,6 +161,8 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
             if actions.ndim != 2:
                 raise DemoFileError(path, f"shape {actions.shape}; expected (T, action_dim)", demo, "actions")
             n = actions.shape[0]
+            if n == 0:
+                raise DemoFileError(path, "0 steps; expected at least one", demo, "actions")
             if action_dim is None:
                 action_dim = actions.shape[1]
             elif actions.shape[1] != action_dim:
@@ -169,7 +172,7 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
                     demo,
                     "actions",
                 )
-            _check_finite(path, demo, "actions", actions)
+            check_finite(path, demo, "actions", actions)
             for key in ("rewards", "dones"):
                 if key in d and d[key].shape[0] != n:
                     raise DemoFileError(
@@ -190,7 +193,7 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
                     )
                 specs[key] = ObsSpec(tuple(int(s) for s in ds.shape[1:]), str(ds.dtype))
                 if not specs[key].is_image:
-                    _check_finite(path, demo, f"obs/{key}", ds[()])
+                    check_finite(path, demo, f"obs/{key}", ds[()])
             if obs_specs is None:
                 obs_specs = specs
             else:
@@ -336,5 +339,11 @@ def read_generation_settings(path: str | Path) -> tuple[int, dict[str, Any]] | N
 
 def read_instruction(path: str | Path) -> str:
     """A demo file's language instruction (``problem_info``), without reading its demos."""
-    with h5py.File(path, "r") as f:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise DemoFileError(path, f"cannot be opened as HDF5 ({err})") from err
+    with f:
+        if "data" not in f:
+            raise DemoFileError(path, "missing group; expected LIBERO's layout", key="data")
         return language_of(path, read_json_attr(path, f["data"].attrs, "problem_info"))

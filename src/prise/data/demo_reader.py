@@ -19,6 +19,7 @@ from prise.core.obs_keys import ObsKeys, normalize_obs_keys
 from prise.core.suites import task_name_of
 from prise.data.demo_file import (
     DemoFileError,
+    check_finite,
     demo_sort_key,
     is_image,
     language_of,
@@ -90,6 +91,12 @@ class DemoReader:
                 if "actions" not in d:
                     raise DemoFileError(self.path, "missing key", demo, "actions")
                 actions = np.asarray(d["actions"][()], dtype=np.float32)
+                if actions.ndim != 2 or actions.shape[0] == 0:
+                    raise DemoFileError(
+                        self.path, f"shape {actions.shape}; expected (T >= 1, action_dim)", demo, "actions"
+                    )
+                # checked once here, as the file is opened: NaNs would train into a poisoned checkpoint
+                check_finite(self.path, demo, "actions", actions)
                 self.lengths[i] = actions.shape[0]
                 self._actions.append(actions)
                 for name, sources in self.obs_keys.items():
@@ -125,7 +132,9 @@ class DemoReader:
             parts.append(arr)
         if name in self.image_keys:
             return to_upright(parts[0], self.image_convention)
-        return np.concatenate([np.asarray(p, dtype=np.float32).reshape(n, -1) for p in parts], axis=-1)
+        out = np.concatenate([np.asarray(p, dtype=np.float32).reshape(n, -1) for p in parts], axis=-1)
+        check_finite(self.path, demo, f"obs/{'+'.join(sources)}", out)
+        return out
 
     # h5py handles must not cross process boundaries: reopen in each DataLoader worker.
     def _handle(self) -> h5py.File:

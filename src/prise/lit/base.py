@@ -21,6 +21,10 @@ EVAL_TASKS_KEY = "prise_eval_tasks"
 MODULE_KEY = "prise_module"  # the class path, so `prise eval` rebuilds a checkpoint with no config
 
 
+class NonFiniteLossError(FloatingPointError):
+    """Training produced a NaN or inf loss; the message names the step and the batch's demos."""
+
+
 def require_data_spec(data_spec: dict[str, Any] | None, module: str) -> dict[str, Any]:
     """``data_spec`` or a clear error: `prise fit` links it from the datamodule."""
     if data_spec is None:
@@ -45,7 +49,26 @@ class PriseLightningModule(pl.LightningModule):
         raise NotImplementedError
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> torch.Tensor:
-        return self._step(batch, "train")
+        loss = self._step(batch, "train")
+        # any rank's non-finite loss stops every rank (one alone would leave the others waiting)
+        if self.trainer.strategy.reduce_boolean_decision(not bool(torch.isfinite(loss)), all=False):
+            raise NonFiniteLossError(self._describe(batch, loss))
+        return loss
+
+    def _describe(self, batch: dict[str, Any], loss: torch.Tensor) -> str:
+        where = ""
+        if "task_id" in batch and "episode" in batch:
+            names = [t.name for t in self.eval_tasks]
+            pairs = sorted(
+                {(int(t), int(e)) for t, e in zip(batch["task_id"], batch["episode"], strict=True)}
+            )
+            shown = [f"{names[t] if t < len(names) else t}/demo {e}" for t, e in pairs[:8]]
+            where = f"; the batch holds {', '.join(shown)}" + (" ..." if len(pairs) > 8 else "")
+        return (
+            f"non-finite training loss ({float(loss.detach())}) at step {self.trainer.global_step}{where}. "
+            "Training stopped before writing a checkpoint or vocabulary from it: check the data "
+            "(`prise-data inspect`) and the learning rate."
+        )
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         self._step(batch, "val")

@@ -22,7 +22,7 @@ from torch import nn
 from prise.agents import SkillAgent
 from prise.lit.base import PriseLightningModule
 from prise.lit.episode_codes import encode_episodes
-from prise.lit.stage1_record import check_data, stage1_model
+from prise.lit.stage1_record import Stage1CheckpointError, check_data, stage1_model
 from prise.nn.token_head import TokenHead
 from prise.tokenizer import RelabelMode, SkillTokenizer
 
@@ -70,7 +70,9 @@ class SkillPolicy(PriseLightningModule):
         self.save_hyperparameters()
         record, self.prise = stage1_model(pretrained, stage1)
         if vocabulary == "bpe" and record.get("vocabulary") is None:
-            raise ValueError(f"{record['path']}: not a finished stage-I checkpoint (no skill vocabulary)")
+            raise Stage1CheckpointError(
+                f"{record['path']}: not a finished stage-I checkpoint (no skill vocabulary)"
+            )
         self.hparams["stage1"] = record  # the checkpoint then rebuilds without the stage-I file
         if data_spec is not None:
             check_data(record, data_spec)

@@ -17,9 +17,17 @@ from prise.lit.pretraining import VOCAB_KEY, build_prise_model
 from prise.nn.prise_model import PriseModel
 
 
+class Stage1CheckpointError(ValueError):
+    """A `pretrained:` path that is not a finished stage-I checkpoint; the message names it."""
+
+
 def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
     """``(record, PriseModel state_dict)`` of a stage-I checkpoint, with errors that name the file."""
     path = Path(path)
+    if path.is_dir():
+        raise Stage1CheckpointError(
+            f"{path}: a directory; expected a stage-I checkpoint file (checkpoints/prise_stage1.ckpt)"
+        )
     if not path.is_file():
         raise FileNotFoundError(
             f"stage-I checkpoint not found: {path} (run stage I first, or set `model.init_args.pretrained`)"
@@ -27,10 +35,12 @@ def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tenso
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for files that are not checkpoints
-        raise ValueError(f"{path}: not a readable checkpoint ({type(err).__name__}: {err})") from err
+        raise Stage1CheckpointError(
+            f"{path}: not a readable checkpoint ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+        ) from err
     hparams = checkpoint.get("hyper_parameters", {}) if isinstance(checkpoint, dict) else {}
     if not hparams.get("data_spec") or "network" not in hparams:
-        raise ValueError(
+        raise Stage1CheckpointError(
             f"{path}: not a PrisePretraining checkpoint (no network/data_spec in its hyperparameters)"
         )
     record = {
