@@ -24,10 +24,10 @@ def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert "fast_dev_run" in done.stdout + done.stderr
-    # Our callbacks write nothing in a dry run. (Lightning 2.6's ModelCheckpoint still writes
-    # last.ckpt at train end under fast_dev_run when save_last=True; that file is its own.)
+    # A dry run writes nothing: no checkpoint (Lightning's save_last is turned off for it), no
+    # vocabulary, no results.
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
-    assert written in ([], ["checkpoints/last.ckpt"]), written
+    assert written == [], written
 
 
 def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untyped-def]

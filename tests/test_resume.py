@@ -38,7 +38,8 @@ def _usage_history(ckpt: dict) -> list[dict]:
 
 @pytest.mark.slow
 def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path: Path) -> None:
-    csv_only = [{"class_path": "lightning.pytorch.loggers.CSVLogger", "init_args": {"save_dir": "runs"}}]
+    csv_only = [{"class_path": "lightning.pytorch.loggers.CSVLogger",
+                 "init_args": {"save_dir": "runs", "flush_logs_every_n_steps": 1}}]  # fmt: skip
     cmd = [
         str(Path(sys.executable).with_name("prise")), "fit", "--config", str(CONFIG),
         f"--trainer.max_epochs={EPOCHS}", "--trainer.max_time=null", "--trainer.log_every_n_steps=1",
@@ -67,6 +68,9 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     assert ckpt is not None
     stopped_step, stopped_epochs = ckpt["global_step"], len(_usage_history(ckpt))
     assert stopped_step > 0 and stopped_epochs >= 2
+    with (run / "metrics.csv").open() as f:
+        before = [r for r in csv.DictReader(f) if r.get("train/loss")]
+    assert before  # rows of the killed run reached the file
 
     done = subprocess.run([*cmd, "--ckpt_path", "last"], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=600)  # fmt: skip
@@ -83,6 +87,12 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
 
     with (run / "metrics.csv").open() as f:
         rows = [r for r in csv.DictReader(f) if r.get("train/loss")]
-    steps = [int(r["step"]) for r in rows]  # CSVLogger had not flushed the killed run's rows
-    assert steps and min(steps) >= stopped_step - 1  # the resumed run went on from its step
+
+    # the killed run's rows are still there, first, and the resumed run's follow them
+    def key(rs: list[dict]) -> list[tuple[str, str]]:
+        return [(r["step"], r["train/loss"]) for r in rs]
+
+    assert key(rows[: len(before)]) == key(before) and len(rows) > len(before)
+    steps = [int(r["step"]) for r in rows[len(before) :]]
+    assert min(steps) >= stopped_step - 1  # the resumed run went on from its step
     assert max(steps) == final["global_step"] - 1

@@ -19,14 +19,29 @@ def test_run_names_say_method_suite_tasks_and_seed() -> None:
     assert suite_of(["libero_90"], "data/libero") == "libero"
 
 
+def _ran(folder: Path) -> None:
+    folder.mkdir()
+    (folder / "metrics.csv").write_text("step\n0\n")  # a run that trained
+
+
 def test_a_new_run_never_reuses_a_folder_and_resume_takes_the_newest(tmp_path: Path) -> None:
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r"
     assert run_folder(tmp_path, "r", resume=True) == tmp_path / "r"  # nothing to resume: a new one
-    (tmp_path / "r").mkdir()
+    _ran(tmp_path / "r")
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-1"
-    (tmp_path / "r-1").mkdir()
+    _ran(tmp_path / "r-1")
     assert run_folder(tmp_path, "r", resume=True) == tmp_path / "r-1"
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-2"
+
+
+def test_a_run_that_failed_at_its_start_does_not_move_the_next(tmp_path: Path) -> None:
+    stub = tmp_path / "r"
+    stub.mkdir()
+    (stub / "config.yaml").write_text("x: 1")
+    (stub / "wandb_id").write_text("abc")
+    assert run_folder(tmp_path, "r", resume=False) == stub  # taken over: the next run keeps the name
+    (stub / "checkpoints").mkdir()
+    assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-1"  # a real run: never reused
 
 
 def test_wandb_is_offline_unless_logged_in_or_asked(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

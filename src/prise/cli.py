@@ -23,6 +23,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from jsonargparse import Namespace  # noqa: E402
 from lightning.pytorch import LightningModule, Trainer  # noqa: E402
 from lightning.pytorch.callbacks import ModelCheckpoint  # noqa: E402
 from lightning.pytorch.cli import LightningArgumentParser, LightningCLI, SaveConfigCallback  # noqa: E402
@@ -41,6 +42,7 @@ from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.lit.base import NonFiniteLossError  # noqa: E402
 from prise.lit.stage1_record import Stage1CheckpointError, read_stage1  # noqa: E402
+from prise.tracking.csv_logger import RunCSVLogger  # noqa: E402
 from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label  # noqa: E402
 from prise.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 
@@ -115,7 +117,11 @@ class PriseCLI(LightningCLI):
         root = Path(root_dir) if root_dir else Path(csv.save_dir) / str(cfg.get("experiment") or "default")
         folder = self._choose_folder(root, run.name, ckpt)
         others = [lg for lg in loggers if lg is not csv]
-        new_csv = CSVLogger(folder.parent, name="", version=folder.name)  # log_dir == folder
+        # fit appends to metrics.csv (a resume continues it); validate/test write files of their own
+        suffix = "" if self.subcommand == "fit" else f"_{self.subcommand}"
+        flush = next((int(lg.init_args.get("flush_logs_every_n_steps") or 100) for lg in cfg.trainer.logger or []
+                      if isinstance(lg, Namespace) and str(lg.get("class_path", "")).endswith("CSVLogger")), 100)  # fmt: skip
+        new_csv = RunCSVLogger(folder, f"metrics{suffix}.csv", f"hparams{suffix}.yaml", flush)
         if rank_zero_only.rank == 0:  # only rank 0 logs to wandb
             others = [
                 lg.for_run(run.name, run.group, folder) if isinstance(lg, WandbRunLogger) else lg

@@ -94,6 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
         "and windows load about half as fast (low-dim data is always gzip)",
     )
     mw.add_argument("--out", type=Path, default=Path("data/metaworld"), help="output folder")
+    mw.add_argument(
+        "--overwrite", action="store_true",
+        help="replace files made with other settings (by default the run stops and names them)",
+    )  # fmt: skip
 
     insp = sub.add_parser(
         "inspect", help="validate demo files and print what they hold; exits 1 on a malformed file"
@@ -150,7 +154,9 @@ def run_metaworld(args: argparse.Namespace) -> int:
             )
 
         try:
-            results = generate(tasks, args.out, cfg, workers=args.workers, progress=on_progress)
+            results = generate(
+                tasks, args.out, cfg, workers=args.workers, progress=on_progress, overwrite=args.overwrite
+            )
         except RuntimeError as err:
             console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
             return 1

@@ -32,7 +32,7 @@ def load_policy(path: str | Path, device: str = "cpu") -> tuple[PriseLightningMo
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for files that are not checkpoints
         raise ValueError(
-            f"{path}: not a readable checkpoint ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+            f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}); expected a .ckpt written by `prise fit`"
         ) from err
     class_path = checkpoint.get(MODULE_KEY) or checkpoint.get("hyper_parameters", {}).get("_class_path")
     if not class_path:
@@ -97,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     step = int(checkpoint.get("global_step", 0))
     result = Evaluation(
-        int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}
+        int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}, "eval"
     )
     ckpt = Path(args.ckpt_path).resolve()
     run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent

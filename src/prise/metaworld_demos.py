@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from prise.atomic_write import remove_stale_temp_files
 from prise.core.image_convention import UPRIGHT
 from prise.core.seeding import task_seed
 from prise.core.suites import DEMO_SUFFIX
@@ -81,8 +82,38 @@ def is_complete(path: Path, cfg: GenerationConfig) -> bool:
     return num >= cfg.demos and {k: generation.get(k) for k in want} == want
 
 
+class ExistingDataError(RuntimeError):
+    """A demo file is in the way: made with other settings, or not ours to read; the message names
+    the file and the settings that differ."""
+
+
+def check_replaceable(path: Path, cfg: GenerationConfig) -> None:
+    """Refuse to replace a file made with other settings (or unreadable): it is someone's data."""
+    if not path.exists():
+        return
+    recorded = read_generation_settings(path)
+    if recorded is None:
+        raise ExistingDataError(
+            f"{path}: exists but is not a generated demo file this can read; refusing to replace it "
+            "(move it away, or pass --overwrite)"
+        )
+    _, have = recorded
+    want = {k: v for k, v in asdict(cfg).items() if k not in ("demos", "compression")}
+    diff = {k: (have.get(k), v) for k, v in want.items() if have.get(k) != v}
+    if diff:
+        said = ", ".join(f"{k}: file {a!r}, asked {b!r}" for k, (a, b) in diff.items())
+        raise ExistingDataError(
+            f"{path}: made with other settings ({said}); refusing to replace it "
+            "(use another --out, or pass --overwrite)"
+        )
+
+
 def generate_task(
-    task: str, out_dir: str | Path, cfg: GenerationConfig, progress: ProgressFn | None = None
+    task: str,
+    out_dir: str | Path,
+    cfg: GenerationConfig,
+    progress: ProgressFn | None = None,
+    overwrite: bool = False,
 ) -> TaskResult:
     """Generate ``cfg.demos`` successful demos of ``task`` into ``out_dir/{task}_demo.hdf5``."""
     import warnings
@@ -94,6 +125,8 @@ def generate_task(
     path = output_path(out_dir, task)
     if is_complete(path, cfg):
         return TaskResult(task, str(path), cfg.demos, 0, 0, skipped=True)
+    if not overwrite:
+        check_replaceable(path, cfg)
     seed = task_seed(cfg.seed, task)
     rng = np.random.default_rng(seed)
     env = MetaWorldEnv(
@@ -180,9 +213,9 @@ def _rollout(env: Any, policy: Any, rng: np.random.Generator, cfg: GenerationCon
     return None
 
 
-def _worker(args: tuple[str, str, GenerationConfig, Any]) -> TaskResult:
-    task, out_dir, cfg, queue = args
-    return generate_task(task, out_dir, cfg, progress=lambda t, n: queue.put((t, n)))
+def _worker(args: tuple[str, str, GenerationConfig, Any, bool]) -> TaskResult:
+    task, out_dir, cfg, queue, overwrite = args
+    return generate_task(task, out_dir, cfg, progress=lambda t, n: queue.put((t, n)), overwrite=overwrite)
 
 
 def generate(
@@ -191,17 +224,29 @@ def generate(
     cfg: GenerationConfig,
     workers: int = 1,
     progress: ProgressFn | None = None,
+    overwrite: bool = False,
 ) -> list[TaskResult]:
-    """Generate every task, in this process (``workers=1``) or in ``workers`` spawned processes."""
+    """Generate every task, in this process (``workers=1``) or in ``workers`` spawned processes.
+
+    A complete file made with the same settings is skipped; one made with other settings (or
+    unreadable) stops the run before anything is written, unless ``overwrite``."""
     Path(out_dir).mkdir(parents=True, exist_ok=True)
+    remove_stale_temp_files(out_dir)
+    if not overwrite:
+        for t in tasks:
+            path = output_path(out_dir, t)
+            if not is_complete(path, cfg):
+                check_replaceable(path, cfg)
     if workers <= 1 or len(tasks) <= 1:
-        return [generate_task(t, out_dir, cfg, progress) for t in tasks]
+        return [generate_task(t, out_dir, cfg, progress, overwrite) for t in tasks]
     # spawn: a forked child would inherit the parent's GL and MuJoCo state.
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager:
         queue = manager.Queue()
         with ctx.Pool(min(workers, len(tasks))) as pool:
-            pending = pool.map_async(_worker, [(t, str(out_dir), cfg, queue) for t in tasks], chunksize=1)
+            pending = pool.map_async(
+                _worker, [(t, str(out_dir), cfg, queue, overwrite) for t in tasks], chunksize=1
+            )
             while not pending.ready() or not queue.empty():
                 try:
                     task, n = queue.get(timeout=0.2)

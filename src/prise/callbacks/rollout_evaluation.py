@@ -75,7 +75,7 @@ class RolloutEvaluation(pl.Callback):
         self.finished = True  # results.json says so: `prise-report` and the study rely on it
         if self.last_evaluated_step != trainer.global_step:
             self.evaluate(trainer, pl_module)
-        elif trainer.is_global_zero and self.history:
+        elif trainer.is_global_zero and self.history and not trainer.fast_dev_run:
             self._write_results(trainer)
 
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -140,10 +140,11 @@ class RolloutEvaluation(pl.Callback):
             pl_module.train(was_training)
         rows = _gather(rollouts.episodes, world)
         epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
-        result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names})
+        source = "fit" if trainer.state.fn == "fit" else str(trainer.state.fn)
+        result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
         self.last_evaluated_step = trainer.global_step
         self.history.append(result)
-        if trainer.is_global_zero:
+        if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
             self._write(trainer, result, rollouts.videos)
         return result
 
@@ -168,20 +169,30 @@ class RolloutEvaluation(pl.Callback):
         self._plot(trainer, out)
 
     def _write_results(self, trainer: pl.Trainer) -> None:
+        """Write results.json, never losing an evaluation already in it: fit's own evaluations come
+        from this callback's history (restored on resume), any others (a `validate`) are kept; a
+        `validate` adds its evaluation to what the file holds."""
         module = trainer.lightning_module
         path = run_dir(trainer) / "eval" / RESULTS_FILE
-        # a later `validate` (from a checkpoint saved before the end) must not unmark a finished run
         try:
-            finished_before = path.is_file() and ResultsFile.read(path).finished
+            before: ResultsFile | None = ResultsFile.read(path) if path.is_file() else None
         except ResultsError:
-            finished_before = False
+            before = None  # unreadable: it is kept beside, not overwritten
+            path.replace(path.with_name(f"{path.stem}.unreadable{path.suffix}"))
+        if trainer.state.fn == "fit":
+            kept = [e for e in before.evaluations if e.source != "fit"] if before else []
+            evaluations = kept + list(self.history)
+        else:
+            evaluations = [*before.evaluations, self.history[-1]] if before else list(self.history)
+        # a later `validate` (from a checkpoint saved before the end) must not unmark a finished run
+        finished_before = bool(before and before.finished)
         ResultsFile(
             method=self.method or getattr(module, "method_name", type(module).__name__),
             seed=int(os.environ.get("PL_GLOBAL_SEED", -1)),
             episodes_per_task=self.episodes_per_task,
             eval_seed=self.seed,
             finished=self.finished or finished_before,
-            evaluations=list(self.history),
+            evaluations=evaluations,
         ).write(path)
 
     def _plot(self, trainer: pl.Trainer, out: Path) -> None:

@@ -47,11 +47,13 @@ class TaskResult:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One evaluated checkpoint: its epoch and step, and every task's result."""
+    """One evaluated checkpoint: its epoch and step, every task's result, and what ran it
+    (``fit``: the training's own schedule; ``validate``: a later `prise validate`)."""
 
     epoch: int
     step: int
     tasks: dict[str, TaskResult]
+    source: str = "fit"
 
     @property
     def mean_success(self) -> float:
@@ -59,7 +61,7 @@ class Evaluation:
         return sum(t.success_rate for t in self.tasks.values()) / len(self.tasks) if self.tasks else 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"epoch": self.epoch, "step": self.step, "mean_success": self.mean_success,
+        return {"epoch": self.epoch, "step": self.step, "source": self.source, "mean_success": self.mean_success,
                 "tasks": {k: asdict(v) for k, v in self.tasks.items()}}  # fmt: skip
 
 
@@ -89,12 +91,17 @@ class ResultsFile:
     def tasks(self) -> list[str]:
         return sorted(self.evaluations[-1].tasks) if self.evaluations else []
 
+    def training_evaluations(self) -> list[Evaluation]:
+        """The evaluations of the training's schedule (all of them if none is marked so)."""
+        return [e for e in self.evaluations if e.source == "fit"] or list(self.evaluations)
+
     def best(self) -> Evaluation:
-        """The evaluation with the highest mean success (the earliest among equals)."""
-        return max(self.evaluations, key=lambda e: e.mean_success)
+        """The training evaluation with the highest mean success (the earliest among equals)."""
+        return max(self.training_evaluations(), key=lambda e: e.mean_success)
 
     def final(self) -> Evaluation:
-        return self.evaluations[-1]
+        """The training's last evaluation."""
+        return self.training_evaluations()[-1]
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -138,7 +145,7 @@ class ResultsFile:
                 t: TaskResult(float(r["success_rate"]), int(r["episodes"]), int(r["successes"]),
                               float(r["mean_length"]))
                 for t, r in e["tasks"].items()
-            })
+            }, str(e.get("source", "fit")))
             for e in data["evaluations"]
         ]  # fmt: skip
         if not evaluations:

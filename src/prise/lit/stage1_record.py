@@ -36,7 +36,7 @@ def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tenso
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for files that are not checkpoints
         raise Stage1CheckpointError(
-            f"{path}: not a readable checkpoint ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+            f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}); expected a .ckpt written by `prise fit`"
         ) from err
     hparams = checkpoint.get("hyper_parameters", {}) if isinstance(checkpoint, dict) else {}
     if not hparams.get("data_spec") or "network" not in hparams:

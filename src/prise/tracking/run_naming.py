@@ -54,14 +54,25 @@ def suite_of(tasks: Sequence[str], data_dir: str | Path) -> str:
     return Path(data_dir).name
 
 
+# What a run writes before its first training step; a folder holding only these is a run that
+# failed at its start, and the next run of that name takes it over instead of becoming `-1`.
+STUB_FILES = {"config.yaml", "wandb_id", "wandb", "hparams.yaml"}
+
+
+def is_stub(folder: Path) -> bool:
+    """A folder that exists but holds nothing a finished step wrote (no metrics, no checkpoint)."""
+    return folder.is_dir() and all(p.name in STUB_FILES for p in folder.iterdir())
+
+
 def run_folder(root: Path, name: str, resume: bool) -> Path:
     """``root/name`` or, when taken, the next free ``root/name-N``; with ``resume``, the newest
-    existing one (the run a ``--ckpt_path last`` continues)."""
+    existing one (the run a ``--ckpt_path last`` continues). The newest folder is reused when it
+    is a stub of a run that failed before its first step."""
     taken = [root / name] if (root / name).exists() else []
     n = 1
     while (root / f"{name}-{n}").exists():
         taken.append(root / f"{name}-{n}")
         n += 1
-    if resume and taken:
+    if taken and (resume or is_stub(taken[-1])):
         return taken[-1]
     return root / name if not taken else root / f"{name}-{n}"
