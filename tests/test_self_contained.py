@@ -57,9 +57,14 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
 
     stage1.unlink()  # from here on, only the few-shot checkpoint exists
     ckpt = run / "checkpoints" / "last.ckpt"
+    metrics = (run / "metrics.csv").read_bytes()
     cli_main(["validate", *_args(pretrain_data, stage1, root), f"--ckpt_path={ckpt}"])
     validated = ResultsFile.read(run / "eval" / "results.json")
-    assert len(validated.evaluations) == 2 and validated.final().tasks["reach-v3"] == final
+    # the fit's evaluation is kept, the validate's is added beside it; the fit's metrics untouched
+    assert [e.source for e in validated.evaluations] == ["fit", "validate"]
+    assert validated.evaluations[1].tasks["reach-v3"] == final and validated.final() == fitted.final()
+    assert (run / "metrics.csv").read_bytes() == metrics
+    assert "eval/mean_success" in (run / "metrics_validate.csv").read_text().splitlines()[0]
 
     policy = SkillPolicy.load_from_checkpoint(ckpt, map_location="cpu")
     assert policy.eval_tasks[0].name == "reach-v3" and len(policy.tokenizer) > 10

@@ -140,7 +140,7 @@ class RolloutEvaluation(pl.Callback):
             pl_module.train(was_training)
         rows = _gather(rollouts.episodes, world)
         epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
-        source = "fit" if trainer.state.fn == "fit" else str(trainer.state.fn)
+        source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
         result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
         self.last_evaluated_step = trainer.global_step
         self.history.append(result)
