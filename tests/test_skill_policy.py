@@ -185,3 +185,15 @@ def test_rollouts_act_at_the_trainers_precision(
                          enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
     trainer.validate(model, datamodule=dm, verbose=False)
     assert len(model.autocast) == 5 and set(model.autocast) == {autocast}
+
+
+def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path: Path) -> None:
+    junk = tmp_path / "fs" / "version_0" / "eval" / "results.json"
+    junk.parent.mkdir(parents=True)
+    junk.write_text("{ not json")
+    model = BCPolicy(network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+                     data_spec=_dm(pretrain_data).data_spec)  # fmt: skip
+    trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
+    assert Path(trainer.log_dir) == junk.parent.parent
+    assert (junk.parent / "results.unreadable.json").read_text() == "{ not json"  # the user's file, kept
+    assert json.loads(junk.read_text())["method"] == "bc_scratch"

@@ -42,3 +42,13 @@ def _alive(pid: int) -> bool:
     except PermissionError:  # someone else's process
         return True
     return True
+
+
+def free_path(path: Path) -> Path:
+    """``path``, or ``path`` with ``-1``, ``-2``... before its suffix when taken: for writing beside
+    a user's file instead of over it."""
+    n, out = 1, path
+    while out.exists():
+        out = path.with_name(f"{path.stem}-{n}{path.suffix}")
+        n += 1
+    return out

@@ -134,8 +134,10 @@ class PriseCLI(LightningCLI):
             return Path(ckpt).resolve().parent.parent
         # DDP processes that Lightning starts from this one inherit its choice (they start later,
         # when the folder may already exist)
+        # (only a DDP child, LOCAL_RANK > 0, inherits: any other process that this one starts,
+        # e.g. a test's subprocess, chooses its own)
         owner, _, inherited = os.environ.get(RUN_FOLDER_ENV, "").partition(":")
-        if inherited and owner == str(os.getppid()):
+        if inherited and owner == str(os.getppid()) and int(os.environ.get("LOCAL_RANK", "0") or 0) > 0:
             return Path(inherited)
         folder = run_folder(root, name, resume=ckpt == "last")
         os.environ[RUN_FOLDER_ENV] = f"{os.getpid()}:{folder}"

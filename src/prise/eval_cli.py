@@ -18,6 +18,7 @@ from pathlib import Path
 
 import torch
 
+from prise.atomic_write import free_path
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.lit.base import MODULE_KEY, PriseLightningModule
@@ -41,15 +42,6 @@ def load_policy(path: str | Path, device: str = "cpu") -> tuple[PriseLightningMo
     cls = getattr(importlib.import_module(module_name), cls_name)
     module = cls.load_from_checkpoint(path, map_location=device)
     return module.eval(), checkpoint
-
-
-def _free_path(path: Path) -> Path:
-    """``path``, or ``path`` with ``-1``, ``-2``... when taken: an earlier result is never replaced."""
-    n, out = 1, path
-    while out.exists():
-        out = path.with_name(f"{path.stem}-{n}{path.suffix}")
-        n += 1
-    return out
 
 
 def table(result: Evaluation) -> str:
@@ -101,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ckpt = Path(args.ckpt_path).resolve()
     run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
-    out = args.out or _free_path(run / "eval" / f"eval-step{step}-{args.episodes}ep-seed{args.seed}.json")
+    out = args.out or free_path(run / "eval" / f"eval-step{step}-{args.episodes}ep-seed{args.seed}.json")
     if out.exists():
         print(f"prise eval: error: {out} exists; choose another --out", file=sys.stderr)
         return 1

@@ -20,6 +20,7 @@ import torch
 import torch.distributed as dist
 from lightning.pytorch.loggers import WandbLogger
 
+from prise.atomic_write import free_path
 from prise.callbacks.plots import line_plot, log_image
 from prise.callbacks.run_folder import run_dir
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
@@ -178,7 +179,7 @@ class RolloutEvaluation(pl.Callback):
             before: ResultsFile | None = ResultsFile.read(path) if path.is_file() else None
         except ResultsError:
             before = None  # unreadable: it is kept beside, not overwritten
-            path.replace(path.with_name(f"{path.stem}.unreadable{path.suffix}"))
+            path.replace(free_path(path.with_name(f"{path.stem}.unreadable{path.suffix}")))
         if trainer.state.fn == "fit":
             kept = [e for e in before.evaluations if e.source != "fit"] if before else []
             evaluations = kept + list(self.history)
