@@ -143,3 +143,15 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  
     )  # fmt: skip
     trainer.fit(model, datamodule=dm)
     return trainer, model
+
+
+@pytest.fixture(autouse=True)
+def _finish_wandb_runs():  # type: ignore[no-untyped-def]
+    """A wandb run that an in-process `prise` call leaves open would be reused by the next test's
+    logger (wandb keeps one run per process); close it after each test."""
+    yield
+    import sys
+
+    wandb = sys.modules.get("wandb")
+    if wandb is not None and wandb.run is not None:
+        wandb.finish()

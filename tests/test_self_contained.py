@@ -39,7 +39,7 @@ def _args(data: Path, stage1: Path, root: Path) -> list[str]:
 def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch
 ) -> None:  # type: ignore[no-untyped-def]
-    monkeypatch.setenv("WANDB_MODE", "disabled")
+    monkeypatch.setenv("WANDB_MODE", "offline")  # not "disabled": wandb keeps the first mode it saw
     monkeypatch.chdir(tmp_path)
     trainer, _ = stage1_run
     stage1 = tmp_path / "stage1.ckpt"

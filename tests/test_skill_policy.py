@@ -98,12 +98,14 @@ def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> No
         SkillPolicy(_ckpt(stage1_run), data_spec=_dm(pretrain_data, history=6).data_spec)
 
 
-def _fit_with_rollouts(model: pl.LightningModule, data: Path, root: Path) -> pl.Trainer:
+def _fit_with_rollouts(
+    model: pl.LightningModule, data: Path, root: Path, version: str | None = None
+) -> pl.Trainer:
     pl.seed_everything(0)
     dm = DemoDataModule(data, [FEWSHOT_TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
                         val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=5)  # fmt: skip
     evaluation = RolloutEvaluation(episodes_per_task=1, every_n_epochs=1, num_envs=1, workers=0, max_steps=40)
-    trainer = pl.Trainer(max_epochs=1, accelerator="cpu", logger=CSVLogger(root, name="fs"), callbacks=[evaluation],
+    trainer = pl.Trainer(max_epochs=1, accelerator="cpu", logger=CSVLogger(root, name="fs", version=version), callbacks=[evaluation],
                          enable_progress_bar=False, enable_model_summary=False, default_root_dir=root)  # fmt: skip
     trainer.fit(model, datamodule=dm)
     return trainer
@@ -188,12 +190,12 @@ def test_rollouts_act_at_the_trainers_precision(
 
 
 def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path: Path) -> None:
-    junk = tmp_path / "fs" / "version_0" / "eval" / "results.json"
+    junk = tmp_path / "fs" / "run" / "eval" / "results.json"
     junk.parent.mkdir(parents=True)
     junk.write_text("{ not json")
     model = BCPolicy(network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
                      data_spec=_dm(pretrain_data).data_spec)  # fmt: skip
-    trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
+    trainer = _fit_with_rollouts(model, pretrain_data, tmp_path, version="run")
     assert Path(trainer.log_dir) == junk.parent.parent
     assert (junk.parent / "results.unreadable.json").read_text() == "{ not json"  # the user's file, kept
     assert json.loads(junk.read_text())["method"] == "bc_scratch"

@@ -188,6 +188,8 @@ def main() -> int:
         cli_main()
     except Exception as err:
         cause = _expected_cause(err)
+        if "wandb" in sys.modules:  # close a run the failure left open, marked failed
+            sys.modules["wandb"].finish(exit_code=1)
         if cause is None or os.environ.get("PRISE_DEBUG"):
             raise
         print(f"prise: error: {cause}", file=sys.stderr)
