@@ -21,8 +21,9 @@ from prise.lit.bc_policy import BCPolicy
 from prise.lit.skill_policy import SkillPolicy
 
 ROOT = Path(__file__).parents[1]
+# evaluated only at the end of fit: after last.ckpt was saved, so only results.json holds it
 ROLLOUTS = {"class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
-            "init_args": {"episodes_per_task": 2, "every_n_epochs": 2, "num_envs": 2, "workers": 0,
+            "init_args": {"episodes_per_task": 2, "every_n_epochs": 0, "num_envs": 2, "workers": 0,
                           "max_steps": 30, "video": False}}  # fmt: skip
 
 
