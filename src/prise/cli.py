@@ -41,7 +41,8 @@ import prise.lit.skill_policy  # noqa: E402,F401
 from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.lit.base import NonFiniteLossError  # noqa: E402
-from prise.lit.stage1_record import Stage1CheckpointError, read_stage1  # noqa: E402
+from prise.lit.checkpoint_file import CheckpointFileError  # noqa: E402
+from prise.lit.stage1_record import read_stage1  # noqa: E402
 from prise.tracking.csv_logger import RunCSVLogger  # noqa: E402
 from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label  # noqa: E402
 from prise.tracking.wandb_logger import WandbRunLogger  # noqa: E402
@@ -165,7 +166,7 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
 
 # Mistakes a user can fix (a path, a file, a setting): one line naming the culprit, no traceback
 # (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
-EXPECTED_ERRORS = (DemoFileError, FileNotFoundError, Stage1CheckpointError, NonFiniteLossError, ResultsError)
+EXPECTED_ERRORS = (DemoFileError, FileNotFoundError, CheckpointFileError, NonFiniteLossError, ResultsError)
 
 
 def _expected_cause(err: BaseException) -> BaseException | None:

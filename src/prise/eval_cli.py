@@ -16,12 +16,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-import torch
-
 from prise.atomic_write import free_path
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.lit.base import MODULE_KEY, PriseLightningModule
+from prise.lit.checkpoint_file import load_checkpoint
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> tuple[PriseLightningModule, dict]:
@@ -29,12 +28,7 @@ def load_policy(path: str | Path, device: str = "cpu") -> tuple[PriseLightningMo
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such checkpoint")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for files that are not checkpoints
-        raise ValueError(
-            f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}); expected a .ckpt written by `prise fit`"
-        ) from err
+    checkpoint = load_checkpoint(path)
     class_path = checkpoint.get(MODULE_KEY) or checkpoint.get("hyper_parameters", {}).get("_class_path")
     if not class_path:
         raise ValueError(f"{path}: not a checkpoint of a PRISE module (no `{MODULE_KEY}` entry)")

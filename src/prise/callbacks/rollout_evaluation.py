@@ -105,10 +105,7 @@ class RolloutEvaluation(pl.Callback):
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
-        saved = state_dict.get("history", [])
-        if saved:  # the schema reads them back (and checks them)
-            meta = {"method": "-", "seed": -1, "episodes_per_task": 0, "eval_seed": 0}
-            self.history = ResultsFile.from_dict({**meta, "evaluations": saved}).evaluations
+        self.history = [Evaluation.from_dict(e) for e in state_dict.get("history", [])]
         self.last_evaluated_step = state_dict.get("last_evaluated_step")
         self.finished = bool(state_dict.get("finished", False))
 

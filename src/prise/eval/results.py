@@ -60,6 +60,16 @@ class Evaluation:
         """The paper's figure: the mean over tasks of the per-task success rate."""
         return sum(t.success_rate for t in self.tasks.values()) / len(self.tasks) if self.tasks else 0.0
 
+    @staticmethod
+    def from_dict(e: Mapping[str, Any]) -> Evaluation:
+        tasks = {
+            t: TaskResult(
+                float(r["success_rate"]), int(r["episodes"]), int(r["successes"]), float(r["mean_length"])
+            )
+            for t, r in e["tasks"].items()
+        }
+        return Evaluation(int(e["epoch"]), int(e["step"]), tasks, str(e.get("source", "fit")))
+
     def to_dict(self) -> dict[str, Any]:
         return {"epoch": self.epoch, "step": self.step, "source": self.source, "mean_success": self.mean_success,
                 "tasks": {k: asdict(v) for k, v in self.tasks.items()}}  # fmt: skip
@@ -140,14 +150,7 @@ class ResultsFile:
         version = int(data.get("version", SCHEMA_VERSION))  # files before the field were version 1
         if version != SCHEMA_VERSION:
             raise ValueError(f"schema version {version}; this prise reads version {SCHEMA_VERSION}")
-        evaluations = [
-            Evaluation(int(e["epoch"]), int(e["step"]), {
-                t: TaskResult(float(r["success_rate"]), int(r["episodes"]), int(r["successes"]),
-                              float(r["mean_length"]))
-                for t, r in e["tasks"].items()
-            }, str(e.get("source", "fit")))
-            for e in data["evaluations"]
-        ]  # fmt: skip
+        evaluations = [Evaluation.from_dict(e) for e in data["evaluations"]]
         if not evaluations:
             raise ValueError("no evaluations")
         return ResultsFile(

@@ -13,11 +13,12 @@ from typing import Any
 
 import torch
 
+from prise.lit.checkpoint_file import CheckpointFileError, load_checkpoint
 from prise.lit.pretraining import VOCAB_KEY, build_prise_model
 from prise.nn.prise_model import PriseModel
 
 
-class Stage1CheckpointError(ValueError):
+class Stage1CheckpointError(CheckpointFileError):
     """A `pretrained:` path that is not a finished stage-I checkpoint; the message names it."""
 
 
@@ -32,12 +33,7 @@ def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tenso
         raise FileNotFoundError(
             f"stage-I checkpoint not found: {path} (run stage I first, or set `model.init_args.pretrained`)"
         )
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for files that are not checkpoints
-        raise Stage1CheckpointError(
-            f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}); expected a .ckpt written by `prise fit`"
-        ) from err
+    checkpoint = load_checkpoint(path)
     hparams = checkpoint.get("hyper_parameters", {}) if isinstance(checkpoint, dict) else {}
     if not hparams.get("data_spec") or "network" not in hparams:
         raise Stage1CheckpointError(
