@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH_VERSION ?= 2.13.0
 EXTRAS ?= sim,libero,lang,dev
 SCALE ?= cpu
-SEEDS ?= 0 1 2
+SEEDS ?= 0 1 2 3
 STAMP := $(VENV)/.prise-installed
 
 # Measured on 2 CPU cores: without this, CPU training spends a third of its time in page faults.

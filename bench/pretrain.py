@@ -66,7 +66,9 @@ def loader(batch: int, n: int) -> DataLoader:
 
 def model() -> PrisePretraining:
     torch.manual_seed(0)
-    return PrisePretraining(NetworkSpec(encoders={"corner_rgb": "drq", "proprio": "mlp"}), data_spec=SPEC)
+    return PrisePretraining(
+        NetworkSpec(encoders={"corner_rgb": "drq", "proprio": "mlp"}, decoder_hidden=256), data_spec=SPEC
+    )
 
 
 class StepTimer(pl.Callback):

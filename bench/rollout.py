@@ -51,7 +51,13 @@ MODES: dict[str, dict[str, Any]] = {
     "state": {  # precision: the configs' trainer precision, which RolloutEvaluation acts at
         "precision": "32-true",
         "obs_shapes": {"state": [39]},
-        "model": {"encoders": {"state": "mlp"}, "latent_dim": 64, "depth": 2, "heads": 4},
+        "model": {
+            "encoders": {"state": "mlp"},
+            "latent_dim": 64,
+            "depth": 2,
+            "heads": 4,
+            "decoder_hidden": 128,
+        },
     },
     "pixels": {
         "precision": "bf16-mixed",
@@ -61,6 +67,7 @@ MODES: dict[str, dict[str, Any]] = {
             "latent_dim": 256,
             "depth": 4,
             "heads": 8,
+            "decoder_hidden": 256,  # as when docs/results.md was measured
         },
     },
 }

@@ -132,7 +132,7 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  
     dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
                         val_fraction=0.0, shift_pad=0, task_embedding="minilm")  # fmt: skip
     model = PrisePretraining(
-        NetworkSpec(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16),
+        NetworkSpec(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, decoder_hidden=64),
         lr=1e-3,
         data_spec=dm.data_spec,
     )

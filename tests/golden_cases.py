@@ -24,7 +24,14 @@ def prise_model_case() -> dict[str, Any]:
 
     torch.manual_seed(0)
     spec = NetworkSpec(
-        latent_dim=16, depth=2, heads=2, dropout=0.0, num_codes=6, code_dim=8, restart_dead_codes=False
+        latent_dim=16,
+        depth=2,
+        heads=2,
+        dropout=0.0,
+        num_codes=6,
+        code_dim=8,
+        restart_dead_codes=False,
+        decoder_hidden=256,
     )
     model = PriseModel({"state": (5,), "rgb": (16, 16, 3)}, action_dim=3, task_emb_dim=4, history=3,
                        spec=NetworkSpec(**{**spec.to_dict(), "encoders": {"state": "mlp", "rgb": "drq"}}))  # fmt: skip

@@ -66,7 +66,44 @@ def test_variants_are_overrides(capsys: pytest.CaptureFixture[str]) -> None:
         cli_main(["fit", "--config", str(CONFIGS / "metaworld/fewshot_state.yaml"),
                   "--model.init_args.vocabulary=codes", "--print_config"])  # fmt: skip
     printed = yaml.safe_load(capsys.readouterr().out)
-    assert printed["model"]["init_args"]["vocabulary"] == "codes" and printed["trainer"]["max_epochs"] == 60
+    assert printed["model"]["init_args"]["vocabulary"] == "codes"
+
+
+def _printed(config: str, capsys: pytest.CaptureFixture[str]) -> dict:
+    with pytest.raises(SystemExit):
+        cli_main(["fit", "--config", str(CONFIGS / config), "--print_config"])
+    return yaml.safe_load(capsys.readouterr().out)
+
+
+@pytest.mark.parametrize("config", ["metaworld/fewshot.yaml", "metaworld/bc.yaml", "metaworld/fewshot_state.yaml",
+                                    "metaworld/bc_state.yaml", "libero/libero10_fewshot.yaml"])  # fmt: skip
+def test_fewshot_configs_have_the_paper_protocol_shape(
+    config: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """40 episodes per evaluation, 10 evaluations evenly over the run; the paper's budget at paper scale."""
+    printed = _printed(config, capsys)
+    (rollouts,) = [
+        c for c in printed["trainer"]["callbacks"] if c["class_path"].endswith("RolloutEvaluation")
+    ]
+    steps, every = printed["trainer"]["max_steps"], rollouts["init_args"]["every_n_steps"]
+    assert rollouts["init_args"]["episodes_per_task"] == 40 and steps == 10 * every
+    assert printed["checkpoint"]["every_n_train_steps"] == every  # one checkpoint per evaluation
+    if "state" not in config:  # paper scale: 30,000 steps, lr 1e-4, batch 128 (MetaWorld) / 64 (LIBERO)
+        assert steps == 30_000 and printed["model"]["init_args"]["lr"] == 1e-4
+        assert printed["data"]["init_args"]["batch_size"] == (64 if "libero" in config else 128)
+    if "libero" in config:  # one policy per LIBERO-LONG task
+        assert len(printed["data"]["init_args"]["tasks"]) == 1
+
+
+def test_paper_scale_configs_have_the_paper_sizes(capsys: pytest.CaptureFixture[str]) -> None:
+    metaworld = _printed("metaworld/pretrain.yaml", capsys)
+    network = metaworld["model"]["init_args"]["network"]
+    assert network["latent_dim"] == 64 and network["decoder_hidden"] == 1024
+    assert network["encoders"] == {"corner_rgb": "drq", "proprio": "linear"}
+    assert metaworld["data"]["init_args"]["task_embedding"] == "none"  # MetaWorld: no language input
+    libero = _printed("libero/libero90_pretrain.yaml", capsys)["model"]["init_args"]
+    assert libero["network"]["decoder"] == "gmm" and libero["network"]["decoder_hidden"] == 1024
+    assert libero["beta"] == 0.01
 
 
 def test_unknown_option_names_itself(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

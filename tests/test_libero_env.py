@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,10 @@ TASK = "KITCHEN_SCENE3_turn_on_the_stove"
 
 
 def test_libero_env_matches_the_file_layout(tmp_path: Path) -> None:
-    env = LiberoEnv(TASK, seed=0, size=128, settle_steps=2, depth=True)
+    # the authors evaluate LIBERO for 600 steps; the limit can be raised past robosuite's 1000
+    assert inspect.signature(LiberoEnv).parameters["max_steps"].default == 600
+    env = LiberoEnv(TASK, seed=0, size=128, settle_steps=2, depth=True, max_steps=1200)
+    assert env.max_path_length == 1200 and env.env.env.horizon >= 1200
     obs = env.reset(variation=0)
     obs, reward, success, _ = env.step(np.zeros(7))
     env.close()

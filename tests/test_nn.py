@@ -149,7 +149,9 @@ def test_decoders_fit_a_target(cls: type) -> None:
 
 
 def _tiny_model(**kw) -> PriseModel:  # type: ignore[no-untyped-def]
-    spec = NetworkSpec(latent_dim=16, depth=1, heads=2, dropout=0.0, num_codes=4, code_dim=8, **kw)
+    spec = NetworkSpec(
+        latent_dim=16, depth=1, heads=2, dropout=0.0, num_codes=4, code_dim=8, decoder_hidden=32, **kw
+    )
     return PriseModel({"state": (5,)}, action_dim=2, task_emb_dim=3, history=3, spec=spec)
 
 
@@ -186,7 +188,9 @@ def test_episode_codes_match_window_codes() -> None:
 
 
 def test_each_frame_goes_through_the_cnn_once() -> None:
-    spec = NetworkSpec(latent_dim=16, depth=1, heads=2, num_codes=4, code_dim=8, encoders={"rgb": "drq"})
+    spec = NetworkSpec(
+        latent_dim=16, depth=1, heads=2, num_codes=4, code_dim=8, decoder_hidden=32, encoders={"rgb": "drq"}
+    )
     model = PriseModel({"rgb": (16, 16, 3)}, action_dim=2, task_emb_dim=0, history=4, spec=spec)
     seen: list[int] = []
     model.obs_encoder.encoders["rgb"].register_forward_hook(

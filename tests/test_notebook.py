@@ -37,4 +37,5 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
     tokenizer = SkillTokenizer.load(run / "skill_vocabulary.json")
     assert f"{len(tokenizer)} tokens over {tokenizer.num_codes} codes" in text
     assert "most used tokens" in text and "| PRISE |" in text
+    assert "code collapse zeta = " in text and "logged at the end of stage I: None" not in text
     assert len(images) >= 5  # lengths, decoded skills, usage, usage over training, success curves

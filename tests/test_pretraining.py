@@ -82,7 +82,7 @@ def test_runs_under_bf16_mixed(pretrain_data: Path, tmp_path: Path) -> None:
     dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS[:2], history=3, future=2, batch_size=16, val_fraction=0.0,
                         task_embedding="onehot")  # fmt: skip
     model = PrisePretraining(
-        NetworkSpec(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm"),
+        NetworkSpec(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm", decoder_hidden=64),
         beta=0.01,
         data_spec=dm.data_spec,
     )

@@ -34,6 +34,7 @@ def _args(data: Path, stage1: Path, root: Path) -> list[str]:
         f"--trainer.callbacks=[{json.dumps(ROLLOUTS)}]",
         f"--data.init_args.data_dir={data}", "--data.init_args.tasks=[reach-v3]", "--data.init_args.history=4",
         f"--model.init_args.pretrained={stage1}", "--model.init_args.lr=0.001",
+        "--data.init_args.task_embedding=minilm", "--checkpoint.every_n_train_steps=0",  # as stage1_run; per epoch
     ]  # fmt: skip
 
 

@@ -143,7 +143,7 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
 
 def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
     model = BCPolicy(
-        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
         lr=1e-3,
         data_spec=_dm(pretrain_data).data_spec,
     )
@@ -178,7 +178,7 @@ def test_rollouts_act_at_the_trainers_precision(
 ) -> None:
     dm = _dm(pretrain_data)
     model = _AutocastRecorder(
-        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
         data_spec=dm.data_spec,
     )
     model.autocast = []
@@ -193,7 +193,7 @@ def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path
     junk = tmp_path / "fs" / "run" / "eval" / "results.json"
     junk.parent.mkdir(parents=True)
     junk.write_text("{ not json")
-    model = BCPolicy(network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2),
+    model = BCPolicy(network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
                      data_spec=_dm(pretrain_data).data_spec)  # fmt: skip
     trainer = _fit_with_rollouts(model, pretrain_data, tmp_path, version="run")
     assert Path(trainer.log_dir) == junk.parent.parent

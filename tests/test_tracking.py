@@ -90,11 +90,13 @@ def test_study_skips_finished_runs_and_resumes_stopped_ones(
     stopped = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0" / "checkpoints"
     stopped.mkdir(parents=True)
     (stopped / "last.ckpt").write_text("")
-    s.fewshot(tmp_path / "stage1.ckpt")
+    s.fewshot_run(scale.methods[0], "stick-pull-v3", 0, tmp_path / "stage1.ckpt")
     assert len(commands) == 1 and "--ckpt_path=last" in commands[0]
     assert f"--model.init_args.pretrained={tmp_path / 'stage1.ckpt'}" in commands[0]
     assert f"--trainer.default_root_dir={tmp_path / 'fewshot'}" in commands[0]  # the run folder's parent
-    s.fewshot(tmp_path / "stage1.ckpt")  # finished now: nothing runs
+    s.fewshot_run(
+        scale.methods[0], "stick-pull-v3", 0, tmp_path / "stage1.ckpt"
+    )  # finished now: nothing runs
     assert len(commands) == 1
     with pytest.raises(ValueError, match="unknown methods"):
         study.Study(scale, methods=["act"])

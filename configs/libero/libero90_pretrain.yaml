@@ -1,5 +1,5 @@
 # Stage I + II on LIBERO-90: ResNet-T encoders with FiLM on the task embedding, GMM decoder
-# (5 modes, beta=0.01), C=10, |V|=200, T=10, K=3.
+# (5 modes, hidden 1024, beta=0.01), 64-d latents as the authors' code, C=10, |V|=200, T=10, K=3.
 # Run:  prise fit --config configs/libero/libero90_pretrain.yaml --trainer.devices=8 --trainer.strategy=ddp
 config: data.yaml
 experiment: libero90_pretrain
@@ -15,6 +15,6 @@ trainer.callbacks:
 model:
   class_path: prise.lit.pretraining.PrisePretraining
   init_args:
-    network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: mlp}, latent_dim: 256, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: gmm, gmm_modes: 5}
+    network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: gmm, decoder_hidden: 1024, gmm_modes: 5}
     beta: 0.01
     lr: 0.0001

@@ -8,5 +8,5 @@ model:
   class_path: prise.lit.bc_policy.BCPolicy
   init_args:
     pretrained: null
-    network: {encoders: {corner_rgb: drq, proprio: mlp}, latent_dim: 256, depth: 4, heads: 8, dropout: 0.1, decoder: deterministic}
+    network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, decoder: deterministic, decoder_hidden: 1024}
     lr: 0.0001

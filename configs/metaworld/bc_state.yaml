@@ -8,5 +8,5 @@ model:
   class_path: prise.lit.bc_policy.BCPolicy
   init_args:
     pretrained: null
-    network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, decoder: deterministic}
+    network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, decoder: deterministic, decoder_hidden: 128}
     lr: 0.0003

@@ -15,5 +15,5 @@ data:
     num_workers: 8
     val_fraction: 0.05
     shift_pad: 4
-    task_embedding: minilm
+    task_embedding: none  # the paper's MetaWorld models have no language input; minilm adds one
     pin_memory: true

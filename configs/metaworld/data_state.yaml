@@ -13,4 +13,4 @@ data:
     num_workers: 0
     val_fraction: 0.05
     shift_pad: 0
-    task_embedding: minilm
+    task_embedding: none  # the paper's MetaWorld models have no language input; minilm adds one

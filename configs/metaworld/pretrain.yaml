@@ -1,5 +1,6 @@
 # Stage I + II on MetaWorld MT45 as in the paper: 84x84 corner frames + 8-d proprio, C=10,
-# |V|=200, T=10, K=3, deterministic decoder (beta=1). A GPU run.
+# |V|=200, T=10, K=3, 64-d latents, deterministic decoder psi (3 layers, hidden 1024, beta=1), no
+# task token (the paper's MetaWorld models have no language input). A GPU run.
 # Data: prise-data metaworld --tasks mt45 --demos 100 --obs pixels --workers 8 --out data/metaworld
 # Run:  prise fit --config configs/metaworld/pretrain.yaml
 config: data_pixels.yaml
@@ -16,6 +17,6 @@ trainer.callbacks:
 model:
   class_path: prise.lit.pretraining.PrisePretraining
   init_args:
-    network: {encoders: {corner_rgb: drq, proprio: mlp}, latent_dim: 256, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: deterministic}
+    network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: deterministic, decoder_hidden: 1024}
     beta: 1.0
     lr: 0.0001

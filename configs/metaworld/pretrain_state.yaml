@@ -1,10 +1,9 @@
-# Stage I + II on MetaWorld MT45 with state observations, sized for 2 CPU cores (<= 30 min).
+# Stage I + II on MetaWorld MT45 with state observations, sized for 2 CPU cores (~20 min).
 # Data: prise-data metaworld --tasks mt45 --demos 100 --obs state --out data/metaworld_state
 # Run:  prise fit --config configs/metaworld/pretrain_state.yaml
 config: data_state.yaml
 experiment: metaworld_pretrain_state
-trainer.max_epochs: 3
-trainer.max_time: "00:00:28:00"
+trainer.max_epochs: 3  # ~3,750 steps; a step budget (not max_time) keeps runs reproducible
 trainer.log_every_n_steps: 25
 trainer.limit_val_batches: 20
 trainer.callbacks:
@@ -14,6 +13,6 @@ trainer.callbacks:
 model:
   class_path: prise.lit.pretraining.PrisePretraining
   init_args:
-    network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, num_codes: 10, code_dim: 32, decoder: deterministic}
+    network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, num_codes: 10, code_dim: 32, decoder: deterministic, decoder_hidden: 128}
     beta: 1.0
     lr: 0.0003

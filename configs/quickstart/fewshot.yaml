@@ -5,6 +5,7 @@
 config: data.yaml
 experiment: quickstart_fewshot
 trainer.max_epochs: 30
+checkpoint.every_n_epochs: 15
 trainer.callbacks:
   - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
     init_args: {episodes_per_task: 10, every_n_epochs: 15, num_envs: 10, video: true}

@@ -185,6 +185,10 @@ def main() -> int:
         from prise.eval_cli import main as eval_main
 
         return eval_main(sys.argv[2:])
+    if len(sys.argv) > 1 and sys.argv[1] == "tokenize":
+        from prise.tokenize_cli import main as tokenize_main
+
+        return tokenize_main(sys.argv[2:])
     try:
         cli_main()
     except Exception as err:

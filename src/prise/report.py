@@ -71,7 +71,7 @@ def load_run(path: Path) -> RunResult:
     )  # fmt: skip
 
 
-def _cell(values: Sequence[float]) -> str:
+def seed_cell(values: Sequence[float]) -> str:
     if not values:
         return "-"
     v = 100 * np.asarray(values)
@@ -102,7 +102,9 @@ def markdown_table(runs: Sequence[RunResult]) -> str:
     head = ["method", *[t.removesuffix("-v3") for t in tasks], "mean", "seeds"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in methods:
-        cells = [f"{_cell(stats[m][t]['best'])} / {_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]]
+        cells = [
+            f"{seed_cell(stats[m][t]['best'])} / {seed_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]
+        ]
         cells[-1] = f"**{cells[-1]}**"
         lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(cells) + f" | {len(seeds[m])} |")
     return "\n".join(lines)

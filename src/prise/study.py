@@ -3,8 +3,10 @@
 Steps (each skipped when its output is complete, resumed from ``last.ckpt`` when it was stopped):
 
 1. demos: ``prise-data metaworld`` for the pretraining tasks and the held-out tasks;
-2. stage I + II: ``prise fit`` of the pretraining config (one pretraining, seed 0);
-3. per method, held-out task and seed: ``prise fit`` of the method's config with rollouts;
+2. per seed, stage I + II: ``prise fit`` of the pretraining config (every seed pretrains, so the
+   seeds cover everything random);
+3. per seed, method and held-out task: ``prise fit`` of the method's config with rollouts, from
+   that seed's stage-I checkpoint;
 4. ``prise-report`` over the few-shot runs: ``<root>/report.md`` and ``report.png``.
 
 Scales: ``quickstart`` (a few minutes on 2 CPU cores: 10 pretraining tasks, PRISE vs BC on two
@@ -12,8 +14,9 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 ``paper`` (pixels and the paper's sizes; meant for GPUs).
 
     prise-study quickstart
-    prise-study cpu --seeds 0 1 2
+    prise-study cpu --seeds 0 1 2 3
     prise-study paper --seeds 0 1 2 3 --devices 4
+    prise-study cpu --ablation vocab_size --seeds 0 1     # one of the paper's ablations
 """
 
 from __future__ import annotations
@@ -26,9 +29,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from prise.atomic_write import write_text_atomic
 from prise.core.suites import HELDOUT5
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
-from prise.report import report
+from prise.report import find_results, load_run, report, seed_cell, summarize
+from prise.study_ablations import ABLATIONS, check_values
+from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
 QUICKSTART_PRETRAIN_TASKS = (
@@ -134,7 +140,7 @@ class Study:
 
     Args:
         scale: a `Scale` (see `SCALES`).
-        seeds: training seeds of the few-shot runs.
+        seeds: seeds of the study: each pretrains once and trains every few-shot run.
         tasks: held-out tasks (default: the scale's).
         methods: method names to run (default: all of the scale's).
         devices: devices per run (with more than one, runs use DDP).
@@ -163,9 +169,12 @@ class Study:
             _run([sys.executable, "-m", "prise.data_cli", "metaworld", "--tasks", *tasks, "--demos", str(demos),
                   "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
 
-    def fit(self, experiment: str, config: str, run: RunName, overrides: list[str]) -> Path:
-        """One ``prise fit``, skipped if finished, resumed if stopped; returns its run folder."""
-        base = self.root / experiment
+    def fit(
+        self, experiment: str, config: str, run: RunName, overrides: list[str], root: Path | None = None
+    ) -> Path:
+        """One ``prise fit`` under ``<root or study root>/<experiment>``, skipped if finished,
+        resumed if stopped; returns its run folder."""
+        base = (root or self.root) / experiment
         folder = run_folder(base, run.name, resume=True)
         pretraining = experiment == "pretrain"
         if folder.exists() and _finished(folder, pretraining):
@@ -179,53 +188,115 @@ class Study:
         if resume:
             cmd += ["--ckpt_path=last"]
             print(f"resume: {folder}")
-        log = self.root / "logs" / f"{experiment}-{run.name}.log"
+        log = (
+            self.root / "logs" / f"{base.relative_to(self.root).as_posix().replace('/', '-')}-{run.name}.log"
+        )
         _run(cmd, log)
         folder = run_folder(base, run.name, resume=True)
         if not _finished(folder, pretraining):
             raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
         return folder
 
-    def pretrain(self) -> Path:
+    def pretrain(self, seed: int, overrides: Sequence[str] = (), base: Path | None = None) -> Path:
+        """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
         s = self.scale
         tasks = list(s.pretrain_tasks)
-        run = RunName("pretrain", "metaworld", task_set_label(tasks), 0)
-        return self.fit("pretrain", s.pretrain_config, run, ["--seed_everything=0",
-                        "--data.init_args.tasks=[" + ",".join(tasks) + "]"])  # fmt: skip
+        run = RunName("pretrain", "metaworld", task_set_label(tasks), seed)
+        args = [f"--seed_everything={seed}", "--data.init_args.tasks=[" + ",".join(tasks) + "]", *overrides]
+        return self.fit("pretrain", s.pretrain_config, run, args, base) / "checkpoints" / STAGE1_CKPT
 
-    def fewshot(self, stage1: Path) -> list[Path]:
-        folders = []
-        for seed in self.seeds:
-            for task in self.tasks:
-                for m in self.methods:
-                    overrides = [
-                        f"--seed_everything={seed}",
-                        f"--data.init_args.tasks=[{task}]",
-                        *m.overrides,
-                    ]
-                    if m.pretrained:
-                        overrides.append(f"--model.init_args.pretrained={stage1}")
-                    run = RunName(m.name, "metaworld", task_set_label([task]), seed)
-                    folders.append(self.fit("fewshot", m.config, run, overrides))
-        return folders
+    def fewshot_run(self, method: Method, task: str, seed: int, stage1: Path, overrides: Sequence[str] = (),
+                    base: Path | None = None) -> Path:  # fmt: skip
+        """One few-shot run of ``method`` on ``task`` with training seed ``seed``."""
+        args = [
+            f"--seed_everything={seed}",
+            f"--data.init_args.tasks=[{task}]",
+            *method.overrides,
+            *overrides,
+        ]
+        if method.pretrained:
+            args.append(f"--model.init_args.pretrained={stage1}")
+        run = RunName(method.name, "metaworld", task_set_label([task]), seed)
+        return self.fit("fewshot", method.config, run, args, base)
 
     def run(self) -> str:
         """Every step; returns the report (also written to ``<root>/report.md``)."""
         start = time.perf_counter()
         self.generate()
-        stage1 = self.pretrain() / "checkpoints" / STAGE1_CKPT
-        folders = self.fewshot(stage1)
+        folders, stage1s = [], []
+        for seed in self.seeds:
+            stage1 = self.pretrain(seed)
+            stage1s.append(stage1)
+            folders += [self.fewshot_run(m, t, seed, stage1) for t in self.tasks for m in self.methods]
         text = report(folders, self.root / "report.md")
         minutes, seconds = divmod(int(time.perf_counter() - start), 60)
         print(f"\n{text}\n\nreport: {self.root / 'report.md'} (chart: {self.root / 'report.png'})")
         print(f"study wall time: {minutes} min {seconds} s")
         print("run folders (metrics.csv, config.yaml, plots/, eval/results.json, eval/videos/, wandb/):")
-        for f in [stage1.parent.parent, *folders]:
+        for f in [*(p.parent.parent for p in stage1s), *folders]:
             print(f"  {f}")
         print(
             "upload the offline wandb runs later with:  wandb sync " + f"{self.root}/*/*/wandb/offline-run-*"
         )
         return text
+
+    def ablate(self, name: str, values: Sequence[str] | None = None) -> str:
+        """PRISE on the held-out tasks for each value of one ablation, per seed; one table."""
+        ablation = ABLATIONS[name]
+        values = check_values(ablation, values or ablation.values)
+        prise = next((m for m in self.scale.methods if m.name == "prise"), None)
+        if prise is None:
+            raise ValueError(
+                f"this scale has no PRISE method to ablate; it has {[m.name for m in self.scale.methods]}"
+            )
+        self.generate()
+        rows: dict[str, list[Path]] = {}
+        for value in values:
+            main_run = value == ablation.default  # the main study's runs are this value's runs
+            base = None if main_run else self.root / "ablations" / f"{name}-{value}"
+            folders = []
+            for seed in self.seeds:
+                stage_overrides = ablation.pretrain(value)
+                stage1 = (
+                    self.pretrain(seed, stage_overrides, base)
+                    if stage_overrides and not main_run
+                    else self.pretrain(seed)
+                )
+                if ablation.vocab_size and not main_run:
+                    assert base is not None
+                    stage1 = self._vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
+                folders += [
+                    self.fewshot_run(prise, t, seed, stage1, ablation.fewshot(value), base)
+                    for t in self.tasks
+                ]
+            rows[value] = folders
+        text = ablation_table(name, ablation.about, rows)
+        out = self.root / "ablations" / f"{name}.md"
+        write_text_atomic(out, text + "\n")
+        print(f"\n{text}\n\nwritten: {out}")
+        return text
+
+    @staticmethod
+    def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
+        if out.is_file():
+            print(f"skip (built): {out}")
+            return out
+        out.parent.mkdir(parents=True, exist_ok=True)
+        target, stats = tokenize(stage1, vocab_size, out=out)
+        print(f"vocabulary |V| = {stats['vocab_size']}: {target}")
+        return target
+
+
+def ablation_table(name: str, about: str, rows: dict[str, list[Path]]) -> str:
+    """One row per value: mean success over tasks, mean ± std over seeds, best / final."""
+    lines = [f"Ablation `{name}`: {about}.", "", f"| {name} | mean success % (best / final) | seeds | runs |",
+             "|---|---|---|---|"]  # fmt: skip
+    for value, folders in rows.items():
+        runs = [load_run(f) for f in find_results(folders)]
+        _, _, stats = summarize(runs)
+        cell = " / ".join(seed_cell(stats["prise"]["mean"][p]) for p in ("best", "final")) if runs else "-"
+        lines.append(f"| {value} | {cell} | {len({r.seed for r in runs})} | {len(runs)} |")
+    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -237,9 +308,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
+    parser.add_argument("--ablation", choices=sorted(ABLATIONS),
+                        help="run one of the paper's ablations (PRISE only) instead of the method table: "
+                        + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
+    parser.add_argument("--values", nargs="+", help="the ablation's values (default: the paper's)")
     args = parser.parse_args(argv)
     try:
-        Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices).run()
+        study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
+        if args.ablation:
+            study.ablate(args.ablation, args.values)
+        else:
+            if args.values:
+                raise ValueError("--values needs --ablation")
+            study.run()
     except (RuntimeError, ValueError) as err:
         print(f"prise-study: error: {err}", file=sys.stderr)
         return 1

@@ -11,6 +11,7 @@ checkpoint evaluates the same with or without its demo files.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -34,13 +35,18 @@ class RolloutEvaluation(pl.Callback):
     Args:
         episodes_per_task: episodes per task and evaluation (split across DDP ranks).
         every_n_epochs: evaluate after every this many training epochs (0: only at the end).
+        every_n_steps: evaluate after every this many optimizer steps instead (0: off; the paper's
+            few-shot protocol: every 3,000 of 30,000 steps).
         tasks: task names to evaluate (default: every task the module was trained on).
         num_envs: environments stepped together (the policy's batch; more amortizes its cost).
         workers: worker processes the environments are spread over (0: all in this process;
             default: one core left for the policy, ``cpu_count - 1``, at least 1).
-        max_steps: episode step limit (default: the environment's own, 500 for MetaWorld).
+        max_steps: episode step limit (default: the environment's own: 500 for MetaWorld, 600 for
+            LIBERO as in the authors' evaluation; LIBERO's can be raised, MetaWorld's cannot).
         seed: seed of the evaluation goal variations (independent of the training seed).
         video: save one episode per task as a GIF (and log it to wandb when active).
+        video_every_n_evals: record every this many evaluations (1: all). On CPU machines a video
+            costs about as much as the evaluation's other 40 episodes (software rendering).
         max_open_loop: skill policies play at most this many codes of a token before re-planning.
         method: the name written to results.json (default: the module's ``method_name``).
     """
@@ -49,27 +55,44 @@ class RolloutEvaluation(pl.Callback):
         self,
         episodes_per_task: int = 10,
         every_n_epochs: int = 1,
+        every_n_steps: int = 0,
         tasks: list[str] | None = None,
         num_envs: int = 10,
         workers: int | None = None,
         max_steps: int | None = None,
         seed: int = 1000,
         video: bool = True,
+        video_every_n_evals: int = 1,
         max_open_loop: int | None = None,
         method: str | None = None,
     ) -> None:
+        if every_n_steps < 0 or every_n_epochs < 0:
+            raise ValueError(
+                f"every_n_epochs and every_n_steps must be >= 0, got {every_n_epochs}, {every_n_steps}"
+            )
         self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
+        self.every_n_steps = every_n_steps
         self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
         self.video, self.max_open_loop, self.method = video, max_open_loop, method
+        self.video_every_n_evals = max(1, video_every_n_evals)
         self.envs = TaskEnvs(workers)
         self.last_evaluated_step: int | None = None
         self.history: list[Evaluation] = []
         self.finished = False
+        self._seconds = 0.0  # wall time of the last evaluation's rollouts (logged as eval/seconds)
         self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
 
     # --- scheduling -----------------------------------------------------------------------------
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
-        if self.every_n_epochs and (trainer.current_epoch + 1) % self.every_n_epochs == 0:
+        by_epoch = self.every_n_epochs and not self.every_n_steps
+        if by_epoch and (trainer.current_epoch + 1) % self.every_n_epochs == 0:
+            self.evaluate(trainer, pl_module)
+
+    def on_train_batch_end(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, outputs: Any, batch: Any, batch_idx: int
+    ) -> None:
+        step = trainer.global_step
+        if self.every_n_steps and step % self.every_n_steps == 0 and self.last_evaluated_step != step:
             self.evaluate(trainer, pl_module)
 
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -122,6 +145,7 @@ class RolloutEvaluation(pl.Callback):
             )
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
+        start = time.perf_counter()
         pl_module.eval()
         try:
             # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
@@ -129,13 +153,14 @@ class RolloutEvaluation(pl.Callback):
                 rollouts = evaluate(
                     pl_module, [known[t] for t in names], list(range(self.episodes_per_task))[rank::world],
                     self.seed, self.envs, self.num_envs, self.max_steps, self.max_open_loop,
-                    video=self.video and rank == 0,
+                    video=self.video and rank == 0 and (len(self.history) + 1) % self.video_every_n_evals == 0,
                 )  # fmt: skip
         except BaseException:
             self.envs.close()
             raise
         finally:
             pl_module.train(was_training)
+        self._seconds = time.perf_counter() - start
         rows = _gather(rollouts.episodes, world)
         epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
         source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
@@ -158,7 +183,7 @@ class RolloutEvaluation(pl.Callback):
                         {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=result.step
                     )
         self._write_results(trainer)
-        metrics = {"eval/mean_success": result.mean_success}
+        metrics = {"eval/mean_success": result.mean_success, "eval/seconds": self._seconds}
         for task, r in result.tasks.items():
             metrics[f"eval/success/{task}"] = r.success_rate
             metrics[f"eval/length/{task}"] = r.mean_length

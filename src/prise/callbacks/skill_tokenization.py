@@ -2,7 +2,8 @@
 
 Encodes every training trajectory to one code per step (no augmentation), trains BPE over the
 code sequences (each trajectory one word), saves the vocabulary in the run directory and in a
-final checkpoint, and logs what it learned.
+final checkpoint, and logs what it learned, with the paper's code-collapse diagnostic zeta of
+the stage-I decoder (``stage2/zeta`` and ``skill_vocabulary_stats.json``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from prise.atomic_write import write_text_atomic
 from prise.callbacks.plots import bar_plot, histogram, log_image
 from prise.callbacks.run_folder import run_dir
 from prise.lit.episode_codes import encode_episodes
+from prise.nn.code_collapse import code_collapse_zeta
 from prise.nn.quantizer import codes_used
 from prise.tokenizer import SkillTokenizer
 from prise.tracking.run_naming import STAGE1_CKPT
@@ -27,6 +29,7 @@ from prise.tracking.run_naming import STAGE1_CKPT
 log = logging.getLogger(__name__)
 
 VOCAB_FILE = "skill_vocabulary.json"
+ZETA_STATES = 256  # latent states zeta averages over
 
 
 class SkillTokenization(pl.Callback):
@@ -58,6 +61,8 @@ class SkillTokenization(pl.Callback):
         )
         self.use_bpe, self.top_k = use_bpe, top_k
         self.stats: dict[str, Any] = {}
+        self._built = False  # this fit's vocabulary
+        self._latents: np.ndarray | None = None  # states zeta is measured at
 
     def encode_corpus(
         self, trainer: pl.Trainer, pl_module: pl.LightningModule, limit: int | None = None
@@ -72,9 +77,24 @@ class SkillTokenization(pl.Callback):
         if limit is not None:
             episodes = [episodes[i] for i in range(min(limit, len(episodes)))]
         encoded = encode_episodes(
-            pl_module.model, episodes, pl_module.device, "stage II: encoding trajectories"
+            pl_module.model, episodes, pl_module.device, "stage II: encoding trajectories", latents=True
         )
-        return [codes for _, codes in encoded]
+        corpus, latents = [], []
+        for _, codes, z in encoded:
+            corpus.append(codes)
+            latents.append(z[:: max(1, len(z) // 4)])  # a few states per trajectory for zeta
+        self._latents = np.concatenate(latents)[:ZETA_STATES] if latents else None
+        return corpus
+
+    def zeta(self, pl_module: pl.LightningModule) -> float | None:
+        """The code-collapse diagnostic zeta at states of the encoded trajectories (see
+        `prise.nn.code_collapse`)."""
+        if self._latents is None:
+            return None
+        model = pl_module.model
+        z = torch.as_tensor(self._latents, device=pl_module.device)
+        codebook = model.quantizer.embed(torch.arange(model.quantizer.num_codes, device=z.device))
+        return code_collapse_zeta(model.decoder, z, codebook, samples=32)
 
     def build(self, corpus: list[np.ndarray], num_codes: int) -> SkillTokenizer:
         if not self.use_bpe:
@@ -108,7 +128,21 @@ class SkillTokenization(pl.Callback):
             ],
         }
 
+    def on_fit_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self._built = False
+
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self.build_vocabulary(trainer, pl_module)
+
+    def on_fit_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        # A run resumed after its last step skips the training loop (and on_train_end): it still
+        # gets its vocabulary here.
+        if not self._built:
+            self.build_vocabulary(trainer, pl_module)
+
+    def build_vocabulary(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        """Stage II on every rank's behalf: rank 0 encodes and trains BPE, all ranks get the result."""
+        self._built = True
         # fast_dev_run checks the path end to end on a few episodes and, like Lightning, writes nothing.
         dry_run = bool(trainer.fast_dev_run)
         vocab: dict[str, Any] | None = None
@@ -117,7 +151,7 @@ class SkillTokenization(pl.Callback):
             corpus = self.encode_corpus(trainer, pl_module, limit)
             tokenizer = self.build(corpus, pl_module.model.quantizer.num_codes)
             vocab = tokenizer.to_dict()
-            self.stats = self.describe(tokenizer, corpus)
+            self.stats = self.describe(tokenizer, corpus) | {"zeta": self.zeta(pl_module)}
             if not dry_run:
                 self._write(trainer, tokenizer)
         vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree

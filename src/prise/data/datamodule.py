@@ -13,7 +13,13 @@ from torch.utils.data import DataLoader
 from prise.core.eval_task import EvalTask
 from prise.core.seeding import task_rng
 from prise.data.augmentation import WindowAugmentation
-from prise.data.demo_dataset import DemoEpisodeDataset, DemoWindowDataset, EpisodeRef
+from prise.data.demo_dataset import (
+    DemoEpisodeDataset,
+    DemoWindowDataset,
+    EpisodeRef,
+    StepIndexDataset,
+    identity_collate,
+)
 from prise.data.demo_file import read_instruction
 from prise.data.demo_reader import DemoReader
 from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
@@ -55,8 +61,9 @@ class DemoDataModule(pl.LightningDataModule):
         cache_images: keep decoded images in memory (fast; mind the size of pixel datasets).
         shift_pad: random-shift augmentation in pixels (0 disables it).
         color_jitter: brightness/contrast jitter strength (0 disables it).
-        task_embedding: ``minilm`` (all-MiniLM-L6-v2 of the instruction, cached beside the data) or
-            ``onehot`` (task id; does not transfer to unseen tasks).
+        task_embedding: ``minilm`` (all-MiniLM-L6-v2 of the instruction, cached beside the data),
+            ``onehot`` (task id; does not transfer to unseen tasks) or ``none`` (no task token, as
+            the paper's MetaWorld models).
         pin_memory: pin batches for faster host-to-GPU copies.
     """
 
@@ -100,6 +107,17 @@ class DemoDataModule(pl.LightningDataModule):
         self.train_episodes: list[EpisodeRef] = []
         self.val_episodes: list[EpisodeRef] = []
         self.task_emb: np.ndarray | None = None
+        self.step_indices_only = False  # see `serve_step_indices`
+
+    def serve_step_indices(self) -> None:
+        """From now on serve ``{"task_id", "episode", "step"}`` batches without observations, for a
+        model that caches what it needs per step (stage III with cached latents)."""
+        self.step_indices_only = True
+
+    @property
+    def augments(self) -> bool:
+        """Whether training batches are augmented (then per-step latents change every epoch)."""
+        return bool(self.augmentation.pad or self.augmentation.color_jitter) and bool(self.image_keys)
 
     def prepare_data(self) -> None:
         """Embed the instructions once (rank 0), so every rank then reads the cache."""
@@ -202,6 +220,14 @@ class DemoDataModule(pl.LightningDataModule):
         return self.train_episodes if split == "train" else self.val_episodes
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        if self.step_indices_only:
+            return DataLoader(
+                StepIndexDataset(self.windows(split)),
+                batch_size=self.batch_size,
+                shuffle=shuffle,
+                collate_fn=identity_collate,
+                drop_last=False,
+            )
         return DataLoader(
             self.windows(split),
             batch_size=self.batch_size,

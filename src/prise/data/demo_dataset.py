@@ -101,3 +101,37 @@ class DemoEpisodeDataset(Dataset):
             "task": reader.task,
             "episode": ep,
         }
+
+
+class StepIndexDataset(Dataset):
+    """The steps of `DemoWindowDataset` without their observations: ``{"task_id", "episode",
+    "step"}``, for a model that keeps its own per-step tables (stage III's cached latents).
+
+    ``__getitems__`` serves a whole batch with three tensor gathers (no per-sample Python), so a
+    DataLoader over it costs microseconds per batch; pass ``collate_fn=identity_collate``.
+
+    Args:
+        windows: the window dataset whose steps to serve.
+    """
+
+    def __init__(self, windows: DemoWindowDataset) -> None:
+        pos = np.repeat(np.arange(len(windows.episodes)), windows.lengths)
+        refs = np.asarray(windows.episodes, dtype=np.int64).reshape(-1, 2)
+        self.task_id = torch.as_tensor(refs[pos, 0])
+        self.episode = torch.as_tensor(refs[pos, 1])
+        self.step = torch.as_tensor(np.arange(len(windows)) - windows.offsets[pos])
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        return self.__getitems__([index])
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, torch.Tensor]:
+        idx = torch.as_tensor(indices, dtype=torch.long)
+        return {"task_id": self.task_id[idx], "episode": self.episode[idx], "step": self.step[idx]}
+
+
+def identity_collate(batch: Any) -> Any:
+    """The batch as `StepIndexDataset.__getitems__` built it."""
+    return batch

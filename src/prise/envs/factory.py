@@ -37,21 +37,40 @@ class ObservationSelector:
 
 
 def make_selected_env(
-    task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, obs_keys: Mapping[str, Sequence[str]]
+    task: str,
+    env_args: Mapping[str, Any],
+    seed: int,
+    renderable: bool,
+    obs_keys: Mapping[str, Sequence[str]],
+    max_steps: int | None = None,
 ) -> ObservationSelector:
     """`make_env`, yielding the model's observation keys (built inside a rollout worker)."""
-    return ObservationSelector(make_env(task, env_args, seed, renderable), obs_keys)
+    return ObservationSelector(make_env(task, env_args, seed, renderable, max_steps), obs_keys)
 
 
-def make_env(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool = False) -> Any:
+METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
+
+
+def make_env(
+    task: str,
+    env_args: Mapping[str, Any],
+    seed: int,
+    renderable: bool = False,
+    max_steps: int | None = None,
+) -> Any:
     """The environment a demo file was recorded in, with an evaluation seed of its own.
 
     MetaWorld files carry ``type: metaworld`` (our generator); LIBERO files carry LIBERO's own
-    env_args and are recognized by the task name.
+    env_args and are recognized by the task name. ``max_steps`` sets the episode limit (default:
+    MetaWorld's 500, LIBERO's 600 as in the authors' evaluation).
     """
     if env_args.get("type") == "metaworld":
         from prise.envs.metaworld import MetaWorldEnv
 
+        if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH:
+            raise ValueError(
+                f"max_steps={max_steps} exceeds MetaWorld's path length ({METAWORLD_PATH_LENGTH})"
+            )
         gen = env_args.get("generation", {})
         kw = env_args.get("env_kwargs", {})
         return MetaWorldEnv(
@@ -70,4 +89,4 @@ def make_env(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool
     except (ImportError, ValueError) as err:
         raise NotImplementedError(f"{task}: no rollout environment for these env_args ({err})") from err
     size = int(env_args.get("env_kwargs", {}).get("camera_heights", 128))
-    return LiberoEnv(task, seed=seed, size=size)
+    return LiberoEnv(task, seed=seed, size=size, max_steps=max_steps or 600)

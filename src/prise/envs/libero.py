@@ -49,10 +49,17 @@ class LiberoEnv:
         size: camera height and width (LIBERO's files: 128).
         settle_steps: no-op steps after each reset.
         depth: also return ``agentview_depth`` (for orientation checks).
+        max_steps: the episode step limit (the authors' evaluation: 600, for LIBERO-90 and -10).
     """
 
     def __init__(
-        self, task: str, seed: int = 0, size: int = 128, settle_steps: int = 5, depth: bool = False
+        self,
+        task: str,
+        seed: int = 0,
+        size: int = 128,
+        settle_steps: int = 5,
+        depth: bool = False,
+        max_steps: int = 600,
     ) -> None:
         from libero.libero import benchmark, get_libero_path
         from libero.libero.envs import OffScreenRenderEnv
@@ -61,14 +68,20 @@ class LiberoEnv:
         bench = benchmark.get_benchmark_dict()[suite]()
         info = bench.get_task(index)
         bddl = os.path.join(get_libero_path("bddl_files"), info.problem_folder, info.bddl_file)
+        if max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {max_steps}")
         self.env = OffScreenRenderEnv(
-            bddl_file_name=bddl, camera_heights=size, camera_widths=size, camera_depths=depth
+            bddl_file_name=bddl,
+            camera_heights=size,
+            camera_widths=size,
+            camera_depths=depth,
+            horizon=max(1000, max_steps + settle_steps),  # robosuite refuses steps past its horizon
         )
         self.env.seed(seed)
         self.variations = list(bench.get_task_init_states(index))
         self.language = info.language
         self.settle_steps, self.depth = settle_steps, depth
-        self.max_path_length = 600 if suite == "libero_10" else 400  # LIBERO's evaluation horizons
+        self.max_path_length = max_steps
         self._last: dict[str, np.ndarray] = {}
 
     def reset(self, variation: int | None = None, seed: int | None = None) -> dict[str, np.ndarray]:

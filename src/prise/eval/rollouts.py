@@ -36,21 +36,25 @@ class TaskEnvs:
     def __init__(self, workers: int | None = None) -> None:
         self.workers = max(1, (os.cpu_count() or 2) - 1) if workers is None else workers
         self.pool: EnvPool | None = None
-        self.key: tuple[str, bool] | None = None  # (task, renderable) of the envs held
+        self.key: tuple[str, bool, int | None] | None = None  # (task, renderable, max_steps) held
         self.limit = 0
 
-    def get(self, task: EvalTask, size: int, seed: int, record: bool) -> tuple[EnvPool, int]:
-        """``size`` environments of ``task`` and their episode step limit."""
+    def get(
+        self, task: EvalTask, size: int, seed: int, record: bool, max_steps: int | None = None
+    ) -> tuple[EnvPool, int]:
+        """``size`` environments of ``task`` and their episode step limit (``max_steps``, or the
+        environment's default)."""
         if self.pool is None or self.pool.size != size:
             self.close()
             self.pool = EnvPool(size, self.workers)
-        if self.key != (task.name, record):
+        if self.key != (task.name, record, max_steps):
             env_seed = task_seed(seed, task.name)
             factories = [
-                functools.partial(make_selected_env, task.name, task.env_args, env_seed, record and j == 0, task.obs_keys)
+                functools.partial(make_selected_env, task.name, task.env_args, env_seed, record and j == 0,
+                                  task.obs_keys, max_steps)
                 for j in range(size)
             ]  # fmt: skip
-            self.limit, self.key = self.pool.make(factories), (task.name, record)
+            self.limit, self.key = self.pool.make(factories), (task.name, record, max_steps)
         return self.pool, self.limit
 
     def close(self) -> None:
@@ -98,7 +102,7 @@ def evaluate(
         return out
     for task in tasks:
         record = video and episodes[0] == 0
-        pool, limit = envs.get(task, max(1, min(num_envs, len(episodes))), seed, record)
+        pool, limit = envs.get(task, max(1, min(num_envs, len(episodes))), seed, record, max_steps)
         agent = policy.make_agent(task.embedding(), max_open_loop)
         plays = [
             Episode(episode_reset(seed, task.name, ep), record=record and j == 0)

@@ -70,12 +70,32 @@ class PriseLightningModule(pl.LightningModule):
             "(`prise-data inspect`) and the learning rate."
         )
 
+    def log_losses(
+        self, split: str, values: dict[str, torch.Tensor], batch_size: int, prog_bar: str = "loss"
+    ) -> None:
+        """Log ``split/name`` for every value (``prog_bar`` also on the progress bar).
+
+        Training steps log only on the steps the trainer writes (every ``log_every_n_steps``, and
+        the last of ``max_steps``):
+        their other per-step values would be dropped anyway, and on CPU each `self.log` call
+        costs about a millisecond, a quarter of a cached stage-III step.
+        """
+        if split == "train":
+            step, trainer = self.global_step + 1, self.trainer
+            if step % max(1, trainer.log_every_n_steps) and step != trainer.max_steps:
+                return
+        for name, value in values.items():
+            self.log(f"{split}/{name}", value, batch_size=batch_size, prog_bar=name == prog_bar,
+                     sync_dist=split == "val")  # fmt: skip
+
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         self._step(batch, "val")
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         params = [p for p in self.parameters() if p.requires_grad]  # frozen parts stay out
-        return torch.optim.Adam(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        return torch.optim.Adam(
+            params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay, fused=True
+        )
 
     def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> Any:
         """A rollout agent over a batch of environments (see `prise.agents`)."""

@@ -69,7 +69,12 @@ class BCPolicy(PriseLightningModule):
         # The head sees z_t only; a 1-wide zero "code" keeps the stage-I decoder classes reusable.
         self.code_dim = 1
         self.head = make_decoder(
-            spec.decoder, latent_dim, self.code_dim, data_spec["action_dim"], spec.gmm_modes
+            spec.decoder,
+            latent_dim,
+            self.code_dim,
+            data_spec["action_dim"],
+            spec.gmm_modes,
+            spec.decoder_hidden,
         )
 
     @property
@@ -99,7 +104,5 @@ class BCPolicy(PriseLightningModule):
         z = self.latent_from_tokens(self.step_tokens(obs, batch.get("task_emb")))
         code = z.new_zeros(z.shape[0], self.code_dim)
         loss_act = masked_mean(self.head.loss(z, code, batch["actions"][:, 0]), batch["valid"][:, 0])
-        self.log(
-            f"{split}/loss_act", loss_act, batch_size=z.shape[0], prog_bar=True, sync_dist=split == "val"
-        )
+        self.log_losses(split, {"loss_act": loss_act}, z.shape[0], prog_bar="loss_act")
         return loss_act

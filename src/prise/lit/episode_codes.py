@@ -17,10 +17,15 @@ from prise.nn.prise_model import PriseModel
 
 @torch.no_grad()
 def encode_episodes(
-    model: PriseModel, episodes: Sequence[dict[str, Any]], device: torch.device, description: str
-) -> Iterator[tuple[dict[str, Any], np.ndarray]]:
-    """``(episode, codes (L,))`` for every episode in order, with the model in eval mode (restored
-    after). ``episodes`` is a `DemoEpisodeDataset` (or any sequence of its items)."""
+    model: PriseModel,
+    episodes: Sequence[dict[str, Any]],
+    device: torch.device,
+    description: str,
+    latents: bool = False,
+) -> Iterator[tuple[dict[str, Any], np.ndarray, np.ndarray | None]]:
+    """``(episode, codes (L,), z (L, D) or None)`` for every episode in order, with the model in
+    eval mode (restored after). ``episodes`` is a `DemoEpisodeDataset` (or any sequence of its
+    items); ``latents`` also returns each step's ``z_t``."""
     was_training = model.training
     model.eval()
     try:
@@ -28,7 +33,8 @@ def encode_episodes(
             ep = episodes[i]
             obs = {k: v.to(device) for k, v in ep["obs"].items()}
             emb = ep["task_emb"].to(device) if ep.get("task_emb") is not None else None
-            codes = model.episode_codes(obs, ep["actions"].to(device), emb)
-            yield ep, codes.cpu().numpy()
+            z = model.episode_latents(obs, emb)
+            codes = model.quantizer.codes_of(model.action_encoder(z, ep["actions"].to(device)))
+            yield ep, codes.cpu().numpy(), (z.float().cpu().numpy() if latents else None)
     finally:
         model.train(was_training)

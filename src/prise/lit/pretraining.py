@@ -35,6 +35,9 @@ class PrisePretraining(PriseLightningModule):
     Args:
         network: sizes and kinds of the network (paper defaults; see `NetworkSpec`).
         beta: weight of ``loss_act_decode`` (paper: 1 for MetaWorld, 0.01 for LIBERO).
+        dynamics: train with ``loss_dyn``; ``false`` is the paper's ablation without forward
+            dynamics (codes then learn from action reconstruction alone; compare zeta). Under DDP
+            it leaves the dynamics heads unused: add --trainer.strategy=ddp_find_unused_parameters_true.
         lr: Adam learning rate (paper: 1e-4).
         weight_decay: Adam weight decay.
         data_spec: what the data looks like; `prise` links it from the datamodule
@@ -47,6 +50,7 @@ class PrisePretraining(PriseLightningModule):
         self,
         network: NetworkSpec = PAPER_NETWORK,
         beta: float = 1.0,
+        dynamics: bool = True,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
         data_spec: dict[str, Any] | None = None,
@@ -60,7 +64,7 @@ class PrisePretraining(PriseLightningModule):
         self.skill_vocabulary: dict[str, Any] | None = None
 
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
-        out = self.model.pretrain_losses(batch)
+        out = self.model.pretrain_losses(batch, dynamics=self.hparams.dynamics)
         # Eq. 4: L = L_dyn + beta * L_act_decode (+ the VQ codebook/commitment loss)
         loss = out["loss_dyn"] + self.hparams.beta * out["loss_act_decode"] + out["loss_vq"]
         bs = batch["actions"].shape[0]
@@ -68,10 +72,8 @@ class PrisePretraining(PriseLightningModule):
         counts = quantizer.code_counts(out["codes"])
         if split == "train":
             self._track_codes(counts, out["queries"])
-        for name in ("loss_dyn", "loss_act_decode", "loss_vq"):
-            self.log(f"{split}/{name}", out[name], batch_size=bs, sync_dist=split == "val")
-        self.log(f"{split}/loss", loss, batch_size=bs, prog_bar=True, sync_dist=split == "val")
-        self.log(f"{split}/perplexity", perplexity(counts), batch_size=bs, sync_dist=split == "val")
+        values = {name: out[name] for name in ("loss_dyn", "loss_act_decode", "loss_vq")}
+        self.log_losses(split, {**values, "loss": loss, "perplexity": perplexity(counts)}, bs)
         return loss
 
     @torch.no_grad()

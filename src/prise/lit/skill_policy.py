@@ -8,7 +8,11 @@ prefix of the step's code sequence, by default), and a token head pi(sg(z_t)) is
   action loss over the first min(K, L_xi) codes of each candidate token xi, in expectation under
   pi (so its gradient reaches pi), with the decoder psi fine-tuned.
 
-The state encoder (and the codebook) stay frozen in both modes.
+The state encoder (and the codebook) stay frozen in both modes. Relabeling runs once per run on
+the training device (`DemoLatents`); without augmentation the same pass caches every step's
+``z_t`` and training then reads latents instead of observation windows, and the decoder term
+decodes each code once per step instead of each token (`per_code_decoder_loss`): the same loss
+at a fraction of the cost.
 """
 
 from __future__ import annotations
@@ -21,8 +25,9 @@ from torch import nn
 
 from prise.agents import SkillAgent
 from prise.lit.base import PriseLightningModule
-from prise.lit.episode_codes import encode_episodes
+from prise.lit.demo_latents import DemoLatents
 from prise.lit.stage1_record import Stage1CheckpointError, check_data, stage1_model
+from prise.nn.token_decoder_loss import per_code_decoder_loss
 from prise.nn.token_head import TokenHead
 from prise.tokenizer import RelabelMode, SkillTokenizer
 
@@ -38,7 +43,13 @@ class SkillPolicy(PriseLightningModule):
         relabel: ``greedy`` (longest vocabulary prefix; the paper) or ``bpe_first`` (the reference code).
         horizon: ``K``, how many of a token's codes the few-shot decoder loss covers (at most the
             datamodule's ``future + 1``).
-        ft_weight: weight of ``loss_ft_decoder``.
+        ft_weight: weight of ``loss_ft_decoder`` (the authors' ``alpha``: 1).
+        decoder_weight: weight of each step's decoder loss inside ``loss_ft_decoder``. Default: 1
+            for the L1 decoder; the stage-I ``beta`` (0.01) for the GMM decoder, as the authors'
+            code keeps the GMM's loss coefficient when fine-tuning (its NLL can be negative, and
+            unscaled it would pull pi toward long tokens).
+        cache_latents: train on cached ``z_t`` instead of re-encoding windows (exact with a frozen
+            encoder and unaugmented inputs). Default: on when the datamodule does not augment.
         hidden_dim: width of the token head.
         layers: depth of the token head.
         lr: Adam learning rate of the token head (and of the decoder in few-shot mode).
@@ -57,6 +68,8 @@ class SkillPolicy(PriseLightningModule):
         relabel: RelabelMode = "greedy",
         horizon: int = 3,
         ft_weight: float = 1.0,
+        decoder_weight: float | None = None,
+        cache_latents: bool | None = None,
         hidden_dim: int = 256,
         layers: int = 3,
         lr: float = 1e-4,
@@ -76,6 +89,10 @@ class SkillPolicy(PriseLightningModule):
         self.hparams["stage1"] = record  # the checkpoint then rebuilds without the stage-I file
         if data_spec is not None:
             check_data(record, data_spec)
+        if decoder_weight is None:
+            gmm = self.prise.spec.decoder == "gmm"
+            decoder_weight = float(record.get("beta", 1.0)) if gmm else 1.0
+        self.decoder_weight = decoder_weight
         num_codes = self.prise.quantizer.num_codes
         self.tokenizer = (
             SkillTokenizer.from_dict(record["vocabulary"])
@@ -93,10 +110,10 @@ class SkillPolicy(PriseLightningModule):
         if mode == "fewshot":
             for p in self.prise.decoder.parameters():
                 p.requires_grad_(True)
-        self.targets: torch.Tensor | None = None  # flat per-step target tokens
-        self.offsets: torch.Tensor | None = None  # (tasks, episodes) -> start in `targets`
+        self.demos: DemoLatents | None = None  # per-step targets (and latents), built once per run
+        self.future = 0  # K of the datamodule's windows (cached-latent batches are rebuilt to it)
 
-    # --- relabeling ----------------------------------------------------------------------------
+    # --- relabeling (and latent caching), once per run, on the training device -----------------
     def setup(self, stage: str) -> None:
         super().setup(stage)
         dm = self.trainer.datamodule
@@ -104,76 +121,94 @@ class SkillPolicy(PriseLightningModule):
             raise ValueError("SkillPolicy needs a DemoDataModule to relabel its demonstrations")
         dm.setup(stage)
         check_data(self.hparams.stage1, dm.data_spec)
-        if self.targets is None:
-            self.relabel_demos(dm)
+        if self._caches(dm):
+            dm.serve_step_indices()  # before the loaders are built: batches carry step indices only
+
+    def _caches(self, dm: Any) -> bool:
+        wanted = self.hparams.cache_latents
+        if wanted and dm.augments:
+            raise ValueError(
+                "model.init_args.cache_latents=true needs unaugmented inputs: set "
+                "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
+            )
+        return not dm.augments if wanted is None else bool(wanted)
+
+    # Lightning calls these after moving the module to its device and before building the loaders.
+    def on_fit_start(self) -> None:
+        self._prepare_demos()
+
+    def on_validation_start(self) -> None:
+        self._prepare_demos()
+
+    def _prepare_demos(self) -> None:
+        if self.demos is None:
+            trainer = self.trainer
+            self.relabel_demos(
+                trainer.datamodule, self._caches(trainer.datamodule), trainer.global_rank, trainer.world_size
+            )
 
     @torch.no_grad()
-    def relabel_demos(self, dm: Any) -> None:
-        """Encode every demo (train and val) into codes and label each step with its target token."""
+    def relabel_demos(self, dm: Any, cache_latents: bool = False, rank: int = 0, world: int = 1) -> None:
+        """Encode every demo (train and val) once on this module's device, label each step with its
+        target token, and with ``cache_latents`` keep every step's ``z_t`` for training."""
         readers = dm.readers
-        max_eps = max(r.num_episodes for r in readers)
-        offsets = torch.full((len(readers), max_eps), -1, dtype=torch.long)
-        refs, codes = [], []
-        for split in ("train", "val"):
-            for ep, ep_codes in encode_episodes(
-                self.prise, dm.episodes(split), self.device, f"relabeling {split} demos"
-            ):
-                refs.append((int(ep["task_id"]), int(ep["episode"])))
-                codes.append(ep_codes)
-        chunks = self.tokenizer.relabel_many(codes, self.hparams.relabel)  # one pass over every demo
-        start = 0
-        for (task_id, episode), labels in zip(refs, chunks, strict=True):
-            offsets[task_id, episode] = start
-            start += len(labels)
-        self.targets = torch.as_tensor(np.concatenate(chunks), dtype=torch.long, device=self.device)
-        self.offsets = offsets.to(self.device)
+        self.future = int(dm.future)
+        was_training = self.prise.training
+        self.demos = DemoLatents.build(
+            self.prise, [dm.episodes("train"), dm.episodes("val")], len(readers),
+            max(r.num_episodes for r in readers), self.tokenizer, self.hparams.relabel,
+            self.device, cache_latents, rank, world,
+        )  # fmt: skip
+        self.prise.train(was_training)
 
     def target_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
-        assert self.targets is not None and self.offsets is not None
-        self.targets, self.offsets = self.targets.to(self.device), self.offsets.to(self.device)
-        return self.targets[self.offsets[batch["task_id"], batch["episode"]] + batch["step"]]
+        assert self.demos is not None, "relabel_demos has not run"
+        self.demos = self.demos.to(self.device)
+        return self.demos.targets[self.demos.flat(batch)]
 
     # --- losses -----------------------------------------------------------------------------
+    def batch_latents(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``z (B, K+1, D)``, actions and valid of a batch: encoded from its observation windows,
+        or gathered from the cached latents for step-index batches."""
+        if "obs" in batch:
+            with torch.no_grad():
+                z = self.prise.window_latents(batch["obs"], batch.get("task_emb"))  # frozen G
+            return z, batch["actions"], batch["valid"]
+        assert self.demos is not None and self.demos.z is not None, "latents were not cached"
+        return self.demos.window(self.demos.flat(batch), self.future)
+
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
-        with torch.no_grad():
-            z = self.prise.window_latents(batch["obs"], batch.get("task_emb"))  # (B, K+1, D), frozen G
+        z, actions, valid = self.batch_latents(batch)
         logits = self.head(z[:, 0])
         target = self.target_tokens(batch)
         # loss_ce (Eq. 5): the token head predicts the relabeled skill token of step t.
         out = {"loss_ce": nn.functional.cross_entropy(logits, target)}
         out["accuracy"] = (logits.argmax(-1) == target).float().mean()
         if self.hparams.mode == "fewshot":
-            out["loss_ft_decoder"] = self.ft_decoder_loss(z, logits, batch["actions"], batch["valid"])
+            out["loss_ft_decoder"] = self.ft_decoder_loss(z, logits, actions, valid)
         return out
 
     def ft_decoder_loss(
         self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor
     ) -> torch.Tensor:
-        """loss_ft_decoder (Eq. 6): E_{xi ~ pi}[ sum_{i < min(K, L_xi)} L_act(psi(sg(z_{t+i}), xi[i]), a_{t+i}) ].
+        """loss_ft_decoder (Eq. 6): E_{xi ~ pi}[ sum_{i < min(K, L_xi)} w * L_act(psi(sg(z_{t+i}), xi[i]), a_{t+i}) ].
 
-        Every candidate token is decoded against the next steps' actions; the per-token losses are
-        averaged under pi's probabilities, so both pi and psi get gradients.
+        Every candidate token is decoded against the next steps' actions (each code once per step,
+        then gathered per token); the per-token losses are averaged under pi's probabilities, so
+        both pi and psi get gradients. ``w`` is ``decoder_weight``.
         """
-        b, steps = valid.shape
-        horizon = min(self.hparams.horizon, steps, self.codes_table.shape[1])  # no token is longer
-        vocab = self.codes_table.shape[0]
-        per_token = z.new_zeros(b, vocab)
-        for i in range(horizon):
-            e = self.prise.quantizer.embed(self.codes_table[:, i])  # (V, code_dim)
-            zi = z[:, i, None].expand(b, vocab, z.shape[-1])
-            ai = actions[:, i, None].expand(b, vocab, actions.shape[-1])
-            step_loss = self.prise.decoder.loss(zi, e[None].expand(b, vocab, e.shape[-1]), ai)  # (B, V)
-            mask = (self.token_lengths > i)[None] & valid[:, i, None]
-            per_token = per_token + step_loss * mask
+        codebook = self.prise.quantizer.embed(torch.arange(self.prise.quantizer.num_codes, device=z.device))
+        per_token = per_code_decoder_loss(
+            self.prise.decoder.loss_per_code, codebook, z, actions, valid,
+            self.codes_table, self.token_lengths, self.hparams.horizon,
+        )  # fmt: skip
+        per_token = per_token * self.decoder_weight
         return (torch.softmax(logits.float(), -1) * per_token).sum(-1).mean()
 
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         out = self.losses(batch)
         loss = out["loss_ce"] + self.hparams.ft_weight * out.get("loss_ft_decoder", 0.0)
-        bs = batch["actions"].shape[0]
-        for name, value in out.items():
-            self.log(f"{split}/{name}", value, batch_size=bs, sync_dist=split == "val")
-        self.log(f"{split}/loss", loss, batch_size=bs, prog_bar=True, sync_dist=split == "val")
+        self.log_losses(split, {**out, "loss": loss}, batch["step"].shape[0])
         return loss
 
     def on_train_epoch_start(self) -> None:

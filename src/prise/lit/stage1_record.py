@@ -43,6 +43,7 @@ def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tenso
         "path": str(path),
         "network": dict(hparams["network"]),
         "data_spec": dict(hparams["data_spec"]),
+        "beta": float(hparams.get("beta", 1.0)),  # the stage-I decoder weight (GMM fine-tuning keeps it)
         "vocabulary": checkpoint.get(VOCAB_KEY),
         "global_step": int(checkpoint.get("global_step", 0)),
     }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import nn
 
 
@@ -29,3 +30,21 @@ class MLP(nn.Sequential):
             width = hidden_dim
         mods.append(nn.Linear(width, out_dim))
         super().__init__(*mods)
+
+
+def pairwise_forward(net: MLP, z: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+    """``net(cat([z_i, e_c]))`` for every pair, ``(..., N, D)`` x ``(C, E)`` -> ``(..., N, C, out)``.
+
+    The first layer is linear in the concatenation, ``W [z; e] + b = W_z z + W_e e + b``, so it
+    runs once per ``z`` and once per ``e`` and the pairs are formed by broadcasting: the same
+    values as concatenating every pair, without the ``N * C`` first-layer products.
+    """
+    first = net[0]
+    assert isinstance(first, nn.Linear)
+    d = z.shape[-1]
+    hz = nn.functional.linear(z, first.weight[:, :d], first.bias)  # (..., N, H)
+    he = nn.functional.linear(e.to(z.dtype), first.weight[:, d:])  # (C, H)
+    h = hz[..., :, None, :] + he
+    for layer in list(net)[1:]:
+        h = layer(h)
+    return h

@@ -12,7 +12,7 @@ from prise.nn.drq_encoder import DrQEncoder
 from prise.nn.mlp import MLP
 from prise.nn.resnet_film import ResNetFiLMEncoder
 
-EncoderKind = Literal["drq", "resnet_film", "mlp"]
+EncoderKind = Literal["drq", "resnet_film", "mlp", "linear"]
 TASK_KEY = "task_emb"
 
 
@@ -39,6 +39,22 @@ class LowDimEncoder(nn.Module):
         return self.net(x.float().reshape(x.shape[0], -1))
 
 
+class LinearEncoder(nn.Module):
+    """One Linear layer for low-dim vectors: the paper's proprio encoder (Zheng et al., 2024, App. B).
+
+    Args:
+        in_dim: flattened width of one step.
+        out_dim: token width.
+    """
+
+    def __init__(self, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        self.net = nn.Linear(in_dim, out_dim)
+
+    def forward(self, x: torch.Tensor, task_emb: torch.Tensor | None = None) -> torch.Tensor:
+        return self.net(x.float().reshape(x.shape[0], -1))
+
+
 class ObservationEncoder(nn.Module):
     """Encodes each observation key with its own encoder, plus a projection of ``task_emb``.
 
@@ -49,7 +65,7 @@ class ObservationEncoder(nn.Module):
         obs_shapes: per-step shape of every observation key the model uses.
         task_emb_dim: width of ``task_emb`` (0: no task token).
         embed_dim: token width ``D``.
-        encoders: key -> ``drq``, ``resnet_film`` or ``mlp``; keys left out get a default by shape.
+        encoders: key -> ``drq``, ``resnet_film``, ``mlp`` or ``linear``; keys left out get a default by shape.
     """
 
     def __init__(
@@ -78,9 +94,11 @@ class ObservationEncoder(nn.Module):
                 self.encoders[key] = ResNetFiLMEncoder(tuple(shape), task_emb_dim, embed_dim)  # type: ignore[arg-type]
             elif kind == "mlp":
                 self.encoders[key] = LowDimEncoder(int(torch.Size(shape).numel()), embed_dim)
+            elif kind == "linear":
+                self.encoders[key] = LinearEncoder(int(torch.Size(shape).numel()), embed_dim)
             else:
                 raise ValueError(
-                    f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film or mlp"
+                    f"unknown encoder {kind!r} for key {key!r}; expected drq, resnet_film, mlp or linear"
                 )
         self.task_proj = nn.Linear(task_emb_dim, embed_dim) if task_emb_dim else None
         self.embed_dim = embed_dim

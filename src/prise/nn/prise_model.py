@@ -35,7 +35,8 @@ class NetworkSpec:
 
     Args:
         encoders: per observation key, ``drq`` (84x84 frames), ``resnet_film`` (LIBERO 128x128
-            cameras, FiLM on the task) or ``mlp`` (low-dim); unnamed keys get a default by shape.
+            cameras, FiLM on the task), ``mlp`` (low-dim) or ``linear`` (one Linear layer, the
+            paper's proprio encoder); unnamed keys get a default by shape.
         latent_dim: ``D``, width of tokens and latent states.
         depth: temporal transformer layers.
         heads: attention heads.
@@ -45,6 +46,7 @@ class NetworkSpec:
         vq_beta: VQ commitment weight.
         restart_dead_codes: re-seed codes that fall out of use.
         decoder: ``deterministic`` (L1; scripted MetaWorld demos) or ``gmm`` (NLL; human LIBERO demos).
+        decoder_hidden: hidden width of the decoder psi, a 3-layer MLP (paper: 1024).
         gmm_modes: mixture components of the GMM decoder.
     """
 
@@ -58,6 +60,7 @@ class NetworkSpec:
     vq_beta: float = 0.25
     restart_dead_codes: bool = True
     decoder: DecoderKind = "deterministic"
+    decoder_hidden: int = 1024
     gmm_modes: int = 5
 
     @staticmethod
@@ -65,7 +68,11 @@ class NetworkSpec:
         """A spec from itself, from its dict (as stored in checkpoints), or the defaults."""
         if value is None:
             return NetworkSpec()
-        return value if isinstance(value, NetworkSpec) else NetworkSpec(**dict(value))
+        if isinstance(value, NetworkSpec):
+            return value
+        fields = dict(value)
+        fields.setdefault("decoder_hidden", 256)  # checkpoints from before the field had 256
+        return NetworkSpec(**fields)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain types only: checkpoints must load with torch's ``weights_only``."""
@@ -78,13 +85,13 @@ PAPER_NETWORK = NetworkSpec()  # the paper's sizes, the default of every module'
 
 
 def make_decoder(
-    kind: DecoderKind, latent_dim: int, code_dim: int, action_dim: int, gmm_modes: int
+    kind: DecoderKind, latent_dim: int, code_dim: int, action_dim: int, gmm_modes: int, hidden_dim: int
 ) -> nn.Module:
-    """psi: the deterministic (L1) or GMM (NLL) action decoder."""
+    """psi: the deterministic (L1) or GMM (NLL) action decoder, a 3-layer MLP of ``hidden_dim``."""
     if kind == "deterministic":
-        return DeterministicDecoder(latent_dim, code_dim, action_dim)
+        return DeterministicDecoder(latent_dim, code_dim, action_dim, hidden_dim)
     if kind == "gmm":
-        return GMMDecoder(latent_dim, code_dim, action_dim, gmm_modes)
+        return GMMDecoder(latent_dim, code_dim, action_dim, gmm_modes, hidden_dim)
     raise ValueError(f"decoder must be 'deterministic' or 'gmm', got {kind!r}")
 
 
@@ -126,7 +133,9 @@ class PriseModel(nn.Module):
         self.quantizer = VectorQuantizer(spec.num_codes, spec.code_dim, spec.vq_beta, spec.restart_dead_codes)
         self.dynamics = LatentDynamics(spec.latent_dim, spec.code_dim)
         self.byol = BYOLHeads(spec.latent_dim)
-        self.decoder = make_decoder(spec.decoder, spec.latent_dim, spec.code_dim, action_dim, spec.gmm_modes)
+        self.decoder = make_decoder(
+            spec.decoder, spec.latent_dim, spec.code_dim, action_dim, spec.gmm_modes, spec.decoder_hidden
+        )
 
     # --- the state encoder G ------------------------------------------------------------------
     def window_latents(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
@@ -145,15 +154,16 @@ class PriseModel(nn.Module):
         return z.reshape(b, k1, d)
 
     # --- stage-I losses ------------------------------------------------------------------------
-    def pretrain_losses(self, batch: Mapping[str, Any]) -> dict[str, torch.Tensor]:
-        """The stage-I loss terms on a batch of windows (see :mod:`prise.data.windows`)."""
+    def pretrain_losses(self, batch: Mapping[str, Any], dynamics: bool = True) -> dict[str, torch.Tensor]:
+        """The stage-I loss terms on a batch of windows (see :mod:`prise.data.windows`);
+        ``dynamics=False`` skips ``loss_dyn`` (0), the paper's ablation without forward dynamics."""
         z = self.window_latents(batch["obs"], batch.get("task_emb"))  # (B, K+1, D)
         actions, valid = batch["actions"], batch["valid"]
         q = self.action_encoder(z, actions)
         e, codes, loss_vq = self.quantizer(q, valid)
         # loss_dyn (Eq. 2): roll T(z, e) K steps from z_t; -cos(Q(P(z_hat_{t+k})), sg(P(z_{t+k}))).
         z_hat, terms, masks = z[:, 0], [], []
-        for k in range(1, z.shape[1]):
+        for k in range(1, z.shape[1] if dynamics else 1):
             z_hat = self.dynamics(z_hat, e[:, k - 1])
             terms.append(self.byol.loss(z_hat, z[:, k]))
             masks.append(valid[:, k])

@@ -1,0 +1,87 @@
+"""The paper's ablations (Zheng et al., 2024, Sec. 5.4), one study flag each: what a value changes
+in stage I, in stage II and in the few-shot runs of PRISE.
+
+    prise-study cpu --ablation vocab_size --values 100 200 300 --seeds 0 1
+
+A value that changes nothing in stage I reuses the study's own pretraining of that seed; a
+vocabulary size re-runs only stage II on it (`prise tokenize`), never stage I.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+Overrides = Callable[[str], list[str]]
+
+
+def _none(value: str) -> list[str]:
+    return []
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """One ablated setting.
+
+    Attributes:
+        name: the flag (``--ablation NAME``).
+        values: the paper's values (default of ``--values``).
+        default: the value the main study uses (its runs are reused for it).
+        pretrain: stage-I overrides for a value (empty: the main pretraining is reused).
+        fewshot: few-shot overrides for a value.
+        vocab_size: the value is a vocabulary size, built with `prise tokenize`.
+        about: one line for ``--help`` and the report.
+    """
+
+    name: str
+    values: tuple[str, ...]
+    default: str
+    pretrain: Overrides = _none
+    fewshot: Overrides = _none
+    vocab_size: bool = False
+    about: str = ""
+
+
+def _bool(value: str) -> str:
+    if value.lower() not in ("true", "false", "on", "off"):
+        raise ValueError(f"expected on/off (or true/false), got {value!r}")
+    return "true" if value.lower() in ("true", "on") else "false"
+
+
+ABLATIONS: dict[str, Ablation] = {
+    a.name: a
+    for a in (
+        Ablation("vocab_size", ("100", "200", "300"), "200", vocab_size=True,
+                 about="|V|, the BPE vocabulary size (stage II only, via prise tokenize)"),
+        Ablation("num_codes", ("10", "20", "40"), "10",
+                 pretrain=lambda v: [f"--model.init_args.network.num_codes={int(v)}"],
+                 about="C, the codebook size of stage I"),
+        Ablation("dynamics", ("on", "off"), "on",
+                 pretrain=lambda v: [f"--model.init_args.dynamics={_bool(v)}"],
+                 about="stage I with or without the forward-dynamics loss loss_dyn (compare zeta)"),
+        Ablation("demos", ("25", "50", "100"), "100",
+                 pretrain=lambda v: [f"--data.init_args.max_demos_per_task={int(v)}"],
+                 about="N, pretraining demos per task"),
+        Ablation("horizon", ("1", "3", "5"), "3",
+                 pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
+                 fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
+                 about="K, the dynamics steps of stage I and the decoder horizon of stage III"),
+    )
+}  # fmt: skip
+
+
+def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
+    """The values as the study uses them, or a clear error naming the bad one."""
+    out = []
+    for v in values:
+        try:
+            ablation.pretrain(v), ablation.fewshot(v)
+            counted = ablation.vocab_size or ablation.name in ("num_codes", "demos", "horizon")
+            if counted and int(v) < 1:
+                raise ValueError
+        except ValueError as err:
+            raise ValueError(
+                f"--values {v!r} is not a valid {ablation.name} ({ablation.about}){': ' + str(err) if str(err) else ''}"
+            ) from err
+        out.append(v)
+    return out

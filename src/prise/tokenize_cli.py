@@ -1,0 +1,119 @@
+"""`prise tokenize --ckpt_path STAGE1.ckpt --vocab_size N`: stage II on its own.
+
+Builds a skill vocabulary from a finished (or stopped) stage-I checkpoint: encodes the training
+trajectories the checkpoint was trained on (its datamodule's settings, saved inside it; the
+data folder can be moved with ``--data_dir``), trains BPE, and writes a new checkpoint beside the
+given one (``prise_stage1-vocab<N>.ckpt``, never over an existing file) with its vocabulary, plus
+``skill_vocabulary-vocab<N>.json`` and its stats in the run folder. A vocabulary-size ablation
+is then one stage-I run and one `prise tokenize` per size:
+
+    prise tokenize --ckpt_path runs/.../checkpoints/prise_stage1.ckpt --vocab_size 100
+    prise fit --config configs/metaworld/fewshot_state.yaml \\
+        --model.init_args.pretrained=runs/.../checkpoints/prise_stage1-vocab100.ckpt
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from prise.atomic_write import free_path, temp_path_for, write_text_atomic
+from prise.callbacks.skill_tokenization import SkillTokenization
+from prise.data.datamodule import DemoDataModule
+from prise.lit.checkpoint_file import load_checkpoint
+from prise.lit.episode_codes import encode_episodes
+from prise.lit.pretraining import VOCAB_KEY, build_prise_model
+from prise.lit.stage1_record import Stage1CheckpointError
+
+
+def tokenize(
+    ckpt_path: str | Path,
+    vocab_size: int,
+    min_frequency: int = 5,
+    max_token_length: int = 20,
+    data_dir: str | None = None,
+    out: str | Path | None = None,
+    device: str = "cpu",
+) -> tuple[Path, dict[str, Any]]:
+    """Build a vocabulary for a stage-I checkpoint; returns the new checkpoint's path and the stats."""
+    path = Path(ckpt_path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such stage-I checkpoint")
+    checkpoint = load_checkpoint(path)
+    hparams = checkpoint.get("hyper_parameters", {})
+    dm_args = dict(checkpoint.get("datamodule_hyper_parameters") or {})
+    if "network" not in hparams or not hparams.get("data_spec"):
+        raise Stage1CheckpointError(f"{path}: not a PrisePretraining checkpoint (no network/data_spec)")
+    if not dm_args:
+        raise Stage1CheckpointError(f"{path}: holds no datamodule settings; was it written by `prise fit`?")
+    if data_dir is not None:
+        dm_args["data_dir"] = data_dir
+    dm_args = {k: v for k, v in dm_args.items() if not k.startswith("_")}
+    dm = DemoDataModule(**dm_args)
+    dm.setup("fit")
+    model = build_prise_model(hparams["network"], hparams["data_spec"])
+    model.load_state_dict({k.removeprefix("model."): v for k, v in checkpoint["state_dict"].items()
+                           if k.startswith("model.")})  # fmt: skip
+    model.to(device)
+    stage2 = SkillTokenization(vocab_size, min_frequency, max_token_length)
+    corpus = [
+        c
+        for _, c, _ in encode_episodes(
+            model, dm.episodes("train"), torch.device(device), "encoding trajectories"
+        )
+    ]
+    tokenizer = stage2.build(corpus, model.quantizer.num_codes)
+    stats = stage2.describe(tokenizer, corpus) | {
+        "stage1_checkpoint": str(path),
+        "min_frequency": min_frequency,
+    }
+    checkpoint[VOCAB_KEY] = tokenizer.to_dict()
+    target = free_path(Path(out) if out else path.with_name(f"prise_stage1-vocab{vocab_size}.ckpt"))
+    tmp = temp_path_for(target)
+    torch.save(checkpoint, tmp)
+    os.replace(tmp, target)
+    run = path.parent.parent  # <run>/checkpoints/<file>
+    tokenizer.save(free_path(run / f"skill_vocabulary-vocab{vocab_size}.json"))
+    write_text_atomic(
+        free_path(run / f"skill_vocabulary_stats-vocab{vocab_size}.json"), json.dumps(stats, indent=2)
+    )
+    return target, stats
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="prise tokenize", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--ckpt_path", required=True, help="a stage-I checkpoint (PrisePretraining)")
+    parser.add_argument(
+        "--vocab_size", type=int, required=True, help="|V|, including the C codes (paper: 200)"
+    )
+    parser.add_argument(
+        "--min_frequency", type=int, default=5, help="merge pairs seen this often (default: 5)"
+    )
+    parser.add_argument(
+        "--max_token_length", type=int, default=20, help="longest token in codes (default: 20)"
+    )
+    parser.add_argument(
+        "--data_dir", help="where the pretraining demos are now (default: as in the checkpoint)"
+    )
+    parser.add_argument(
+        "--out", help="the new checkpoint's path (default: prise_stage1-vocab<N>.ckpt beside it)"
+    )
+    parser.add_argument("--device", default="cpu", help="where to encode the trajectories (default: cpu)")
+    args = parser.parse_args(argv)
+    try:
+        target, stats = tokenize(args.ckpt_path, args.vocab_size, args.min_frequency, args.max_token_length,
+                                 args.data_dir, args.out, args.device)  # fmt: skip
+    except (FileNotFoundError, ValueError) as err:
+        print(f"prise tokenize: error: {err}", file=sys.stderr)
+        return 1
+    print(f"{stats['vocab_size']} tokens (longest {stats['max_token_length']} codes), "
+          f"{stats['compression_ratio']:.2f} codes per token -> {target}")  # fmt: skip
+    return 0

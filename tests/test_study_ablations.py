@@ -1,0 +1,73 @@
+"""`prise-study --ablation`: which stage-I runs each value reuses or retrains, what stage II and the
+few-shot runs get (the commands themselves run as in the main study)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+import prise.study as study_module
+from prise.study import SCALES, Study, main
+
+
+@pytest.fixture()
+def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-untyped-def]
+    """Runs an ablation with `prise fit` and `prise tokenize` recorded instead of run."""
+    calls: list[tuple[str, str, str, tuple[str, ...]]] = []
+
+    def fit(self: Study, experiment: str, config: str, run, overrides, root=None) -> Path:  # type: ignore[no-untyped-def]
+        base = Path(root or self.root)
+        calls.append((experiment, base.name, run.name, tuple(overrides)))
+        return base / experiment / run.name
+
+    monkeypatch.setattr(Study, "fit", fit)
+    monkeypatch.setattr(Study, "generate", lambda self: None)
+    monkeypatch.setattr(study_module, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
+    monkeypatch.setattr(study_module, "ablation_table", lambda name, about, rows: "")
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+
+    def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
+        Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"]).ablate(name, values)
+        return calls
+
+    return run
+
+
+def test_a_stage_one_setting_retrains_stage_one_per_value_and_seed(plan) -> None:  # type: ignore[no-untyped-def]
+    calls = plan("num_codes", ["10", "20"])
+    pretrains = [c for c in calls if c[0] == "pretrain"]
+    own = [c for c in pretrains if "--model.init_args.network.num_codes=20" in c[3]]
+    assert [c[2] for c in own] == ["pretrain-metaworld-mt45-s0", "pretrain-metaworld-mt45-s1"]
+    assert {c[1] for c in own} == {"num_codes-20"}  # beside the main study, not over it
+    assert {c[1] for c in pretrains if c not in own} == {"study"}  # the default value reuses the main runs
+    fewshot = [c for c in calls if c[0] == "fewshot"]
+    assert len(fewshot) == 4 and all(c[2].startswith("prise-metaworld-hand-insert-s") for c in fewshot)
+    assert any("num_codes-20/pretrain" in o for c in fewshot if c[1] == "num_codes-20" for o in c[3])
+
+
+def test_a_vocabulary_size_reuses_stage_one_and_reruns_stage_two(plan) -> None:  # type: ignore[no-untyped-def]
+    calls = plan("vocab_size", ["100", "200"])
+    assert {c[1] for c in calls if c[0] == "pretrain"} == {"study"}  # no stage-I retraining
+    tokenized = [c for c in calls if c[0] == "tokenize"]
+    assert [c[2] for c in tokenized] == ["100", "100"]  # per seed, only for the non-default size
+    fewshot = [c for c in calls if c[0] == "fewshot" and c[1] == "vocab_size-100"]
+    assert all(any(o.endswith("vocab100.ckpt") for o in c[3]) for c in fewshot) and len(fewshot) == 2
+
+
+def test_k_reaches_both_stages(plan) -> None:  # type: ignore[no-untyped-def]
+    calls = plan("horizon", ["5"])
+    assert all("--data.init_args.future=5" in c[3] for c in calls if c[0] == "pretrain")
+    assert all(
+        {"--data.init_args.future=5", "--model.init_args.horizon=5"} <= set(c[3])
+        for c in calls
+        if c[0] == "fewshot"
+    )
+
+
+def test_bad_ablation_values_are_named(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["cpu", "--ablation", "num_codes", "--values", "ten"]) == 1
+    assert "'ten' is not a valid num_codes" in capsys.readouterr().err
+    assert main(["cpu", "--values", "10"]) == 1
+    assert "--values needs --ablation" in capsys.readouterr().err
