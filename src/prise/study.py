@@ -304,7 +304,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="prise-study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("scale", choices=sorted(SCALES), help="quickstart, cpu (state) or paper (pixels)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default: 0)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="seeds: each pretrains once and trains every few-shot run (default: 0; the paper: 0 1 2 3)",
+    )
     parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
