@@ -53,6 +53,7 @@ bench: setup
 	$(BIN)/python bench/tokenization.py
 	$(BIN)/python bench/pretrain.py
 	$(BIN)/python bench/rollout.py
+	$(BIN)/python bench/stage3.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache
