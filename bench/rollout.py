@@ -41,6 +41,7 @@ from prise.envs.env_pool import EnvPool
 from prise.envs.episode_runner import Episode, run_episodes
 from prise.envs.factory import ObservationSelector
 from prise.envs.metaworld import MetaWorldEnv
+from prise.lit.act_policy import ActPolicy
 from prise.lit.pretraining import PrisePretraining
 from prise.lit.skill_policy import SkillPolicy
 from prise.nn.prise_model import NetworkSpec
@@ -81,6 +82,14 @@ def policy_for(mode: str, folder: Path) -> SkillPolicy:
     torch.save({"hyper_parameters": dict(stage1.hparams), "state_dict": stage1.state_dict(),
                 "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict()}, path)  # fmt: skip
     return SkillPolicy(str(path), mode="multitask").eval()
+
+
+def act_policy_for(mode: str) -> ActPolicy:
+    """ACT as in configs/metaworld/act_state.yaml (k = 10, temporal ensembling: a query every step)."""
+    spec = {"obs_shapes": MODES[mode]["obs_shapes"], "action_dim": 4, "task_emb_dim": 384, "history": 10, "future": 9,
+            "tasks": [TASK]}  # fmt: skip
+    return ActPolicy(network=NetworkSpec(**MODES[mode]["model"]), chunk_size=10, hidden_dim=64, encoder_layers=2,
+                     heads=4, data_spec=spec).eval()  # fmt: skip
 
 
 def make(mode: str, seed: int) -> ObservationSelector:
@@ -143,6 +152,7 @@ def main() -> None:
         "--modes", nargs="+", default=list(MODES), choices=list(MODES), help="observation modes"
     )
     parser.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="worker counts to measure")
+    parser.add_argument("--no-act", action="store_true", help="skip the ACT cell (state, default workers)")
     args = parser.parse_args()
     result: dict[str, Any] = {"task": TASK, "cpu_count": os.cpu_count(), "envs": args.envs}
     with tempfile.TemporaryDirectory() as tmp, torch.no_grad():
@@ -175,7 +185,29 @@ def main() -> None:
                     "cpu_ratio": round(bare.cpu_ms / with_policy.cpu_ms, 3),
                     "cores_busy": {"bare": round(bare.cores_busy, 2), "policy": round(with_policy.cores_busy, 2)},
                 }  # fmt: skip
+        if "state" in args.modes and not args.no_act:
+            result["act_state_default_workers"] = act_cell(args.envs, args.steps, args.repeats)
     print(json.dumps(result, indent=2))
+
+
+def act_cell(envs: int, steps: int, repeats: int) -> dict[str, Any]:
+    """ACT's ChunkAgent (temporal ensembling) vs random actions, state mode, RolloutEvaluation's
+    default workers (cpu_count - 1, at least 1)."""
+    torch.manual_seed(0)
+    policy, workers = act_policy_for("state"), max(1, (os.cpu_count() or 2) - 1)
+    pool = EnvPool(envs, workers=workers)
+    try:
+        pool.make([functools.partial(make, "state", s) for s in range(envs)])
+        bare, with_policy = Measurement(), Measurement()
+        for _ in range(repeats):
+            bare = best(bare, run(pool, steps, RandomAgent()))
+            with_policy = best(
+                with_policy, run(pool, steps, policy.make_agent(np.zeros(384, dtype=np.float32)))
+            )
+    finally:
+        pool.close()
+    return {"workers": workers, "policy_steps_per_s": round(with_policy.steps_per_s, 1),
+            "bare_steps_per_s": round(bare.steps_per_s, 1), "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -75,8 +75,9 @@ def _printed(config: str, capsys: pytest.CaptureFixture[str]) -> dict:
     return yaml.safe_load(capsys.readouterr().out)
 
 
-@pytest.mark.parametrize("config", ["metaworld/fewshot.yaml", "metaworld/bc.yaml", "metaworld/fewshot_state.yaml",
-                                    "metaworld/bc_state.yaml", "libero/libero10_fewshot.yaml"])  # fmt: skip
+@pytest.mark.parametrize("config", ["metaworld/fewshot.yaml", "metaworld/bc.yaml", "metaworld/act.yaml",
+                                    "metaworld/fewshot_state.yaml", "metaworld/bc_state.yaml", "metaworld/act_state.yaml",
+                                    "libero/libero10_fewshot.yaml", "libero/libero10_act.yaml"])  # fmt: skip
 def test_fewshot_configs_have_the_paper_protocol_shape(
     config: str, capsys: pytest.CaptureFixture[str]
 ) -> None:

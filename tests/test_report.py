@@ -57,3 +57,16 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert main([str(tmp_path / "r")]) == 1
     err = capsys.readouterr().err
     assert "results.json: not a results file of schema version 1" in err and "evaluations" in err
+
+
+def test_the_paper_column_and_act_rows(tmp_path: Path) -> None:
+    _results(tmp_path / "a", "act_pretrained", 0, [{"t1-v3": 0.5}])
+    _results(tmp_path / "b", "prise", 0, [{"t1-v3": 0.7}])
+    _results(tmp_path / "c", "bc_pretrained_frozen", 0, [{"t1-v3": 0.3}])
+    lines = report([tmp_path], paper="metaworld").splitlines()
+    assert lines[0] == "| method | t1 | mean | seeds | paper |"
+    assert lines[2:5] == [
+        "| BC pretrained (frozen) | 30.0 / 30.0 | **30.0 / 30.0** | 1 | - |",  # not in the paper's table
+        "| ACT pretrained | 50.0 / 50.0 | **50.0 / 50.0** | 1 | 59.3 |",
+        "| PRISE | 70.0 / 70.0 | **70.0 / 70.0** | 1 | 66.8 |",
+    ]

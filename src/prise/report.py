@@ -26,10 +26,20 @@ METHOD_LABELS = {
     "bc_scratch": "BC scratch",
     "bc_pretrained": "BC pretrained",
     "bc_pretrained_frozen": "BC pretrained (frozen)",
+    "act": "ACT",
+    "act_pretrained": "ACT pretrained",
     "prise_nobpe": "PRISE w/o BPE",
     "prise": "PRISE",
 }
 METHOD_ORDER = list(METHOD_LABELS)
+# The paper's figures (Zheng et al., 2024; success %, 4 seeds, best of 10 checkpoints), by benchmark.
+PAPER: dict[str, dict[str, float]] = {
+    "metaworld": {"bc_scratch": 17.3, "bc_pretrained": 57.9, "act": 55.0, "act_pretrained": 59.3,
+                  "prise_nobpe": 60.1, "prise": 66.8},
+    "libero90": {"bc_scratch": 16.7, "act": 47.7, "prise": 54.2},
+    "libero10": {"bc_scratch": 40.4, "bc_pretrained": 39.0, "act": 41.5, "act_pretrained": 42.0,
+                 "prise_nobpe": 43.5, "prise": 52.7},
+}  # fmt: skip
 
 
 @dataclass
@@ -95,18 +105,22 @@ def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
     return methods, tasks, stats
 
 
-def markdown_table(runs: Sequence[RunResult]) -> str:
-    """The method x task table, ``best / final`` in each cell."""
+def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
+    """The method x task table, ``best / final`` in each cell, and the paper's figure for each
+    method when ``paper`` names a benchmark of `PAPER`."""
     methods, tasks, stats = summarize(runs)
     seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
-    head = ["method", *[t.removesuffix("-v3") for t in tasks], "mean", "seeds"]
+    head = ["method", *[t.removesuffix("-v3") for t in tasks], "mean", "seeds", *(["paper"] if paper else [])]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in methods:
         cells = [
             f"{seed_cell(stats[m][t]['best'])} / {seed_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]
         ]
         cells[-1] = f"**{cells[-1]}**"
-        lines.append(f"| {METHOD_LABELS.get(m, m)} | " + " | ".join(cells) + f" | {len(seeds[m])} |")
+        figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
+        lines.append(
+            f"| {METHOD_LABELS.get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
+        )
     return "\n".join(lines)
 
 
@@ -137,14 +151,14 @@ def bar_chart(runs: Sequence[RunResult], path: Path) -> Path:
     return path
 
 
-def report(paths: Iterable[str | Path], out: Path | None = None) -> str:
+def report(paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None) -> str:
     """The markdown report of every results file under ``paths`` (written to ``out`` with its
-    chart beside it, ``out`` with a ``.png`` suffix)."""
+    chart beside it, ``out`` with a ``.png`` suffix); ``paper`` adds the paper's figures."""
     files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
-    text = markdown_table(runs)
+    text = markdown_table(runs, paper)
     unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
     if unfinished:
         text += "\n\nStill running or stopped early (their last evaluation is used): " + ", ".join(unfinished)
@@ -167,9 +181,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--out", type=Path, help="write the table here (markdown) and a bar chart beside it (.png)"
     )
+    parser.add_argument("--paper", choices=sorted(PAPER), help="add the paper's figure for each method")
     args = parser.parse_args(argv)
     try:
-        print(report(args.runs, args.out))
+        print(report(args.runs, args.out, args.paper))
     except (FileNotFoundError, ValueError) as err:
         print(f"prise-report: error: {err}", file=sys.stderr)
         return 1

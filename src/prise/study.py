@@ -68,17 +68,21 @@ class Scale:
     methods: Sequence[Method]
     fewshot_demos: int = 5
     generate_args: list[str] = field(default_factory=list)
+    paper: str | None = None  # the report's paper column (a benchmark of `prise.report.PAPER`)
 
 
 NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
 
 
-def _cpu_methods(folder: str) -> list[Method]:
+def _methods(folder: str, suffix: str) -> list[Method]:
+    """The paper's MetaWorld 5-shot table: BC, ACT (scratch and pretrained), PRISE without and with BPE."""
     return [
-        Method("bc_scratch", f"{folder}/bc_state.yaml", False),
-        Method("bc_pretrained", f"{folder}/bc_state.yaml", True),
-        Method("prise_nobpe", f"{folder}/fewshot_state.yaml", True, (NO_BPE,)),
-        Method("prise", f"{folder}/fewshot_state.yaml", True),
+        Method("bc_scratch", f"{folder}/bc{suffix}.yaml", False),
+        Method("bc_pretrained", f"{folder}/bc{suffix}.yaml", True),
+        Method("act", f"{folder}/act{suffix}.yaml", False),
+        Method("act_pretrained", f"{folder}/act{suffix}.yaml", True),
+        Method("prise_nobpe", f"{folder}/fewshot{suffix}.yaml", True, (NO_BPE,)),
+        Method("prise", f"{folder}/fewshot{suffix}.yaml", True),
     ]
 
 
@@ -94,19 +98,15 @@ SCALES: dict[str, Scale] = {
     "cpu": Scale(
         root="runs/metaworld_cpu", data_dir="data/metaworld_state", obs="state",
         pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
-        pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_cpu_methods("configs/metaworld"),
+        pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_methods("configs/metaworld", "_state"),
+        paper="metaworld",
     ),
     "paper": Scale(
         root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",
         pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
         pretrain_config="configs/metaworld/pretrain.yaml",
-        methods=[
-            Method("bc_scratch", "configs/metaworld/bc.yaml", False),
-            Method("bc_pretrained", "configs/metaworld/bc.yaml", True),
-            Method("prise_nobpe", "configs/metaworld/fewshot.yaml", True, (NO_BPE,)),
-            Method("prise", "configs/metaworld/fewshot.yaml", True),
-        ],
-        generate_args=["--compression", "lzf"],
+        methods=_methods("configs/metaworld", ""),
+        generate_args=["--compression", "lzf"], paper="metaworld",
     ),
 }  # fmt: skip
 
@@ -228,7 +228,7 @@ class Study:
             stage1 = self.pretrain(seed)
             stage1s.append(stage1)
             folders += [self.fewshot_run(m, t, seed, stage1) for t in self.tasks for m in self.methods]
-        text = report(folders, self.root / "report.md")
+        text = report(folders, self.root / "report.md", self.scale.paper)
         minutes, seconds = divmod(int(time.perf_counter() - start), 60)
         print(f"\n{text}\n\nreport: {self.root / 'report.md'} (chart: {self.root / 'report.png'})")
         print(f"study wall time: {minutes} min {seconds} s")

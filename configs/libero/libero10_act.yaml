@@ -1,0 +1,19 @@
+# ACT 5-shot on one LIBERO-LONG task (paper: ACT 41.5%, ACT pretrained 42.0%), the protocol of
+# libero10_fewshot.yaml (one policy per task, 30,000 steps, 40 rollouts every 3,000).
+#   prise fit --config configs/libero/libero10_act.yaml --data.init_args.tasks='[TASK]'
+# ACT pretrained: add --model.init_args.pretrained=<the stage-I checkpoint of libero90_pretrain.yaml>.
+config: libero10_fewshot.yaml
+experiment: libero10_act
+model:
+  class_path: prise.lit.act_policy.ActPolicy
+  init_args:
+    pretrained: null
+    network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}
+    chunk_size: 10
+    hidden_dim: 256
+    encoder_layers: 4
+    decoder_layers: 1
+    heads: 8
+    kl_weight: 10.0
+    lr: 0.0001
+data.init_args.future: 9

@@ -1,0 +1,18 @@
+# ACT on one held-out MetaWorld task, pixels + proprio, the paper's few-shot protocol (fewshot.yaml).
+# A GPU run. ACT pretrained: add --model.init_args.pretrained=<the stage-I checkpoint of pretrain.yaml>.
+# Run:  prise fit --config configs/metaworld/act.yaml --data.init_args.tasks='[hand-insert-v3]'
+config: fewshot.yaml
+experiment: metaworld_act
+model:
+  class_path: prise.lit.act_policy.ActPolicy
+  init_args:
+    pretrained: null
+    network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}
+    chunk_size: 10
+    hidden_dim: 256
+    encoder_layers: 4
+    decoder_layers: 1
+    heads: 8
+    kl_weight: 10.0
+    lr: 0.0001
+data.init_args.future: 9
