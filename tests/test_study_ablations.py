@@ -25,7 +25,7 @@ def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-un
     monkeypatch.setattr(Study, "fit", fit)
     monkeypatch.setattr(Study, "generate", lambda self: None)
     monkeypatch.setattr(study_module, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
-    monkeypatch.setattr(study_module, "ablation_table", lambda name, about, rows: "")
+    monkeypatch.setattr(study_module, "ablation_table", lambda name, about, rows, method="prise": "")
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
 
     def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
@@ -71,3 +71,10 @@ def test_bad_ablation_values_are_named(capsys: pytest.CaptureFixture[str]) -> No
     assert "'ten' is not a valid num_codes" in capsys.readouterr().err
     assert main(["cpu", "--values", "10"]) == 1
     assert "--values needs --ablation" in capsys.readouterr().err
+
+
+def test_acts_chunk_size_is_a_sweep_of_act(plan) -> None:  # type: ignore[no-untyped-def]
+    calls = plan("act_chunk", ["5"])
+    fewshot = [c for c in calls if c[0] == "fewshot"]
+    assert {c[2].split("-")[0] for c in fewshot} == {"act"}  # the ACT runs, not PRISE's
+    assert all({"--model.init_args.chunk_size=5", "--data.init_args.future=4"} <= set(c[3]) for c in fewshot)

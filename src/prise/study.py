@@ -241,13 +241,14 @@ class Study:
         return text
 
     def ablate(self, name: str, values: Sequence[str] | None = None) -> str:
-        """PRISE on the held-out tasks for each value of one ablation, per seed; one table."""
+        """The ablation's method (PRISE, or ACT for its chunk size) on the held-out tasks for each
+        value, per seed; one table."""
         ablation = ABLATIONS[name]
         values = check_values(ablation, values or ablation.values)
-        prise = next((m for m in self.scale.methods if m.name == "prise"), None)
-        if prise is None:
+        method = next((m for m in self.scale.methods if m.name == ablation.method), None)
+        if method is None:
             raise ValueError(
-                f"this scale has no PRISE method to ablate; it has {[m.name for m in self.scale.methods]}"
+                f"this scale has no {ablation.method} method to ablate; it has {[m.name for m in self.scale.methods]}"
             )
         self.generate()
         rows: dict[str, list[Path]] = {}
@@ -266,11 +267,11 @@ class Study:
                     assert base is not None
                     stage1 = self._vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
                 folders += [
-                    self.fewshot_run(prise, t, seed, stage1, ablation.fewshot(value), base)
+                    self.fewshot_run(method, t, seed, stage1, ablation.fewshot(value), base)
                     for t in self.tasks
                 ]
             rows[value] = folders
-        text = ablation_table(name, ablation.about, rows)
+        text = ablation_table(name, ablation.about, rows, ablation.method)
         out = self.root / "ablations" / f"{name}.md"
         write_text_atomic(out, text + "\n")
         print(f"\n{text}\n\nwritten: {out}")
@@ -287,14 +288,14 @@ class Study:
         return target
 
 
-def ablation_table(name: str, about: str, rows: dict[str, list[Path]]) -> str:
+def ablation_table(name: str, about: str, rows: dict[str, list[Path]], method: str = "prise") -> str:
     """One row per value: mean success over tasks, mean ± std over seeds, best / final."""
     lines = [f"Ablation `{name}`: {about}.", "", f"| {name} | mean success % (best / final) | seeds | runs |",
              "|---|---|---|---|"]  # fmt: skip
     for value, folders in rows.items():
         runs = [load_run(f) for f in find_results(folders)]
         _, _, stats = summarize(runs)
-        cell = " / ".join(seed_cell(stats["prise"]["mean"][p]) for p in ("best", "final")) if runs else "-"
+        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in ("best", "final")) if runs else "-"
         lines.append(f"| {value} | {cell} | {len({r.seed for r in runs})} | {len(runs)} |")
     return "\n".join(lines)
 
@@ -315,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
     parser.add_argument("--ablation", choices=sorted(ABLATIONS),
-                        help="run one of the paper's ablations (PRISE only) instead of the method table: "
+                        help="run one of the paper's ablations (PRISE only; act_chunk: ACT) instead of the method table: "
                         + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
     parser.add_argument("--values", nargs="+", help="the ablation's values (default: the paper's)")
     args = parser.parse_args(argv)

@@ -1,5 +1,5 @@
 """The paper's ablations (Zheng et al., 2024, Sec. 5.4), one study flag each: what a value changes
-in stage I, in stage II and in the few-shot runs of PRISE.
+in stage I, in stage II and in the few-shot runs of PRISE (or, for ACT's chunk size, of ACT).
 
     prise-study cpu --ablation vocab_size --values 100 200 300 --seeds 0 1
 
@@ -31,6 +31,7 @@ class Ablation:
         fewshot: few-shot overrides for a value.
         vocab_size: the value is a vocabulary size, built with `prise tokenize`.
         about: one line for ``--help`` and the report.
+        method: the method whose few-shot runs the value changes (its `Method.name`).
     """
 
     name: str
@@ -40,6 +41,7 @@ class Ablation:
     fewshot: Overrides = _none
     vocab_size: bool = False
     about: str = ""
+    method: str = "prise"
 
 
 def _bool(value: str) -> str:
@@ -66,6 +68,9 @@ ABLATIONS: dict[str, Ablation] = {
                  pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
                  fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
                  about="K, the dynamics steps of stage I and the decoder horizon of stage III"),
+        Ablation("act_chunk", ("3", "5", "8", "10", "15"), "10", method="act",
+                 fewshot=lambda v: [f"--model.init_args.chunk_size={int(v)}", f"--data.init_args.future={int(v) - 1}"],
+                 about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})"),
     )
 }  # fmt: skip
 
@@ -76,7 +81,7 @@ def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
     for v in values:
         try:
             ablation.pretrain(v), ablation.fewshot(v)
-            counted = ablation.vocab_size or ablation.name in ("num_codes", "demos", "horizon")
+            counted = ablation.vocab_size or ablation.name in ("num_codes", "demos", "horizon", "act_chunk")
             if counted and int(v) < 1:
                 raise ValueError
         except ValueError as err:
