@@ -16,10 +16,10 @@ import numpy as np
 import torch
 
 from prise.agents import ChunkAgent
-from prise.lit.base import PriseLightningModule, require_data_spec
-from prise.lit.stage1_record import check_data, stage1_model
+from prise.lit.base import PriseLightningModule
+from prise.lit.stage1_record import baseline_encoder
 from prise.nn.act import ActNetwork, chunk_l1, kl_to_standard_normal
-from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec, state_encoder
+from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec
 
 
 class ActPolicy(PriseLightningModule):
@@ -73,20 +73,11 @@ class ActPolicy(PriseLightningModule):
         spec = NetworkSpec.of(network)
         self.save_hyperparameters()
         self.hparams["network"] = spec.to_dict()
-        if pretrained is not None or stage1 is not None:
-            record, prise = stage1_model(pretrained, stage1)
+        record, data_spec, self.obs_encoder, self.transformer = baseline_encoder(
+            pretrained, stage1, freeze_encoder, spec, data_spec, "ActPolicy"
+        )
+        if record is not None:
             self.hparams["stage1"] = record
-            data_spec = dict(data_spec or record["data_spec"])
-            check_data(record, data_spec)
-            self.obs_encoder, self.transformer = prise.obs_encoder, prise.transformer
-            if freeze_encoder:
-                for p in [*self.obs_encoder.parameters(), *self.transformer.parameters()]:
-                    p.requires_grad_(False)
-        else:
-            data_spec = require_data_spec(data_spec, "ActPolicy")
-            self.obs_encoder, self.transformer = state_encoder(
-                data_spec["obs_shapes"], data_spec["task_emb_dim"], data_spec["history"], spec
-            )
         if int(data_spec.get("future", chunk_size - 1)) + 1 < chunk_size:
             raise ValueError(
                 f"chunk_size={chunk_size} needs windows of {chunk_size} actions: set "

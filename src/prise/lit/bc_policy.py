@@ -13,9 +13,9 @@ import numpy as np
 import torch
 
 from prise.agents import ActionAgent
-from prise.lit.base import PriseLightningModule, require_data_spec
-from prise.lit.stage1_record import check_data, stage1_model
-from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec, make_decoder, masked_mean, state_encoder
+from prise.lit.base import PriseLightningModule
+from prise.lit.stage1_record import baseline_encoder
+from prise.nn.prise_model import PAPER_NETWORK, NetworkSpec, make_decoder, masked_mean
 
 
 class BCPolicy(PriseLightningModule):
@@ -48,22 +48,12 @@ class BCPolicy(PriseLightningModule):
         spec = NetworkSpec.of(network)
         self.save_hyperparameters()
         self.hparams["network"] = spec.to_dict()
-        if pretrained is not None or stage1 is not None:
-            record, prise = stage1_model(pretrained, stage1)
+        record, data_spec, self.obs_encoder, self.transformer = baseline_encoder(
+            pretrained, stage1, freeze_encoder, spec, data_spec, "BCPolicy"
+        )
+        if record is not None:
             self.hparams["stage1"] = record
-            data_spec = dict(data_spec or record["data_spec"])
-            check_data(record, data_spec)
-            self.obs_encoder, self.transformer = prise.obs_encoder, prise.transformer
-            latent_dim = prise.spec.latent_dim
-            if freeze_encoder:
-                for p in [*self.obs_encoder.parameters(), *self.transformer.parameters()]:
-                    p.requires_grad_(False)
-        else:
-            data_spec = require_data_spec(data_spec, "BCPolicy")
-            self.obs_encoder, self.transformer = state_encoder(
-                data_spec["obs_shapes"], data_spec["task_emb_dim"], data_spec["history"], spec
-            )
-            latent_dim = spec.latent_dim
+        latent_dim = self.obs_encoder.embed_dim
         self.hparams["data_spec"] = data_spec
         self.history = int(data_spec["history"])
         # The head sees z_t only; a 1-wide zero "code" keeps the stage-I decoder classes reusable.

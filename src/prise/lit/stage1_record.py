@@ -13,9 +13,12 @@ from typing import Any
 
 import torch
 
+from prise.lit.base import require_data_spec
 from prise.lit.checkpoint_file import CheckpointFileError, load_checkpoint
 from prise.lit.pretraining import VOCAB_KEY, build_prise_model
-from prise.nn.prise_model import PriseModel
+from prise.nn.observation_encoder import ObservationEncoder
+from prise.nn.prise_model import NetworkSpec, PriseModel, state_encoder
+from prise.nn.temporal_transformer import TemporalTransformer
 
 
 class Stage1CheckpointError(CheckpointFileError):
@@ -64,6 +67,32 @@ def stage1_model(pretrained: str | None, stage1: dict[str, Any] | None) -> tuple
     model = build_prise_model(record["network"], record["data_spec"])
     model.load_state_dict(weights)
     return record, model
+
+
+def baseline_encoder(
+    pretrained: str | None,
+    stage1: dict[str, Any] | None,
+    freeze: bool,
+    network: NetworkSpec,
+    data_spec: dict[str, Any] | None,
+    module: str,
+) -> tuple[dict[str, Any] | None, dict[str, Any], ObservationEncoder, TemporalTransformer]:
+    """A baseline's state encoder G: PRISE's stage-I one (from ``pretrained``, or the saved
+    ``stage1`` record; its parameters frozen with ``freeze``), else a new one of ``network``'s
+    sizes. Returns ``(stage-I record or None, data_spec, observation encoder, transformer)``."""
+    if pretrained is None and stage1 is None:
+        data_spec = require_data_spec(data_spec, module)
+        obs_encoder, transformer = state_encoder(
+            data_spec["obs_shapes"], data_spec["task_emb_dim"], data_spec["history"], network
+        )
+        return None, data_spec, obs_encoder, transformer
+    record, prise = stage1_model(pretrained, stage1)
+    data_spec = dict(data_spec or record["data_spec"])
+    check_data(record, data_spec)
+    if freeze:
+        for p in [*prise.obs_encoder.parameters(), *prise.transformer.parameters()]:
+            p.requires_grad_(False)
+    return record, data_spec, prise.obs_encoder, prise.transformer
 
 
 def check_data(record: dict[str, Any], data_spec: dict[str, Any]) -> None:
