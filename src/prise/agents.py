@@ -66,11 +66,18 @@ class LatentPolicy(Protocol):
     def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor: ...
 
 
-def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
+def _window(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
             idx: Sequence[int], task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+    """Encode one step of environments ``idx`` into tokens, push them; their ``T``-step windows."""
     new = {k: torch.as_tensor(np.asarray(v), device=device)[:, None] for k, v in obs.items()}
     emb = None if task_emb is None else task_emb[None].expand(len(idx), -1)
-    return policy.latent_from_tokens(history.push(policy.step_tokens(new, emb), idx))
+    return history.push(policy.step_tokens(new, emb), idx)
+
+
+def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
+            idx: Sequence[int], task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+    """``z_t`` of environments ``idx`` after pushing this step (see `_window`)."""
+    return policy.latent_from_tokens(_window(policy, history, obs, idx, task_emb, device))
 
 
 class _LatentAgent:
@@ -94,11 +101,18 @@ class _LatentAgent:
         """Environments ``idx`` start new episodes."""
         self.history.restart(idx)
 
+    def _windows(
+        self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None
+    ) -> tuple[list[int], torch.Tensor]:
+        """Push this step's tokens of environments ``idx`` (default: all); their ``T``-step windows."""
+        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
+        return idx, _window(self.policy, self.history, obs, idx, self.task_emb, self.device)
+
     def _latents(
         self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None
     ) -> tuple[list[int], torch.Tensor]:
-        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
-        return idx, _latent(self.policy, self.history, obs, idx, self.task_emb, self.device)
+        idx, window = self._windows(obs, idx)
+        return idx, self.policy.latent_from_tokens(window)
 
 
 class TokenPolicy(LatentPolicy, Protocol):
@@ -256,10 +270,7 @@ class ChunkAgent(_LatentAgent):
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
         """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
-        idx = list(range(len(self.history.fresh))) if idx is None else list(idx)
-        new = {k: torch.as_tensor(np.asarray(v), device=self.device)[:, None] for k, v in obs.items()}
-        emb = None if self.task_emb is None else self.task_emb[None].expand(len(idx), -1)
-        window = self.history.push(self.policy.step_tokens(new, emb), idx)  # every step enters the history
+        idx, window = self._windows(obs, idx)  # every step enters the history
         query = [j for j, i in enumerate(idx) if self.temporal_ensemble or not self.chunks[i]]
         if query:
             chunks = self.policy.chunk_from_tokens(window[query]).float().cpu().numpy()

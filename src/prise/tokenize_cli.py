@@ -27,10 +27,9 @@ import torch
 from prise.atomic_write import free_path, temp_path_for, write_text_atomic
 from prise.callbacks.skill_tokenization import SkillTokenization
 from prise.data.datamodule import DemoDataModule
-from prise.lit.checkpoint_file import load_checkpoint
 from prise.lit.episode_codes import encode_episodes
 from prise.lit.pretraining import VOCAB_KEY, build_prise_model
-from prise.lit.stage1_record import Stage1CheckpointError
+from prise.lit.stage1_record import Stage1CheckpointError, load_stage1_checkpoint, stage1_of
 
 
 def tokenize(
@@ -44,13 +43,9 @@ def tokenize(
 ) -> tuple[Path, dict[str, Any]]:
     """Build a vocabulary for a stage-I checkpoint; returns the new checkpoint's path and the stats."""
     path = Path(ckpt_path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such stage-I checkpoint")
-    checkpoint = load_checkpoint(path)
-    hparams = checkpoint.get("hyper_parameters", {})
+    checkpoint = load_stage1_checkpoint(path)
+    record, weights = stage1_of(checkpoint, path)
     dm_args = dict(checkpoint.get("datamodule_hyper_parameters") or {})
-    if "network" not in hparams or not hparams.get("data_spec"):
-        raise Stage1CheckpointError(f"{path}: not a PrisePretraining checkpoint (no network/data_spec)")
     if not dm_args:
         raise Stage1CheckpointError(f"{path}: holds no datamodule settings; was it written by `prise fit`?")
     if data_dir is not None:
@@ -58,9 +53,8 @@ def tokenize(
     dm_args = {k: v for k, v in dm_args.items() if not k.startswith("_")}
     dm = DemoDataModule(**dm_args)
     dm.setup("fit")
-    model = build_prise_model(hparams["network"], hparams["data_spec"])
-    model.load_state_dict({k.removeprefix("model."): v for k, v in checkpoint["state_dict"].items()
-                           if k.startswith("model.")})  # fmt: skip
+    model = build_prise_model(record["network"], record["data_spec"])
+    model.load_state_dict(weights)
     model.to(device)
     stage2 = SkillTokenization(vocab_size, min_frequency, max_token_length)
     corpus = [

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 import torch.distributed as dist
+from torch.utils.data import Subset
 
 from prise.lit.episode_codes import encode_episodes
 from prise.nn.prise_model import PriseModel
@@ -29,10 +30,9 @@ EpisodeTable = tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray]  # tas
 def _encode_share(
     model: PriseModel, episodes: Any, device: torch.device, keep_latents: bool, rank: int, world: int
 ) -> list[EpisodeTable]:
-    share = list(range(rank, len(episodes), world))
+    share = Subset(episodes, range(rank, len(episodes), world))  # read one episode at a time
     out = []
-    view = [episodes[i] for i in share] if world > 1 else episodes
-    for ep, codes, z in encode_episodes(model, view, device, "encoding demos", latents=keep_latents):
+    for ep, codes, z in encode_episodes(model, share, device, "encoding demos", latents=keep_latents):
         actions = ep["actions"].numpy() if keep_latents else np.zeros((0, 0), np.float32)
         out.append((int(ep["task_id"]), int(ep["episode"]), codes, z, actions))
     return out

@@ -27,6 +27,11 @@ class Stage1CheckpointError(CheckpointFileError):
 
 def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
     """``(record, PriseModel state_dict)`` of a stage-I checkpoint, with errors that name the file."""
+    return stage1_of(load_stage1_checkpoint(path), path)
+
+
+def load_stage1_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checkpoint dict of a stage-I file, or an error naming the file and what was expected."""
     path = Path(path)
     if path.is_dir():
         raise Stage1CheckpointError(
@@ -42,6 +47,12 @@ def read_stage1(path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tenso
         raise Stage1CheckpointError(
             f"{path}: not a PrisePretraining checkpoint (no network/data_spec in its hyperparameters)"
         )
+    return checkpoint
+
+
+def stage1_of(checkpoint: dict[str, Any], path: str | Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    """``(record, PriseModel state_dict)`` of a loaded stage-I checkpoint read from ``path``."""
+    hparams = checkpoint["hyper_parameters"]
     record = {
         "path": str(path),
         "network": dict(hparams["network"]),
