@@ -132,9 +132,24 @@ class ActPolicy(PriseLightningModule):
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         out = self.losses(batch)
         loss = out["loss_act_chunk"] + self.hparams.kl_weight * out["loss_kl"]
-        self.log_losses(split, {**out, "loss": loss}, batch["actions"].shape[0])
+        logged = {**out, "loss": loss}
+        if split == "val":  # what the rollout sees: s = 0, any k
+            logged["first_action_l1"] = self.first_action_l1(batch)
+        self.log_losses(split, logged, batch["actions"].shape[0])
         return loss
+
+    @torch.no_grad()
+    def first_action_l1(self, batch: dict[str, Any]) -> torch.Tensor:
+        """L1 (mean over action dimensions) of the test-time chunk's first action against a_t.
+
+        Unlike ``loss_act_chunk`` it does not depend on k or on the style posterior, so it is the
+        validation number to compare chunk sizes by (docs/results.md: choosing k)."""
+        obs = {k: v[:, : self.history] for k, v in batch["obs"].items()}
+        first = self.chunk_from_tokens(self.step_tokens(obs, batch.get("task_emb")))[:, 0]
+        return (first.float() - batch["actions"][:, 0].float()).abs().mean()
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
         params = [p for p in self.parameters() if p.requires_grad]
-        return torch.optim.AdamW(params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        return torch.optim.AdamW(
+            params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay, fused=True
+        )
