@@ -128,3 +128,15 @@ def test_act_fits_rolls_out_and_stands_alone(
     model.eval()
     assert torch.allclose(loaded.chunk_from_tokens(window), model.chunk_from_tokens(window), atol=1e-6)
     assert loaded.eval_tasks[0].name == FEWSHOT_TASK
+
+
+def test_first_action_l1_is_the_test_time_first_action_error(pretrain_data: Path) -> None:
+    dm = _dm(pretrain_data)
+    model = ActPolicy(network=NETWORK, chunk_size=4, data_spec=dm.data_spec, **SMALL).eval()
+    dm.setup("fit")
+    batch = next(iter(dm.train_dataloader()))
+    obs = {k: v[:, : model.history] for k, v in batch["obs"].items()}
+    first = model.chunk_from_tokens(model.step_tokens(obs, batch.get("task_emb")))[:, 0]
+    want = (first - batch["actions"][:, 0]).abs().mean()
+    got = model.first_action_l1(batch)
+    assert torch.allclose(got, want) and torch.equal(got, model.first_action_l1(batch))  # s = 0: no sampling

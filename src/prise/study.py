@@ -25,8 +25,9 @@ import argparse
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from prise.atomic_write import write_text_atomic
@@ -34,6 +35,7 @@ from prise.core.suites import HELDOUT5
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import find_results, load_run, report, seed_cell, summarize
 from prise.study_ablations import ABLATIONS, check_values
+from prise.study_choice import CHOICES, choice_finished, choice_table
 from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
@@ -170,14 +172,17 @@ class Study:
                   "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
 
     def fit(
-        self, experiment: str, config: str, run: RunName, overrides: list[str], root: Path | None = None
-    ) -> Path:
-        """One ``prise fit`` under ``<root or study root>/<experiment>``, skipped if finished,
-        resumed if stopped; returns its run folder."""
+        self, experiment: str, config: str, run: RunName, overrides: list[str], root: Path | None = None,
+        finished: Callable[[Path], bool] | None = None,
+    ) -> Path:  # fmt: skip
+        """One ``prise fit`` under ``<root or study root>/<experiment>``, skipped if finished
+        (``finished``: default, its final checkpoint or evaluation is there), resumed if stopped;
+        returns its run folder."""
         base = (root or self.root) / experiment
         folder = run_folder(base, run.name, resume=True)
         pretraining = experiment == "pretrain"
-        if folder.exists() and _finished(folder, pretraining):
+        done = finished or (lambda f: _finished(f, pretraining))
+        if folder.exists() and done(folder):
             print(f"skip (finished): {folder}")
             return folder
         resume = (folder / "checkpoints" / "last.ckpt").is_file()
@@ -193,7 +198,7 @@ class Study:
         )
         _run(cmd, log)
         folder = run_folder(base, run.name, resume=True)
-        if not _finished(folder, pretraining):
+        if not done(folder):
             raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
         return folder
 
@@ -277,6 +282,36 @@ class Study:
         print(f"\n{text}\n\nwritten: {out}")
         return text
 
+    def choose(self, name: str, values: Sequence[str] | None = None) -> str:
+        """Pick the value of a tuned setting on pretraining tasks' validation data (see
+        `prise.study_choice`); writes ``<root>/choices/<name>.md`` and returns it."""
+        choice = CHOICES[name]
+        ablation = choice.ablation
+        leaked = sorted(set(choice.tasks) & (set(self.scale.fewshot_tasks) | set(self.tasks)))
+        if leaked:
+            raise ValueError(f"the {name} choice would train on held-out tasks {leaked}")
+        method = next(m for m in self.scale.methods if m.name == ablation.method)
+        self.generate()
+        rows: dict[str, list[Path]] = {}
+        for value in check_values(ablation, values or ablation.values):
+            base = self.root / "choices" / f"{name}-{value}"
+            rows[value] = []
+            for seed in self.seeds:
+                stage1 = self.pretrain(seed) if method.pretrained else None
+                for task in choice.tasks:
+                    args = [f"--seed_everything={seed}", f"--data.init_args.tasks=[{task}]", *method.overrides,
+                            *ablation.fewshot(value), *choice.overrides()]  # fmt: skip
+                    if stage1 is not None:
+                        args.append(f"--model.init_args.pretrained={stage1}")
+                    run = RunName(method.name, "metaworld", task_set_label([task]), seed)
+                    done = partial(choice_finished, choice=choice)
+                    rows[value].append(self.fit("fewshot", method.config, run, args, base, done))
+        text, _ = choice_table(choice, rows)
+        out = self.root / "choices" / f"{name}.md"
+        write_text_atomic(out, text + "\n")
+        print(f"\n{text}\n\nwritten: {out}")
+        return text
+
     @staticmethod
     def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
         if out.is_file():
@@ -318,15 +353,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ablation", choices=sorted(ABLATIONS),
                         help="run one of the paper's ablations (PRISE only; act_chunk: ACT) instead of the method table: "
                         + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
-    parser.add_argument("--values", nargs="+", help="the ablation's values (default: the paper's)")
+    parser.add_argument("--choose", choices=sorted(CHOICES),
+                        help="pick a tuned setting on pretraining tasks' validation data (never the held-out tasks): "
+                        + "; ".join(f"{c.ablation.name}: {c.metric} on {', '.join(c.tasks)}" for c in CHOICES.values()))  # fmt: skip
+    parser.add_argument(
+        "--values", nargs="+", help="the ablation's (or choice's) values (default: the paper's)"
+    )
     args = parser.parse_args(argv)
     try:
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
+        if args.ablation and args.choose:
+            raise ValueError("--ablation and --choose are separate studies: give one")
         if args.ablation:
             study.ablate(args.ablation, args.values)
+        elif args.choose:
+            study.choose(args.choose, args.values)
         else:
             if args.values:
-                raise ValueError("--values needs --ablation")
+                raise ValueError("--values needs --ablation or --choose")
             study.run()
     except (RuntimeError, ValueError) as err:
         print(f"prise-study: error: {err}", file=sys.stderr)

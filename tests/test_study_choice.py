@@ -1,0 +1,76 @@
+"""`prise-study --choose`: a tuned setting is picked on pretraining tasks' validation data, never
+on a held-out task, and the table reads the runs' own metrics.csv."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from prise.core.suites import HELDOUT5
+from prise.study import SCALES, Study, main
+from prise.study_choice import CHOICES, choice_finished, choice_table
+
+
+def _write_metrics(folder: Path, rows: list[tuple[int, float | None]]) -> Path:
+    folder.mkdir(parents=True)
+    lines = ["step,train/loss,val/first_action_l1"]
+    lines += [f"{step},0.5,{'' if v is None else v}" for step, v in rows]
+    (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_a_choice_trains_only_on_pretraining_tasks_in_the_few_shot_shape(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    calls: list[tuple[str, tuple[str, ...]]] = []
+
+    def fit(self, experiment, config, run, overrides, root=None, finished=None):  # type: ignore[no-untyped-def]
+        calls.append((run.name, tuple(overrides)))
+        return _write_metrics(Path(root) / run.name, [(1999, len(calls) / 10)])
+
+    monkeypatch.setattr(Study, "fit", fit)
+    monkeypatch.setattr(Study, "generate", lambda self: None)
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+    text = Study(scale).choose("act_chunk", ["5", "10"])
+    choice = CHOICES["act_chunk"]
+    assert len(calls) == 2 * len(choice.tasks)
+    for name, overrides in calls:
+        task = next(o for o in overrides if o.startswith("--data.init_args.tasks="))
+        assert task.split("[")[1].rstrip("]") in choice.tasks and not any(t in task for t in HELDOUT5)
+        assert "--trainer.callbacks=[]" in overrides  # no rollouts
+        assert {"--data.init_args.max_demos_per_task=25", "--data.init_args.val_fraction=0.8"} <= set(
+            overrides
+        )
+        assert name.startswith("act-")  # ACT's own runs
+    assert {o for _, ov in calls for o in ov if "chunk_size" in o} == {
+        "--model.init_args.chunk_size=5", "--model.init_args.chunk_size=10"
+    }  # fmt: skip
+    assert "Chosen: **act_chunk = 5**" in text  # the first calls logged the lower values
+    assert (tmp_path / "study" / "choices" / "act_chunk.md").read_text().strip() == text
+
+
+def test_a_choice_refuses_to_train_on_a_held_out_task(tmp_path: Path) -> None:
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path), fewshot_tasks=("assembly-v3",))
+    with pytest.raises(ValueError, match="held-out tasks \\['assembly-v3'\\]"):
+        Study(scale).choose("act_chunk", ["5"])
+
+
+def test_the_table_takes_each_runs_last_value_and_the_lowest_mean(tmp_path: Path) -> None:
+    choice = dataclasses.replace(CHOICES["act_chunk"], steps=100)
+    a = _write_metrics(tmp_path / "a", [(49, 0.9), (60, None), (99, 0.30)])
+    b = _write_metrics(tmp_path / "b", [(99, 0.10)])
+    c = _write_metrics(tmp_path / "c", [(99, 0.25)])
+    d = _write_metrics(tmp_path / "d", [(99, 0.20)])
+    text, chosen = choice_table(choice, {"3": [a, b], "8": [c, d]})
+    assert chosen == "3"  # mean 0.20 < 0.225, though its first run is the worst
+    assert "| 3 | 0.3000 | 0.1000 | 0.2000 |" in text and "| 8 | 0.2500 | 0.2000 | 0.2250 |" in text
+    assert choice_finished(a, choice)
+    assert not choice_finished(_write_metrics(tmp_path / "e", [(49, 0.5)]), choice)  # stopped half way
+    assert not choice_finished(tmp_path / "missing", choice)
+
+
+def test_choose_and_ablation_are_separate(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["cpu", "--choose", "act_chunk", "--ablation", "act_chunk"]) == 1
+    assert "give one" in capsys.readouterr().err
