@@ -16,7 +16,10 @@ export PYOPENGL_PLATFORM ?= egl
 export HF_HUB_OFFLINE := 1
 export TOKENIZERS_PARALLELISM := false
 
-.PHONY: setup test quickstart reproduce-metaworld lint format bench clean
+DATA ?= data/libero
+DEVICES ?= 1
+
+.PHONY: setup test quickstart reproduce-metaworld reproduce-libero lint format bench clean
 
 setup: $(STAMP)
 
@@ -39,6 +42,11 @@ quickstart: setup
 # The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
 reproduce-metaworld: setup
 	$(BIN)/prise-study $(SCALE) --seeds $(SEEDS)
+
+# The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
+# libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.
+reproduce-libero: setup
+	$(BIN)/prise-study libero --data $(DATA) --seeds $(SEEDS) --devices $(DEVICES)
 
 lint: setup
 	$(BIN)/ruff check src tests bench

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import functools
+import os
+import signal
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pytest
 
-from prise.envs.env_pool import EnvPool
-from prise.envs.episode_runner import Episode, run_episodes
+from prise.envs.env_pool import EnvPool, WorkerDied
+from prise.envs.episode_runner import Episode, play_all, run_episodes
 
 
 class CountdownEnv:
@@ -126,3 +128,53 @@ def test_metaworld_expert_succeeds_the_same_in_workers_and_in_process() -> None:
             pool.close()
         outcomes.append([(r.success, r.length) for r in results])
     assert outcomes[0] == outcomes[1] and all(ok for ok, _ in outcomes[0])
+
+
+class DyingEnv(CountdownEnv):
+    """A `CountdownEnv` whose process is killed (SIGKILL, as a MuJoCo/EGL crash) at its ``at``-th
+    step, once: the marker file says it already happened."""
+
+    def __init__(self, marker: str, at: int) -> None:
+        super().__init__()
+        self.marker, self.at, self.steps = marker, at, 0
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, dict]:
+        self.steps += 1
+        if self.steps == self.at and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return super().step(action)
+
+
+def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    marker = tmp_path / "died"
+    pool = EnvPool(4, 2)
+    messages: list[str] = []
+    try:
+        # env 1 lives in worker 1; it dies in the middle of its first episode
+        pool.make([CountdownEnv, functools.partial(DyingEnv, str(marker), 2), CountdownEnv, CountdownEnv])
+        pid = pool.procs[1].pid
+        plays = [Episode({"goal": g}) for g in GOALS]
+        results, _ = play_all(pool, CheckingAgent(), plays, LIMIT, log=messages.append)
+        assert marker.exists() and pool.procs[1].pid != pid  # it did die, and was spawned again
+        assert [r.success for r in results] == [g <= LIMIT for g in GOALS]
+        assert [r.length for r in results] == [min(g, LIMIT) for g in GOALS]
+        assert len(messages) == 1 and "env worker 1 died (exit code -9)" in messages[0]
+        assert "re-playing" in messages[0]
+        again, _ = run_episodes(pool, CheckingAgent(), plays, LIMIT)  # the pool works on as before
+        assert [r.length for r in again] == [r.length for r in results]
+    finally:
+        pool.close()
+
+
+def test_a_worker_that_keeps_dying_fails_the_evaluation(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    import prise.envs.episode_runner as runner
+
+    monkeypatch.setattr(runner, "MAX_RESTARTS", 0)
+    pool = EnvPool(2, 2)
+    try:
+        pool.make([CountdownEnv, functools.partial(DyingEnv, str(tmp_path / "died"), 1)])
+        with pytest.raises(WorkerDied, match="env worker 1 died"):
+            play_all(pool, CheckingAgent(), [Episode({"goal": 5})] * 4, LIMIT, log=lambda m: None)
+    finally:
+        pool.close()

@@ -44,3 +44,22 @@ def test_libero_env_matches_the_file_layout(tmp_path: Path) -> None:
     depth = obs["agentview_depth"]
     assert depth[:16].mean() > depth[-16:].mean()
     assert obs["agentview_rgb"].std() > 10
+
+
+def test_only_the_cameras_the_policy_reads_are_rendered() -> None:
+    from prise.envs.factory import make_selected_env
+
+    keys = {"agentview_rgb": ["agentview_rgb"], "proprio": ["gripper_states", "joint_states"]}
+    env = make_selected_env(TASK, {}, 0, False, keys, max_steps=5)
+    try:
+        assert env.env.cameras == ["agentview"]
+        assert env.env.env.env.camera_names == ["agentview"]  # robosuite renders one camera
+        obs = env.reset(variation=0)
+        assert set(obs) == {"agentview_rgb", "proprio"} and obs["proprio"].shape == (9,)
+    finally:
+        env.close()
+    eye = make_selected_env(TASK, {}, 0, True, {"eye_in_hand_rgb": ["eye_in_hand_rgb"]}, max_steps=5)
+    try:  # a recorded env keeps agentview for its video
+        assert eye.env.cameras == ["agentview", "robot0_eye_in_hand"]
+    finally:
+        eye.close()

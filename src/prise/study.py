@@ -22,6 +22,7 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import subprocess
 import sys
 import time
@@ -71,6 +72,7 @@ class Scale:
     fewshot_demos: int = 5
     generate_args: list[str] = field(default_factory=list)
     paper: str | None = None  # the report's paper column (a benchmark of `prise.report.PAPER`)
+    benchmark: str = "metaworld"  # the suite part of run names (`prise.tracking.run_naming`)
 
 
 NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
@@ -206,7 +208,7 @@ class Study:
         """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
         s = self.scale
         tasks = list(s.pretrain_tasks)
-        run = RunName("pretrain", "metaworld", task_set_label(tasks), seed)
+        run = RunName("pretrain", s.benchmark, task_set_label(tasks), seed)
         args = [f"--seed_everything={seed}", "--data.init_args.tasks=[" + ",".join(tasks) + "]", *overrides]
         return self.fit("pretrain", s.pretrain_config, run, args, base) / "checkpoints" / STAGE1_CKPT
 
@@ -221,7 +223,7 @@ class Study:
         ]
         if method.pretrained:
             args.append(f"--model.init_args.pretrained={stage1}")
-        run = RunName(method.name, "metaworld", task_set_label([task]), seed)
+        run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
         return self.fit("fewshot", method.config, run, args, base)
 
     def run(self) -> str:
@@ -303,7 +305,7 @@ class Study:
                             *ablation.fewshot(value), *choice.overrides()]  # fmt: skip
                     if stage1 is not None:
                         args.append(f"--model.init_args.pretrained={stage1}")
-                    run = RunName(method.name, "metaworld", task_set_label([task]), seed)
+                    run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
                     done = partial(choice_finished, choice=choice)
                     rows[value].append(self.fit("fewshot", method.config, run, args, base, done))
         text, _ = choice_table(choice, rows)
@@ -339,7 +341,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="prise-study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("scale", choices=sorted(SCALES), help="quickstart, cpu (state) or paper (pixels)")
+    parser.add_argument("scale", choices=[*sorted(SCALES), "libero"],
+                        help="MetaWorld: quickstart, cpu (state) or paper (pixels); libero: both LIBERO protocols")  # fmt: skip
     parser.add_argument(
         "--seeds",
         type=int,
@@ -359,8 +362,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--values", nargs="+", help="the ablation's (or choice's) values (default: the paper's)"
     )
+    parser.add_argument(
+        "--data", help="libero: the folder holding LIBERO's libero_90/ and libero_10/ (default: data/libero)"
+    )
+    parser.add_argument("--root", help="libero: where the runs go (default: runs/libero)")
+    parser.add_argument("--dry-run", action="store_true", help="libero: check the data and print every command, run nothing")  # fmt: skip
     args = parser.parse_args(argv)
     try:
+        if args.scale == "libero":
+            return _libero(args)
+        if args.data or args.root or args.dry_run:
+            raise ValueError("--data, --root and --dry-run are options of the libero study")
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
         if args.ablation and args.choose:
             raise ValueError("--ablation and --choose are separate studies: give one")
@@ -375,6 +387,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (RuntimeError, ValueError) as err:
         print(f"prise-study: error: {err}", file=sys.stderr)
         return 1
+    return 0
+
+
+def _libero(args: argparse.Namespace) -> int:
+    from prise.study_libero import LIBERO, LiberoStudy  # it builds on this module
+
+    if args.ablation or args.choose or args.values:
+        raise ValueError("the libero study has no --ablation, --choose or --values")
+    scale = dataclasses.replace(LIBERO, data_dir=args.data or LIBERO.data_dir, root=args.root or LIBERO.root)
+    print(LiberoStudy(scale, args.seeds, args.tasks, args.methods, args.devices, args.dry_run).run())
     return 0
 
 

@@ -29,6 +29,17 @@ MT45: tuple[str, ...] = tuple(t for t in MT50 if t not in HELDOUT5)
 
 METAWORLD_SUITES: dict[str, tuple[str, ...]] = {"mt50": MT50, "mt45": MT45, "heldout5": HELDOUT5}
 LIBERO_SUITES: tuple[str, ...] = ("libero_90", "libero_10")
+# The LIBERO-LONG tasks of the paper's 5-shot table (Zheng et al., 2024, Table 3): the first 8 of libero_10.
+LIBERO10_FEWSHOT8: tuple[str, ...] = (
+    "LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket",
+    "LIVING_ROOM_SCENE2_put_both_the_cream_cheese_box_and_the_butter_in_the_basket",
+    "KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it",
+    "KITCHEN_SCENE4_put_the_black_bowl_in_the_bottom_drawer_of_the_cabinet_and_close_it",
+    "LIVING_ROOM_SCENE5_put_the_white_mug_on_the_left_plate_and_put_the_yellow_and_white_mug_on_the_right_plate",
+    "STUDY_SCENE1_pick_up_the_book_and_place_it_in_the_back_compartment_of_the_caddy",
+    "LIVING_ROOM_SCENE6_put_the_white_mug_on_the_plate_and_put_the_chocolate_pudding_to_the_right_of_the_plate",
+    "LIVING_ROOM_SCENE1_put_both_the_alphabet_soup_and_the_cream_cheese_box_in_the_basket",
+)
 DEMO_SUFFIX = "_demo.hdf5"
 
 

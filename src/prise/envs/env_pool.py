@@ -8,11 +8,14 @@ computes one group's actions while the workers step another's. Results come back
 environment as soon as its episode ends (success or the last allowed step) and returns the new
 first observation, saving a round trip per episode.
 Workers are spawned (not forked) so that no GL or MuJoCo state is inherited; ``workers=0`` keeps
-every environment in this process (simplest to debug).
+every environment in this process (simplest to debug). A worker that dies (a MuJoCo or EGL crash)
+raises `WorkerDied` from the call that finds it dead; `EnvPool.restart_dead` spawns it again with
+its environments, and the episode runner's caller re-plays the episodes it lost.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -23,6 +26,20 @@ from typing import Any
 import numpy as np
 
 EnvFactory = Callable[[], Any]
+CLOSE_TIMEOUT_S = 5.0  # a worker that has not closed its environments by then is killed
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended while the pool was using it.
+
+    Args:
+        worker: its index in the pool.
+        exitcode: its exit code (negative: killed by that signal), if known.
+    """
+
+    def __init__(self, worker: int, exitcode: int | None) -> None:
+        super().__init__(f"env worker {worker} died (exit code {exitcode})")
+        self.worker, self.exitcode = worker, exitcode
 
 
 @dataclass
@@ -150,13 +167,59 @@ class EnvPool:
         self.procs: list[Any] = []
         # per request in flight: (env ids, workers asked, the result when computed in-process)
         self.pending: deque[tuple[list[int], list[int], StepBatch | None]] = deque()
-        ctx = mp.get_context("spawn")
+        self.factories: list[EnvFactory] = []
+        self.dead: set[int] = set()
         for _ in range(self.workers):
-            parent, child = ctx.Pipe()
-            proc = ctx.Process(target=_worker, args=(child,), daemon=True)
-            proc.start()
-            self.conns.append(parent)
+            conn, proc = self._spawn()
+            self.conns.append(conn)
             self.procs.append(proc)
+
+    @staticmethod
+    def _spawn() -> tuple[Connection, Any]:
+        ctx = mp.get_context("spawn")
+        parent, child = ctx.Pipe()
+        proc = ctx.Process(target=_worker, args=(child,), daemon=True)
+        proc.start()
+        child.close()  # the parent's copy: a dead worker then reads as EOF, not a hang
+        return parent, proc
+
+    def _send(self, w: int, msg: tuple[str, Any]) -> None:
+        try:
+            self.conns[w].send(msg)
+        except (BrokenPipeError, ConnectionResetError, EOFError, OSError) as err:
+            raise self._died(w) from err
+
+    def _recv(self, w: int) -> Any:
+        try:
+            return self.conns[w].recv()
+        except (EOFError, ConnectionResetError, OSError) as err:
+            raise self._died(w) from err
+
+    def _died(self, w: int) -> WorkerDied:
+        self.dead.add(w)
+        self.procs[w].join(timeout=1.0)
+        return WorkerDied(w, self.procs[w].exitcode)
+
+    def restart_dead(self) -> list[int]:
+        """Spawn every dead worker again and rebuild its environments; returns their indices.
+        Requests still in flight are dropped (their episodes are to be re-played)."""
+        while self.pending:  # drain the live workers' answers so that the pipes stay in step
+            _, workers, _ = self.pending.popleft()
+            for w in workers:
+                if w not in self.dead:
+                    with contextlib.suppress(WorkerDied):
+                        self._recv(w)
+        restarted = sorted(self.dead)
+        for w in restarted:
+            if self.procs[w].is_alive():
+                self.procs[w].kill()
+            self.conns[w].close()
+            self.conns[w], self.procs[w] = self._spawn()
+            if self.factories:
+                self._send(w, ("make", list(self.factories[w :: self.workers])))
+                self._recv(w)
+        self.dead.clear()
+        return restarted
 
     @property
     def in_process(self) -> bool:
@@ -173,12 +236,13 @@ class EnvPool:
         """(Re)create every environment; returns the episode step limit."""
         if len(factories) != self.size:
             raise ValueError(f"EnvPool.make needs {self.size} factories, got {len(factories)}")
+        self.factories = list(factories)
         if self.in_process:
             self.envs = _remake(self.envs, factories)
             return int(min(env.max_path_length for env in self.envs))
-        for w, conn in enumerate(self.conns):
-            conn.send(("make", list(factories[w :: self.workers])))
-        return int(min(min(conn.recv()) for conn in self.conns))
+        for w in range(self.workers):
+            self._send(w, ("make", list(factories[w :: self.workers])))
+        return int(min(min(self._recv(w)) for w in range(self.workers)))
 
     def reset(
         self,
@@ -195,11 +259,17 @@ class EnvPool:
             return [_reset_one(self.envs[i], kw, r) for i, kw, r in zip(idx, kwargs, render, strict=True)]
         groups = self._by_worker(idx)
         for w, items in groups.items():
-            self.conns[w].send(("reset", [(j, kwargs[pos], render[pos]) for pos, j in items]))
+            self._send(w, ("reset", [(j, kwargs[pos], render[pos]) for pos, j in items]))
         out: list[Any] = [None] * len(idx)
-        for w, items in groups.items():
-            for (pos, _), res in zip(items, self.conns[w].recv(), strict=True):
-                out[pos] = res
+        died: WorkerDied | None = None
+        for w, items in groups.items():  # every live worker's answer is read, even after a death
+            try:
+                for (pos, _), res in zip(items, self._recv(w), strict=True):
+                    out[pos] = res
+            except WorkerDied as err:
+                died = died or err
+        if died is not None:
+            raise died
         return out
 
     def step_async(self, requests: Sequence[StepRequest], idx: Sequence[int]) -> None:
@@ -210,9 +280,13 @@ class EnvPool:
             self.pending.append((idx, [], _step_envs([self.envs[i] for i in idx], requests)))
             return
         groups = self._by_worker(idx)
-        for w, items in groups.items():
-            self.conns[w].send(("step", ([j for _, j in items], [requests[pos] for pos, _ in items])))
-        self.pending.append((idx, list(groups), None))
+        sent = []
+        try:
+            for w, items in groups.items():
+                self._send(w, ("step", ([j for _, j in items], [requests[pos] for pos, _ in items])))
+                sent.append(w)
+        finally:
+            self.pending.append((idx, sent, None))
 
     def step_wait(self) -> StepBatch:
         """Results of the oldest request still in flight, rows in the order of its ``idx``."""
@@ -220,7 +294,14 @@ class EnvPool:
         if done is not None:
             return done
         groups = self._by_worker(idx)
-        parts = [([pos for pos, _ in groups[w]], self.conns[w].recv()) for w in workers]
+        parts, died = [], None
+        for w in workers:  # every live worker's answer is read, even after a death
+            try:
+                parts.append(([pos for pos, _ in groups[w]], self._recv(w)))
+            except WorkerDied as err:
+                died = died or err
+        if died is not None:
+            raise died
         return StepBatch.merge(parts, len(idx))
 
     def close(self) -> None:
@@ -231,17 +312,18 @@ class EnvPool:
             self.envs = []
             return
         while self.pending:
-            try:
+            with contextlib.suppress(WorkerDied):
                 self.step_wait()
-            except (BrokenPipeError, EOFError):
-                break
-        for conn in self.conns:
-            try:
-                conn.send(("close", None))
-                conn.recv()
-            except (BrokenPipeError, EOFError):
-                pass
-        for proc in self.procs:
-            proc.join(timeout=5)
-            if proc.is_alive():
+        for w, conn in enumerate(self.conns):  # ask all first: the workers close in parallel
+            if w not in self.dead:
+                with contextlib.suppress(BrokenPipeError, ConnectionResetError, OSError):
+                    conn.send(("close", None))
+        for w, (conn, proc) in enumerate(zip(self.conns, self.procs, strict=True)):
+            if w not in self.dead and conn.poll(CLOSE_TIMEOUT_S):
+                with contextlib.suppress(EOFError, ConnectionResetError, OSError):
+                    conn.recv()
+            proc.join(timeout=1.0)
+            if proc.is_alive():  # stuck in a renderer's teardown: its process ends it anyway
                 proc.kill()
+                proc.join()
+            conn.close()

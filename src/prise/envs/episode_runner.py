@@ -4,19 +4,23 @@ Episodes are dealt to the pool's environments in turn (environment ``s`` plays e
 ``s, s + size, ...``), so an episode's outcome never depends on timing. The environments are
 split into groups that take turns: while the workers step one group, the agent computes the
 next actions of another (``groups=2`` overlaps policy and simulation; ``groups=1`` is lockstep).
-An environment whose episode ends is reset inside its worker in the same round trip.
+An environment whose episode ends is reset inside its worker in the same round trip. When a
+worker dies, `EpisodesInterrupted` carries the episodes that finished; `play_all` restarts the
+worker and re-plays the others.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from prise.envs.env_pool import EnvPool, StepRequest
+from prise.envs.env_pool import EnvPool, StepRequest, WorkerDied
+
+MAX_RESTARTS = 3  # worker deaths tolerated per `play_all` before the evaluation fails
 
 
 class BatchAgent(Protocol):
@@ -49,6 +53,44 @@ class EpisodeResult:
     frames: list[np.ndarray] = field(default_factory=list)
 
 
+class EpisodesInterrupted(RuntimeError):
+    """A worker died during `run_episodes`: ``results[i]`` is episode i's result, or None when it
+    did not finish; ``steps`` the environment steps taken."""
+
+    def __init__(self, cause: WorkerDied, results: list[EpisodeResult | None], steps: int) -> None:
+        super().__init__(str(cause))
+        self.cause, self.results, self.steps = cause, results, steps
+
+
+def play_all(
+    pool: EnvPool, agent: BatchAgent, episodes: Sequence[Episode], limit: int, groups: int = 2,
+    log: Callable[[str], None] = print,
+) -> tuple[list[EpisodeResult], int]:  # fmt: skip
+    """`run_episodes`, surviving worker deaths: the dead worker is spawned again with its
+    environments and the episodes that did not finish are played again (an episode's outcome
+    depends only on its reset arguments and the policy, so a re-play is the same episode)."""
+    results: list[EpisodeResult | None] = [None] * len(episodes)
+    total = 0
+    for attempt in range(MAX_RESTARTS + 1):
+        todo = [i for i, r in enumerate(results) if r is None]
+        try:
+            done, steps = run_episodes(pool, agent, [episodes[i] for i in todo], limit, groups)
+        except EpisodesInterrupted as err:
+            if attempt == MAX_RESTARTS or pool.in_process:
+                raise err.cause from err
+            for i, r in zip(todo, err.results, strict=True):
+                results[i] = r
+            total += err.steps
+            restarted = pool.restart_dead()
+            left = sum(r is None for r in results)
+            log(f"{err}: restarted worker(s) {restarted}; re-playing its {left} unfinished episode(s)")
+            continue
+        for i, r in zip(todo, done, strict=True):
+            results[i] = r
+        return [r for r in results if r is not None], total + steps
+    raise AssertionError("unreachable")
+
+
 def run_episodes(
     pool: EnvPool, agent: BatchAgent, episodes: Sequence[Episode], limit: int, groups: int = 2
 ) -> tuple[list[EpisodeResult], int]:
@@ -64,7 +106,12 @@ def run_episodes(
     results: list[EpisodeResult | None] = [None] * len(episodes)
     frames: dict[int, list[np.ndarray]] = {}
 
-    first = pool.reset([episodes[p[0]].reset for p in plan], range(n), [episodes[p[0]].record for p in plan])
+    try:
+        first = pool.reset(
+            [episodes[p[0]].reset for p in plan], range(n), [episodes[p[0]].record for p in plan]
+        )
+    except WorkerDied as err:
+        raise EpisodesInterrupted(err, results, 0) from err
     obs = {k: np.stack([o[k] for o, _ in first]) for k in first[0][0]}  # obs[key]: (n, ...)
     for s, (_, frame) in enumerate(first):
         if frame is not None:
@@ -116,6 +163,8 @@ def run_episodes(
             if still:
                 submit(still)
                 in_flight.append(still)
+    except WorkerDied as err:
+        raise EpisodesInterrupted(err, results, total) from err
     finally:
         torch.set_num_threads(threads)
     return [r for r in results if r is not None], total

@@ -44,8 +44,11 @@ def make_selected_env(
     obs_keys: Mapping[str, Sequence[str]],
     max_steps: int | None = None,
 ) -> ObservationSelector:
-    """`make_env`, yielding the model's observation keys (built inside a rollout worker)."""
-    return ObservationSelector(make_env(task, env_args, seed, renderable, max_steps), obs_keys)
+    """`make_env`, yielding the model's observation keys (built inside a rollout worker); a LIBERO
+    env renders only the cameras those keys read (and agentview for a video)."""
+    needed = {k for keys in obs_keys.values() for k in ([keys] if isinstance(keys, str) else keys)}
+    env = make_env(task, env_args, seed, renderable, max_steps, needed)
+    return ObservationSelector(env, obs_keys)
 
 
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
@@ -57,12 +60,14 @@ def make_env(
     seed: int,
     renderable: bool = False,
     max_steps: int | None = None,
+    obs_needed: set[str] | None = None,
 ) -> Any:
     """The environment a demo file was recorded in, with an evaluation seed of its own.
 
     MetaWorld files carry ``type: metaworld`` (our generator); LIBERO files carry LIBERO's own
     env_args and are recognized by the task name. ``max_steps`` sets the episode limit (default:
-    MetaWorld's 500, LIBERO's 600 as in the authors' evaluation).
+    MetaWorld's 500, LIBERO's 600 as in the authors' evaluation). ``obs_needed`` (observation keys)
+    limits what a LIBERO env renders (default: both cameras).
     """
     if env_args.get("type") == "metaworld":
         from prise.envs.metaworld import MetaWorldEnv
@@ -82,11 +87,16 @@ def make_env(
             fast_render=bool(gen.get("fast_render", True)),
             renderable=renderable,
         )
-    from prise.envs.libero import LiberoEnv, find_task
+    from prise.envs.libero import CAMERA_OF_KEY, VIDEO_KEY, LiberoEnv, find_task
 
     try:
         find_task(task)
     except (ImportError, ValueError) as err:
         raise NotImplementedError(f"{task}: no rollout environment for these env_args ({err})") from err
     size = int(env_args.get("env_kwargs", {}).get("camera_heights", 128))
-    return LiberoEnv(task, seed=seed, size=size, max_steps=max_steps or 600)
+    cameras = None
+    if obs_needed is not None:
+        cameras = [
+            c for key, c in CAMERA_OF_KEY.items() if key in obs_needed or (renderable and key == VIDEO_KEY)
+        ]
+    return LiberoEnv(task, seed=seed, size=size, max_steps=max_steps or 600, cameras=cameras)

@@ -17,6 +17,9 @@ from prise.core.image_convention import LIBERO_DEFAULT, to_upright
 from prise.core.suites import LIBERO_SUITES
 
 NOOP = np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32)  # hold still, gripper open
+# the dataset's image keys and the robosuite cameras that render them
+CAMERA_OF_KEY = {"agentview_rgb": "agentview", "eye_in_hand_rgb": "robot0_eye_in_hand"}
+VIDEO_KEY = "agentview_rgb"  # what `render` returns (the videos)
 
 
 @cache
@@ -50,6 +53,8 @@ class LiberoEnv:
         settle_steps: no-op steps after each reset.
         depth: also return ``agentview_depth`` (for orientation checks).
         max_steps: the episode step limit (the authors' evaluation: 600, for LIBERO-90 and -10).
+        cameras: robosuite cameras to render (default: both of the dataset's, ``agentview`` and
+            ``robot0_eye_in_hand``); a camera left out costs nothing and its key is absent.
     """
 
     def __init__(
@@ -60,6 +65,7 @@ class LiberoEnv:
         settle_steps: int = 5,
         depth: bool = False,
         max_steps: int = 600,
+        cameras: list[str] | None = None,
     ) -> None:
         from libero.libero import benchmark, get_libero_path
         from libero.libero.envs import OffScreenRenderEnv
@@ -70,7 +76,16 @@ class LiberoEnv:
         bddl = os.path.join(get_libero_path("bddl_files"), info.problem_folder, info.bddl_file)
         if max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}")
+        self.cameras = list(CAMERA_OF_KEY.values()) if cameras is None else list(cameras)
+        unknown = sorted(set(self.cameras) - set(CAMERA_OF_KEY.values()))
+        if unknown:
+            raise ValueError(
+                f"unknown LIBERO cameras {unknown}; expected some of {list(CAMERA_OF_KEY.values())}"
+            )
+        if depth and "agentview" not in self.cameras:
+            raise ValueError("depth=True needs the agentview camera")
         self.env = OffScreenRenderEnv(
+            camera_names=self.cameras,
             bddl_file_name=bddl,
             camera_heights=size,
             camera_widths=size,
@@ -101,10 +116,11 @@ class LiberoEnv:
         """LIBERO's dataset keys, as written by its ``create_dataset.py``, images upright."""
         quat2axisangle = _quat2axisangle(np.asarray(raw["robot0_eef_quat"]))
         obs = {
-            "agentview_rgb": to_upright(np.asarray(raw["agentview_image"], dtype=np.uint8), LIBERO_DEFAULT),
-            "eye_in_hand_rgb": to_upright(
-                np.asarray(raw["robot0_eye_in_hand_image"], dtype=np.uint8), LIBERO_DEFAULT
-            ),
+            key: to_upright(np.asarray(raw[f"{camera}_image"], dtype=np.uint8), LIBERO_DEFAULT)
+            for key, camera in CAMERA_OF_KEY.items()
+            if camera in self.cameras
+        }
+        obs |= {
             "gripper_states": np.asarray(raw["robot0_gripper_qpos"], dtype=np.float64),
             "joint_states": np.asarray(raw["robot0_joint_pos"], dtype=np.float64),
             "ee_pos": np.asarray(raw["robot0_eef_pos"], dtype=np.float64),
@@ -117,7 +133,9 @@ class LiberoEnv:
         return obs
 
     def render(self) -> np.ndarray:
-        return self._last["agentview_rgb"]
+        if VIDEO_KEY not in self._last:
+            raise RuntimeError("render() needs the agentview camera (cameras= leaves it out)")
+        return self._last[VIDEO_KEY]
 
     def close(self) -> None:
         self.env.close()

@@ -8,6 +8,7 @@ evaluations of different checkpoints and methods see the same episodes.
 from __future__ import annotations
 
 import functools
+import logging
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -18,9 +19,10 @@ import numpy as np
 from prise.core.eval_task import EvalTask
 from prise.core.seeding import episode_reset, task_seed
 from prise.envs.env_pool import EnvPool
-from prise.envs.episode_runner import Episode, run_episodes
+from prise.envs.episode_runner import Episode, play_all
 from prise.envs.factory import make_selected_env
 
+log = logging.getLogger(__name__)
 EpisodeRow = tuple[int, bool, int]  # (episode index, success, length)
 
 
@@ -108,7 +110,13 @@ def evaluate(
             Episode(episode_reset(seed, task.name, ep), record=record and j == 0)
             for j, ep in enumerate(episodes)
         ]
-        results, _ = run_episodes(pool, agent, plays, min(limit, max_steps or limit))
+        results, _ = play_all(
+            pool,
+            agent,
+            plays,
+            min(limit, max_steps or limit),
+            log=lambda m, t=task.name: log.warning(f"{t}: {m}"),
+        )
         out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
         if record:
             out.videos[task.name] = results[0].frames
