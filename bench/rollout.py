@@ -17,7 +17,14 @@ workers take every core, ``ratio ~ cpu_ratio * cores_busy.policy / cores_busy.ba
 ``cpu_ratio`` the bare run's CPU per step over the policy run's: the policy's own compute then
 caps the ratio however well it overlaps the simulation.
 
+LIBERO cells (``--libero``, or ``--only-libero``): a LIBERO-90 task with two 128x128 cameras and a
+policy of configs/libero sizes (ResNet-T + FiLM, bf16): ``make_s`` (building the pool),
+``close_s`` (closing it), bare steps/s with one worker, the policy ratio with the default workers,
+and the projected wall time of a LIBERO-90 evaluation (90 tasks x 20 episodes x up to 600 steps)
+at 2 and 16 cores, assuming steps/s grow with workers (one core left for the policy).
+
     python bench/rollout.py [--steps 200] [--envs 20] [--modes state pixels] [--workers 1 2]
+    python bench/rollout.py --only-libero [--libero-envs 4] [--libero-steps 40]
 """
 
 from __future__ import annotations
@@ -153,7 +160,14 @@ def main() -> None:
     )
     parser.add_argument("--workers", nargs="+", type=int, default=[1, 2], help="worker counts to measure")
     parser.add_argument("--no-act", action="store_true", help="skip the ACT cell (state, default workers)")
+    parser.add_argument("--libero", action="store_true", help="also measure the LIBERO cells")
+    parser.add_argument("--only-libero", action="store_true", help="measure only the LIBERO cells")
+    parser.add_argument("--libero-envs", type=int, default=4, help="LIBERO environments in the pool")
+    parser.add_argument("--libero-steps", type=int, default=40, help="steps per LIBERO episode")
     args = parser.parse_args()
+    if args.only_libero:
+        print(json.dumps(libero_cells(args.libero_envs, args.libero_steps, args.repeats), indent=2))
+        return
     result: dict[str, Any] = {"task": TASK, "cpu_count": os.cpu_count(), "envs": args.envs}
     with tempfile.TemporaryDirectory() as tmp, torch.no_grad():
         for mode in args.modes:
@@ -187,6 +201,8 @@ def main() -> None:
                 }  # fmt: skip
         if "state" in args.modes and not args.no_act:
             result["act_state_default_workers"] = act_cell(args.envs, args.steps, args.repeats)
+    if args.libero:
+        result["libero"] = libero_cells(args.libero_envs, args.libero_steps, args.repeats)
     print(json.dumps(result, indent=2))
 
 
@@ -208,6 +224,81 @@ def act_cell(envs: int, steps: int, repeats: int) -> dict[str, Any]:
         pool.close()
     return {"workers": workers, "policy_steps_per_s": round(with_policy.steps_per_s, 1),
             "bare_steps_per_s": round(bare.steps_per_s, 1), "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
+
+
+LIBERO_TASK = "KITCHEN_SCENE3_turn_on_the_stove"
+LIBERO_KEYS = {"agentview_rgb": ["agentview_rgb"], "eye_in_hand_rgb": ["eye_in_hand_rgb"],
+               "proprio": ["gripper_states", "joint_states"]}  # fmt: skip
+LIBERO90_EVAL_STEPS = 90 * 20 * 600  # tasks x episodes x the step limit (an upper bound: successes end early)
+
+
+def make_libero(seed: int) -> ObservationSelector:
+    from prise.envs.factory import make_selected_env
+
+    return make_selected_env(LIBERO_TASK, {}, seed, False, LIBERO_KEYS, max_steps=600)
+
+
+def libero_policy(folder: Path) -> SkillPolicy:
+    """A PRISE policy of configs/libero/libero90_pretrain.yaml's sizes, freshly initialized."""
+    spec = {"obs_shapes": {"agentview_rgb": [128, 128, 3], "eye_in_hand_rgb": [128, 128, 3], "proprio": [9]},
+            "action_dim": 7, "task_emb_dim": 384, "history": 10, "future": 3, "tasks": [LIBERO_TASK]}  # fmt: skip
+    net = NetworkSpec(encoders={"agentview_rgb": "resnet_film", "eye_in_hand_rgb": "resnet_film", "proprio": "linear"},
+                      latent_dim=64, depth=4, heads=8, decoder="gmm", decoder_hidden=1024, gmm_modes=5)  # fmt: skip
+    stage1 = PrisePretraining(net, data_spec=spec)
+    path = folder / "libero.ckpt"
+    torch.save({"hyper_parameters": dict(stage1.hparams), "state_dict": stage1.state_dict(),
+                "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict()}, path)  # fmt: skip
+    return SkillPolicy(str(path), mode="multitask").eval()
+
+
+class RandomLiberoAgent(RandomAgent):
+    def act(self, obs: dict[str, np.ndarray], idx: list[int] | None = None) -> np.ndarray:
+        return self.rng.uniform(-1, 1, size=(len(next(iter(obs.values()))), 7)).astype(np.float32)
+
+
+def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
+    """Bare LIBERO steps/s per worker, the policy-in-the-loop ratio with the default workers, the
+    pool's build and close times, and the projected LIBERO-90 evaluation wall time."""
+    out: dict[str, Any] = {
+        "task": LIBERO_TASK,
+        "cameras": "2 x 128x128",
+        "envs": envs,
+        "steps_per_episode": steps,
+    }
+    default = max(1, (os.cpu_count() or 2) - 1)
+    with tempfile.TemporaryDirectory() as tmp, torch.no_grad():
+        torch.manual_seed(0)
+        policy = libero_policy(Path(tmp))
+        for workers in sorted({1, default}):
+            start = time.perf_counter()
+            pool = EnvPool(envs, workers=workers)
+            try:
+                pool.make([functools.partial(make_libero, s) for s in range(envs)])
+                make_s = time.perf_counter() - start
+                bare, with_policy = Measurement(), Measurement()
+                for _ in range(repeats):
+                    bare = best(bare, run(pool, steps, RandomLiberoAgent()))
+                    if workers == default:
+                        agent = SkillAgent(policy, np.zeros(384, dtype=np.float32), history=10)
+                        with torch.autocast("cpu", torch.bfloat16):
+                            with_policy = best(with_policy, run(pool, steps, agent))
+            finally:
+                start = time.perf_counter()
+                pool.close()
+                close_s = time.perf_counter() - start
+            cell: dict[str, Any] = {"make_s": round(make_s, 1), "close_s": round(close_s, 2),
+                                    "bare_steps_per_s": round(bare.steps_per_s, 2)}  # fmt: skip
+            if workers == default:
+                cell |= {"policy_steps_per_s": round(with_policy.steps_per_s, 2),
+                         "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
+            out[f"{workers}_workers"] = cell
+    per_worker = out["1_workers"]["bare_steps_per_s"]
+    ratio = out[f"{default}_workers"]["ratio"]
+    out["projected_libero90_eval_h"] = {  # upper bound: every episode runs to the 600-step limit
+        f"{cores}_cores": round(LIBERO90_EVAL_STEPS / (per_worker * max(1, cores - 1) * ratio) / 3600, 1)
+        for cores in (2, 16)
+    }
+    return out
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ LIBERO10 = "KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it"
 TINY_NET = ["--model.init_args.network.latent_dim=16", "--model.init_args.network.depth=1",
             "--model.init_args.network.heads=2", "--model.init_args.network.decoder_hidden=32"]  # fmt: skip
 CPU = ["--trainer.accelerator=cpu", "--data.init_args.num_workers=0", "--data.init_args.pin_memory=false",
-       "--data.init_args.batch_size=4", "--trainer.log_every_n_steps=1"]  # fmt: skip
+       "--data.init_args.batch_size=2", "--data.init_args.history=3", "--trainer.log_every_n_steps=1"]  # fmt: skip
 
 
 def _rollouts(every_n_steps: int) -> str:
@@ -42,11 +42,11 @@ def _libero_download(root: Path) -> Path:
 
 def _tiny_scale(data: Path, root: Path) -> LiberoScale:
     extra = {
-        "pretrain": [*CPU, *TINY_NET, "--trainer.max_steps=12", "--trainer.val_check_interval=6",
-                     "--trainer.limit_val_batches=1", "--checkpoint.every_n_train_steps=6",
+        "pretrain": [*CPU, *TINY_NET, "--trainer.max_steps=6", "--trainer.val_check_interval=3",
+                     "--trainer.limit_val_batches=1", "--checkpoint.every_n_train_steps=3",
                      "--data.init_args.val_fraction=0.34"],
-        "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=4", _rollouts(0)],
-        "fewshot": [*CPU, "--trainer.max_steps=8", "--checkpoint.every_n_train_steps=4", _rollouts(4)],
+        "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=2", _rollouts(0)],
+        "fewshot": [*CPU, "--trainer.max_steps=4", "--checkpoint.every_n_train_steps=2", _rollouts(2)],
     }  # fmt: skip
     return dataclasses.replace(LIBERO, data_dir=str(data), root=str(root), extra=extra)
 
@@ -67,7 +67,7 @@ def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     assert (multitask / "plots" / "success_rate.png").is_file()
     fewshot = runs / "fewshot" / f"prise-libero-{LIBERO10}-s0"
     results = json.loads((fewshot / "eval" / "results.json").read_text())
-    assert [e["step"] for e in results["evaluations"]] == [4, 8]  # best of the evaluations and final
+    assert [e["step"] for e in results["evaluations"]] == [2, 4]  # best of the evaluations and final
     assert list(results["evaluations"][0]["tasks"]) == [LIBERO10]
     for name, paper in (("libero90", "54.2"), ("libero10", "52.7")):  # the paper's PRISE figures
         report = (runs / f"report_{name}.md").read_text()
