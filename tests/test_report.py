@@ -70,3 +70,18 @@ def test_the_paper_column_and_act_rows(tmp_path: Path) -> None:
         "| ACT pretrained | 50.0 / 50.0 | **50.0 / 50.0** | 1 | 59.3 |",
         "| PRISE | 70.0 / 70.0 | **70.0 / 70.0** | 1 | 66.8 |",
     ]
+
+
+def test_libero_tables_stay_readable(tmp_path: Path) -> None:
+    ninety = {f"KITCHEN_SCENE{i}_open_the_top_drawer": 0.5 for i in range(12)}  # > 10 tasks: mean only
+    _results(tmp_path / "m", "prise", 0, [ninety])
+    lines = report([tmp_path / "m"], paper="libero90").split("\n\n")[0].splitlines()
+    assert (
+        lines[0] == "| method | mean | seeds | paper |"
+        and lines[2] == "| PRISE | **50.0 / 50.0** | 1 | 54.2 |"
+    )
+    long = {"LIVING_ROOM_SCENE2_put_both_in_the_basket": 0.2, "STUDY_SCENE1_pick_up_the_book": 0.6}
+    _results(tmp_path / "f", "act", 0, [long])
+    text = report([tmp_path / "f"], paper="libero10")
+    assert text.splitlines()[0] == "| method | t1 | t2 | mean | seeds | paper |"
+    assert "t1: LIVING_ROOM_SCENE2_put_both_in_the_basket; t2: STUDY_SCENE1_pick_up_the_book." in text

@@ -105,12 +105,24 @@ def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
     return methods, tasks, stats
 
 
+MAX_TASK_COLUMNS = 10  # more tasks (LIBERO-90's 90) get the mean only; results.json keeps each
+LONG_TASK_NAME = 24  # longer names (LIBERO's) become t1, t2, ... with a legend under the table
+
+
 def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     """The method x task table, ``best / final`` in each cell, and the paper's figure for each
     method when ``paper`` names a benchmark of `PAPER`."""
     methods, tasks, stats = summarize(runs)
     seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
-    head = ["method", *[t.removesuffix("-v3") for t in tasks], "mean", "seeds", *(["paper"] if paper else [])]
+    legend = ""
+    if len(tasks) > MAX_TASK_COLUMNS:
+        legend = f"\n\nMean over {len(tasks)} tasks; each task's rate is in the runs' eval/results.json."
+        tasks = []
+    labels = [t.removesuffix("-v3") for t in tasks]
+    if any(len(label) > LONG_TASK_NAME for label in labels):
+        legend = "\n\n" + "; ".join(f"t{i + 1}: {t}" for i, t in enumerate(tasks)) + "."
+        labels = [f"t{i + 1}" for i in range(len(tasks))]
+    head = ["method", *labels, "mean", "seeds", *(["paper"] if paper else [])]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in methods:
         cells = [
@@ -121,7 +133,7 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
         lines.append(
             f"| {METHOD_LABELS.get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
         )
-    return "\n".join(lines)
+    return "\n".join(lines) + legend
 
 
 def bar_chart(runs: Sequence[RunResult], path: Path) -> Path:
