@@ -17,6 +17,8 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
     prise-study cpu --seeds 0 1 2 3
     prise-study paper --seeds 0 1 2 3 --devices 4
     prise-study cpu --ablation vocab_size --seeds 0 1     # one of the paper's ablations
+    prise-study cpu --choose act_chunk                    # ACT's k, on pretraining tasks only
+    prise-study libero --data data/libero --dry-run       # LIBERO's two protocols (study_libero.py)
 """
 
 from __future__ import annotations
