@@ -77,7 +77,7 @@ def _printed(config: str, capsys: pytest.CaptureFixture[str]) -> dict:
 
 @pytest.mark.parametrize("config", ["metaworld/fewshot.yaml", "metaworld/bc.yaml", "metaworld/act.yaml",
                                     "metaworld/fewshot_state.yaml", "metaworld/bc_state.yaml", "metaworld/act_state.yaml",
-                                    "libero/libero10_fewshot.yaml", "libero/libero10_act.yaml"])  # fmt: skip
+                                    "libero/libero10_fewshot.yaml", "libero/libero10_act.yaml", "libero/libero10_bc.yaml"])  # fmt: skip
 def test_fewshot_configs_have_the_paper_protocol_shape(
     config: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -92,8 +92,29 @@ def test_fewshot_configs_have_the_paper_protocol_shape(
     if "state" not in config:  # paper scale: 30,000 steps, lr 1e-4, batch 128 (MetaWorld) / 64 (LIBERO)
         assert steps == 30_000 and printed["model"]["init_args"]["lr"] == 1e-4
         assert printed["data"]["init_args"]["batch_size"] == (64 if "libero" in config else 128)
-    if "libero" in config:  # one policy per LIBERO-LONG task
-        assert len(printed["data"]["init_args"]["tasks"]) == 1
+    if "libero" in config:  # one policy per LIBERO-LONG task, its 5 demos' frames in memory
+        assert (
+            len(printed["data"]["init_args"]["tasks"]) == 1 and printed["data"]["init_args"]["cache_images"]
+        )
+
+
+@pytest.mark.parametrize(
+    "config", ["libero/libero90_multitask.yaml", "libero/libero90_act.yaml", "libero/libero90_bc.yaml"]
+)
+def test_libero90_multitask_configs_evaluate_the_last_checkpoint_once(
+    config: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The paper's LIBERO-90 protocol: 20 rollouts per task of the last checkpoint (one
+    evaluation, at the end of fit, so each task's environments are built once per run)."""
+    printed = _printed(config, capsys)
+    (rollouts,) = [
+        c for c in printed["trainer"]["callbacks"] if c["class_path"].endswith("RolloutEvaluation")
+    ]
+    assert rollouts["init_args"]["episodes_per_task"] == 20 and rollouts["init_args"]["every_n_epochs"] == 0
+    assert rollouts["init_args"]["every_n_steps"] == 0 and printed["data"]["init_args"]["tasks"] == [
+        "libero_90"
+    ]
+    assert not printed["data"]["init_args"]["cache_images"]  # tens of GB: read through the page cache
 
 
 def test_paper_scale_configs_have_the_paper_sizes(capsys: pytest.CaptureFixture[str]) -> None:

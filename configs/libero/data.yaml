@@ -18,3 +18,7 @@ data:
     shift_pad: 6
     task_embedding: minilm
     pin_memory: true
+    # LIBERO-90 is ~98 KB per step (two 128x128 frames): tens of GB for 4,500 demos, so frames are
+    # read from the files (the OS page cache shares them across loader workers and DDP ranks)
+    # rather than decoded per process; docs/results.md, "LIBERO data in memory".
+    cache_images: false

@@ -28,3 +28,6 @@ model.init_args.mode: fewshot
 data.init_args.tasks: [LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket]
 data.init_args.max_demos_per_task: 5
 data.init_args.val_fraction: 0.0
+# 5 demos of one task are ~0.1-0.2 GB of frames: keep them decoded in memory (docs/results.md,
+# "LIBERO data in memory"); LIBERO-90 (data.yaml) reads from the page cache instead.
+data.init_args.cache_images: true
