@@ -44,7 +44,7 @@ import psutil
 import torch
 
 from prise.agents import SkillAgent
-from prise.envs.env_pool import EnvPool
+from prise.envs.env_pool import EnvPool, StepRequest
 from prise.envs.episode_runner import Episode, run_episodes
 from prise.envs.factory import ObservationSelector
 from prise.envs.metaworld import MetaWorldEnv
@@ -229,7 +229,6 @@ def act_cell(envs: int, steps: int, repeats: int) -> dict[str, Any]:
 LIBERO_TASK = "KITCHEN_SCENE3_turn_on_the_stove"
 LIBERO_KEYS = {"agentview_rgb": ["agentview_rgb"], "eye_in_hand_rgb": ["eye_in_hand_rgb"],
                "proprio": ["gripper_states", "joint_states"]}  # fmt: skip
-LIBERO90_EVAL_STEPS = 90 * 20 * 600  # tasks x episodes x the step limit (an upper bound: successes end early)
 
 
 def make_libero(seed: int) -> ObservationSelector:
@@ -256,9 +255,26 @@ class RandomLiberoAgent(RandomAgent):
         return self.rng.uniform(-1, 1, size=(len(next(iter(obs.values()))), 7)).astype(np.float32)
 
 
+def bare_libero_steps(pool: EnvPool, steps: int) -> tuple[float, float]:
+    """(reset seconds per environment, steps/s of random actions without resets) of a pool."""
+    start = time.perf_counter()
+    pool.reset([{"variation": i, "seed": i} for i in range(pool.size)])
+    reset_s = (
+        (time.perf_counter() - start) * max(1, pool.workers) / pool.size
+    )  # a worker resets its envs in turn
+    rng, idx = np.random.default_rng(0), list(range(pool.size))
+    start = time.perf_counter()
+    for _ in range(steps):
+        pool.step_async([StepRequest(a) for a in rng.uniform(-1, 1, (pool.size, 7)).astype(np.float32)], idx)
+        pool.step_wait()
+    return reset_s, steps * pool.size / (time.perf_counter() - start)
+
+
 def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
-    """Bare LIBERO steps/s per worker, the policy-in-the-loop ratio with the default workers, the
-    pool's build and close times, and the projected LIBERO-90 evaluation wall time."""
+    """LIBERO: the pool's build and close times, reset time per environment, bare steps/s per
+    worker, the policy-in-the-loop ratio with the default workers (`run_episodes`, one episode
+    per environment, its reset included, policy vs random actions), and the projected LIBERO-90
+    evaluation wall time."""
     out: dict[str, Any] = {
         "task": LIBERO_TASK,
         "cameras": "2 x 128x128",
@@ -275,27 +291,33 @@ def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
             try:
                 pool.make([functools.partial(make_libero, s) for s in range(envs)])
                 make_s = time.perf_counter() - start
-                bare, with_policy = Measurement(), Measurement()
-                for _ in range(repeats):
-                    bare = best(bare, run(pool, steps, RandomLiberoAgent()))
-                    if workers == default:
+                reset_s, bare_steps = bare_libero_steps(pool, steps)
+                cell: dict[str, Any] = {"make_s": round(make_s, 1), "reset_s_per_env": round(reset_s, 2),
+                                        "bare_steps_per_s": round(bare_steps, 2)}  # fmt: skip
+                if workers == default:
+                    plays = [Episode({"variation": i, "seed": i}) for i in range(envs)]
+                    bare, with_policy = Measurement(), Measurement()
+                    for _ in range(repeats):
+                        start = time.perf_counter()
+                        _, n = run_episodes(pool, RandomLiberoAgent(), plays, steps)
+                        bare = best(bare, Measurement(n / (time.perf_counter() - start)))
                         agent = SkillAgent(policy, np.zeros(384, dtype=np.float32), history=10)
+                        start = time.perf_counter()
                         with torch.autocast("cpu", torch.bfloat16):
-                            with_policy = best(with_policy, run(pool, steps, agent))
+                            _, n = run_episodes(pool, agent, plays, steps)
+                        with_policy = best(with_policy, Measurement(n / (time.perf_counter() - start)))
+                    cell |= {"loop_bare_steps_per_s": round(bare.steps_per_s, 2),
+                             "loop_policy_steps_per_s": round(with_policy.steps_per_s, 2),
+                             "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
             finally:
                 start = time.perf_counter()
                 pool.close()
-                close_s = time.perf_counter() - start
-            cell: dict[str, Any] = {"make_s": round(make_s, 1), "close_s": round(close_s, 2),
-                                    "bare_steps_per_s": round(bare.steps_per_s, 2)}  # fmt: skip
-            if workers == default:
-                cell |= {"policy_steps_per_s": round(with_policy.steps_per_s, 2),
-                         "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
+                cell["close_s"] = round(time.perf_counter() - start, 2)
             out[f"{workers}_workers"] = cell
-    per_worker = out["1_workers"]["bare_steps_per_s"]
-    ratio = out[f"{default}_workers"]["ratio"]
+    one, ratio = out["1_workers"], out[f"{default}_workers"]["ratio"]
+    episode_s = one["reset_s_per_env"] + 600 / one["bare_steps_per_s"]  # one worker, one env at a time
     out["projected_libero90_eval_h"] = {  # upper bound: every episode runs to the 600-step limit
-        f"{cores}_cores": round(LIBERO90_EVAL_STEPS / (per_worker * max(1, cores - 1) * ratio) / 3600, 1)
+        f"{cores}_cores": round(90 * 20 * episode_s / max(1, cores - 1) / ratio / 3600, 1)
         for cores in (2, 16)
     }
     return out
