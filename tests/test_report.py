@@ -85,3 +85,12 @@ def test_libero_tables_stay_readable(tmp_path: Path) -> None:
     text = report([tmp_path / "f"], paper="libero10")
     assert text.splitlines()[0] == "| method | t1 | t2 | mean | seeds | paper |"
     assert "t1: LIVING_ROOM_SCENE2_put_both_in_the_basket; t2: STUDY_SCENE1_pick_up_the_book." in text
+
+
+def test_a_mean_over_fewer_tasks_says_so(tmp_path: Path) -> None:
+    _results(tmp_path / "a", "act", 0, [{"t1-v3": 0.5}])
+    _results(tmp_path / "b", "act", 0, [{"t2-v3": 0.1}])
+    _results(tmp_path / "c", "prise", 0, [{"t1-v3": 0.7}])  # a study still running: t2 not done yet
+    lines = report([tmp_path]).splitlines()
+    assert lines[2] == "| ACT | 50.0 / 50.0 | 10.0 / 10.0 | **30.0 / 30.0** | 1 |"
+    assert lines[3] == "| PRISE | 70.0 / 70.0 | - / - | **70.0 / 70.0** (1 of 2 tasks) | 1 |"

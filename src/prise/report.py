@@ -129,6 +129,9 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
             f"{seed_cell(stats[m][t]['best'])} / {seed_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]
         ]
         cells[-1] = f"**{cells[-1]}**"
+        ran = {t for r in runs if r.method == m for t in r.best}
+        if tasks and len(ran) < len(tasks):  # a mean over fewer tasks is not comparable: say so
+            cells[-1] += f" ({len(ran)} of {len(tasks)} tasks)"
         figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
         lines.append(
             f"| {METHOD_LABELS.get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
