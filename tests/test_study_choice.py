@@ -63,9 +63,11 @@ def test_the_table_takes_each_runs_last_value_and_the_lowest_mean(tmp_path: Path
     b = _write_metrics(tmp_path / "b", [(99, 0.10)])
     c = _write_metrics(tmp_path / "c", [(99, 0.25)])
     d = _write_metrics(tmp_path / "d", [(99, 0.20)])
-    text, chosen = choice_table(choice, {"3": [a, b], "8": [c, d]})
+    e = _write_metrics(tmp_path / "e0", [(49, 0.01)])  # still training: shown, not chosen
+    text, chosen = choice_table(choice, {"3": [a, b], "8": [c, d], "15": [e, d]})
     assert chosen == "3"  # mean 0.20 < 0.225, though its first run is the worst
     assert "| 3 | 0.3000 | 0.1000 | 0.2000 |" in text and "| 8 | 0.2500 | 0.2000 | 0.2250 |" in text
+    assert "| 15 | (0.0100 at step 49) | 0.2000 | - |" in text
     assert choice_finished(a, choice)
     assert not choice_finished(_write_metrics(tmp_path / "e", [(49, 0.5)]), choice)  # stopped half way
     assert not choice_finished(tmp_path / "missing", choice)

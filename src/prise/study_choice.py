@@ -95,10 +95,12 @@ def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]
     means: dict[str, float] = {}
     for value, folders in rows.items():
         got = [last_value(f, choice.metric) for f in folders]
-        values = [g[1] for g in got if g is not None]
-        if len(values) == len(folders) and values:
-            means[value] = sum(values) / len(values)
-        cells = [f"{g[1]:.4f}" if g else "-" for g in got]
+        done = [g is not None and g[0] >= choice.steps - 1 for g in got]
+        if all(done) and got:
+            means[value] = sum(g[1] for g in got if g is not None) / len(got)
+        # a run still training shows its last value and step, and leaves its row out of the choice
+        cells = [("-" if g is None else f"{g[1]:.4f}" if d else f"({g[1]:.4f} at step {g[0]})")
+                 for g, d in zip(got, done, strict=True)]  # fmt: skip
         lines.append(
             f"| {value} | {' | '.join(cells)} | {f'{means[value]:.4f}' if value in means else '-'} |"
         )
