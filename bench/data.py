@@ -45,6 +45,11 @@ def window_rate(data_dir: Path, batches: int) -> float:
     dm = DemoDataModule(
         data_dir, TASKS, batch_size=64, num_workers=1, val_fraction=0.0, task_embedding="onehot"
     )
+    return loader_rate(dm, batches)
+
+
+def loader_rate(dm: DemoDataModule, batches: int) -> float:
+    """Training windows per second through ``dm``'s DataLoader, worker start-up excluded."""
     dm.setup()
     loader = dm.train_dataloader()
     it = iter(loader)
@@ -73,9 +78,7 @@ def write_libero_layout(folder: Path, demos: int, steps: int) -> int:
     for task in LIBERO_TASKS:
         with h5py.File(folder / f"{task}_demo.hdf5", "w") as f:
             grp = f.create_group("data")
-            grp.attrs["problem_info"] = json.dumps(
-                {"language_instruction": task.split("_SCENE")[1][2:].replace("_", " ")}
-            )
+            grp.attrs["problem_info"] = json.dumps({"language_instruction": task.lower().replace("_", " ")})
             grp.attrs["env_args"] = json.dumps({"type": 1, "env_kwargs": {"camera_heights": 128}})
             grp.attrs["macros_image_convention"] = "opengl"
             for d in range(demos):
@@ -94,19 +97,7 @@ def write_libero_layout(folder: Path, demos: int, steps: int) -> int:
 def libero_window_rate(folder: Path, batches: int, workers: int, cache_images: bool) -> float:
     dm = DemoDataModule(folder.parent, [folder.name], obs_keys=LIBERO_KEYS, batch_size=64, num_workers=workers,
                         val_fraction=0.0, task_embedding="onehot", cache_images=cache_images)  # fmt: skip
-    dm.setup()
-    loader = dm.train_dataloader()
-    it = iter(loader)
-    next(it)
-    n, start = 0, time.perf_counter()
-    for _ in range(batches):
-        try:
-            batch = next(it)
-        except StopIteration:
-            it = iter(loader)
-            batch = next(it)
-        n += batch["actions"].shape[0]
-    return n / (time.perf_counter() - start)
+    return loader_rate(dm, batches)
 
 
 def libero_cells(root: Path, batches: int, demos: int = 10, steps: int = 150) -> dict[str, float]:

@@ -132,8 +132,8 @@ class Measurement:
         return self.loop_cpu_ms + self.env_cpu_ms
 
 
-def run(pool: EnvPool, steps: int, agent: Any) -> Measurement:
-    plays = [Episode({"variation": i, "seed": i}) for i in range(2 * pool.size)]
+def run(pool: EnvPool, steps: int, agent: Any, episodes_per_env: int = 2) -> Measurement:
+    plays = [Episode({"variation": i, "seed": i}) for i in range(episodes_per_env * pool.size)]
     procs = [psutil.Process()] + [psutil.Process(p.pid) for p in pool.procs]
     cpu0 = np.array([sum(p.cpu_times()[:2]) for p in procs])
     start = time.perf_counter()
@@ -295,17 +295,12 @@ def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
                 cell: dict[str, Any] = {"make_s": round(make_s, 1), "reset_s_per_env": round(reset_s, 2),
                                         "bare_steps_per_s": round(bare_steps, 2)}  # fmt: skip
                 if workers == default:
-                    plays = [Episode({"variation": i, "seed": i}) for i in range(envs)]
                     bare, with_policy = Measurement(), Measurement()
                     for _ in range(repeats):
-                        start = time.perf_counter()
-                        _, n = run_episodes(pool, RandomLiberoAgent(), plays, steps)
-                        bare = best(bare, Measurement(n / (time.perf_counter() - start)))
+                        bare = best(bare, run(pool, steps, RandomLiberoAgent(), episodes_per_env=1))
                         agent = SkillAgent(policy, np.zeros(384, dtype=np.float32), history=10)
-                        start = time.perf_counter()
                         with torch.autocast("cpu", torch.bfloat16):
-                            _, n = run_episodes(pool, agent, plays, steps)
-                        with_policy = best(with_policy, Measurement(n / (time.perf_counter() - start)))
+                            with_policy = best(with_policy, run(pool, steps, agent, episodes_per_env=1))
                     cell |= {"loop_bare_steps_per_s": round(bare.steps_per_s, 2),
                              "loop_policy_steps_per_s": round(with_policy.steps_per_s, 2),
                              "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip

@@ -17,7 +17,7 @@ def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-un
     """Runs an ablation with `prise fit` and `prise tokenize` recorded instead of run."""
     calls: list[tuple[str, str, str, tuple[str, ...]]] = []
 
-    def fit(self: Study, experiment: str, config: str, run, overrides, root=None) -> Path:  # type: ignore[no-untyped-def]
+    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
         base = Path(root or self.root)
         calls.append((experiment, base.name, run.name, tuple(overrides)))
         return base / experiment / run.name

@@ -214,9 +214,10 @@ class Study:
         args = [f"--seed_everything={seed}", "--data.init_args.tasks=[" + ",".join(tasks) + "]", *overrides]
         return self.fit("pretrain", s.pretrain_config, run, args, base) / "checkpoints" / STAGE1_CKPT
 
-    def fewshot_run(self, method: Method, task: str, seed: int, stage1: Path, overrides: Sequence[str] = (),
-                    base: Path | None = None) -> Path:  # fmt: skip
-        """One few-shot run of ``method`` on ``task`` with training seed ``seed``."""
+    def fewshot_run(self, method: Method, task: str, seed: int, stage1: Path | None, overrides: Sequence[str] = (),
+                    base: Path | None = None, finished: Callable[[Path], bool] | None = None) -> Path:  # fmt: skip
+        """One few-shot run of ``method`` on ``task`` with training seed ``seed`` (``finished``:
+        when it counts as done, see `fit`)."""
         args = [
             f"--seed_everything={seed}",
             f"--data.init_args.tasks=[{task}]",
@@ -226,7 +227,7 @@ class Study:
         if method.pretrained:
             args.append(f"--model.init_args.pretrained={stage1}")
         run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
-        return self.fit("fewshot", method.config, run, args, base)
+        return self.fit("fewshot", method.config, run, args, base, finished)
 
     def run(self) -> str:
         """Every step; returns the report (also written to ``<root>/report.md``)."""
@@ -300,16 +301,12 @@ class Study:
         for value in check_values(ablation, values or ablation.values):
             base = self.root / "choices" / f"{name}-{value}"
             rows[value] = []
+            overrides = [*ablation.fewshot(value), *choice.overrides()]
+            done = partial(choice_finished, choice=choice)
             for seed in self.seeds:
                 stage1 = self.pretrain(seed) if method.pretrained else None
-                for task in choice.tasks:
-                    args = [f"--seed_everything={seed}", f"--data.init_args.tasks=[{task}]", *method.overrides,
-                            *ablation.fewshot(value), *choice.overrides()]  # fmt: skip
-                    if stage1 is not None:
-                        args.append(f"--model.init_args.pretrained={stage1}")
-                    run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
-                    done = partial(choice_finished, choice=choice)
-                    rows[value].append(self.fit("fewshot", method.config, run, args, base, done))
+                rows[value] += [self.fewshot_run(method, task, seed, stage1, overrides, base, done)
+                                for task in choice.tasks]  # fmt: skip
         text, _ = choice_table(choice, rows)
         out = self.root / "choices" / f"{name}.md"
         write_text_atomic(out, text + "\n")
