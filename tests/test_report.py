@@ -11,15 +11,22 @@ from PIL import Image
 from prise.report import main, report
 
 
-def _results(folder: Path, method: str, seed: int, evals: list[dict[str, float]]) -> None:
+def _results(
+    folder: Path,
+    method: str,
+    seed: int,
+    evals: list[dict[str, float]],
+    finished: bool = True,
+    episodes: int = 10,
+) -> None:
     """A results.json as RolloutEvaluation writes it: one evaluation per dict of task -> rate."""
     evaluations = [
         {"epoch": i, "step": 10 * (i + 1), "mean_success": sum(e.values()) / len(e),
-         "tasks": {t: {"success_rate": r, "episodes": 10, "successes": int(10 * r), "mean_length": 100.0}
+         "tasks": {t: {"success_rate": r, "episodes": episodes, "successes": round(episodes * r), "mean_length": 100.0}
                    for t, r in e.items()}}
         for i, e in enumerate(evals)
     ]  # fmt: skip
-    data = {"method": method, "seed": seed, "episodes_per_task": 10, "eval_seed": 1000, "finished": True,
+    data = {"method": method, "seed": seed, "episodes_per_task": episodes, "eval_seed": 1000, "finished": finished,
             "final_mean_success": evaluations[-1]["mean_success"],
             "best_mean_success": max(e["mean_success"] for e in evaluations), "evaluations": evaluations}  # fmt: skip
     (folder / "eval").mkdir(parents=True)
@@ -28,8 +35,8 @@ def _results(folder: Path, method: str, seed: int, evals: list[dict[str, float]]
 
 def test_table_has_best_and_final_mean_and_std_over_seeds(tmp_path: Path) -> None:
     _results(tmp_path / "a", "prise", 0, [{"t1-v3": 0.4}, {"t1-v3": 0.8}, {"t1-v3": 0.6}])
-    _results(tmp_path / "b", "prise", 1, [{"t1-v3": 0.2}, {"t1-v3": 0.4}])
-    _results(tmp_path / "c", "bc_scratch", 0, [{"t1-v3": 0.1}])
+    _results(tmp_path / "b", "prise", 1, [{"t1-v3": 0.2}, {"t1-v3": 0.4}], finished=False)  # still running
+    _results(tmp_path / "c", "bc_scratch", 0, [{"t1-v3": 0.1}] * 3)
     text = report([tmp_path], tmp_path / "out" / "report.md")
     lines = text.splitlines()
     assert lines[0] == "| method | t1 | mean | seeds |"

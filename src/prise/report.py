@@ -3,7 +3,12 @@
 Rows are methods, columns tasks and their mean; each cell is the success rate in percent, mean
 ± std over seeds, under the two protocols side by side: the *best* evaluated checkpoint (the
 paper's figure) / the *final* one. The best checkpoint of a run is its evaluation with the
-highest mean success; its per-task rates are read there. A bar chart PNG goes beside the table.
+highest mean success; its per-task rates are read there.
+
+Then the statistics (`prise.report_stats`, rliable): mean and IQM over seeds x tasks with 95%
+stratified bootstrap intervals, and the probability that PRISE improves on its alternatives.
+Figures go beside the markdown: bars, interval estimates and success per task. Every run of one
+report must have run the same protocol (episodes, evaluation seed, evaluated checkpoints).
 
     prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
 """
@@ -12,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections import defaultdict
+from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +26,8 @@ import numpy as np
 
 from prise.atomic_write import write_text_atomic
 from prise.eval.results import RESULTS_FILE, ResultsFile
+from prise.report_plots import bar_chart, interval_plot, per_task_plot
+from prise.report_stats import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
 METHOD_LABELS = {
     "bc_scratch": "BC scratch",
@@ -51,6 +58,8 @@ class RunResult:
     seed: int
     episodes_per_task: int | None
     finished: bool
+    eval_seed: int
+    evaluations: int  # evaluated checkpoints of the training's schedule
     best: dict[str, float]
     final: dict[str, float]
 
@@ -76,7 +85,8 @@ def load_run(path: Path) -> RunResult:
     best, final = results.best(), results.final()
     return RunResult(
         path=path, method=results.method, seed=results.seed, episodes_per_task=results.episodes_per_task,
-        finished=results.finished, best={t: r.success_rate for t, r in best.tasks.items()},
+        finished=results.finished, eval_seed=results.eval_seed,
+        evaluations=len(results.training_evaluations()), best={t: r.success_rate for t, r in best.tasks.items()},
         final={t: r.success_rate for t, r in final.tasks.items()},
     )  # fmt: skip
 
@@ -139,52 +149,74 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     return "\n".join(lines) + legend
 
 
-def bar_chart(runs: Sequence[RunResult], path: Path) -> Path:
-    """Mean success per method, best and final checkpoint side by side, std over seeds as error bars."""
-    import matplotlib
+def check_protocol(runs: Sequence[RunResult]) -> None:
+    """Every run of one report ran the same protocol (episodes per evaluation, evaluation seed,
+    and, for finished runs, number of evaluated checkpoints), and each method, seed and task has
+    one run: otherwise a `ValueError` names the file that differs."""
+    for what, key, among in (
+        ("episodes per task and evaluation", lambda r: r.episodes_per_task, runs),
+        ("evaluation seed", lambda r: r.eval_seed, runs),
+        ("evaluated checkpoints", lambda r: r.evaluations, [r for r in runs if r.finished]),
+    ):
+        values = Counter(key(r) for r in among)
+        if len(values) > 1:
+            usual = values.most_common(1)[0][0]
+            odd = next(r for r in among if key(r) != usual)
+            raise ValueError(
+                f"{odd.path}: {what} {key(odd)}, but {values[usual]} other runs here have {usual}; "
+                "a table compares one protocol: report these folders separately"
+            )
+    seen: dict[tuple[str, int, str], Path] = {}
+    for r in runs:
+        for t in r.best:
+            first = seen.setdefault((r.method, r.seed, t), r.path)
+            if first != r.path:
+                raise ValueError(
+                    f"{r.path}: a second result of {r.method}, seed {r.seed}, {t} (first: {first})"
+                )
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    methods, _, stats = summarize(runs)
-    x = np.arange(len(methods))
-    fig, ax = plt.subplots(figsize=(1.6 * len(methods) + 2, 3.5))
-    for k, (proto, color) in enumerate((("best", "#4C72B0"), ("final", "#DD8452"))):
-        vals = [100 * np.asarray(stats[m]["mean"][proto]) for m in methods]
-        ax.bar(x + (k - 0.5) * 0.38, [v.mean() for v in vals], 0.38, yerr=[v.std() for v in vals],
-               capsize=3, color=color, label=f"{proto} checkpoint")  # fmt: skip
-    ax.set_xticks(x, [METHOD_LABELS.get(m, m) for m in methods])
-    ax.set_ylabel("success rate (%)")
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
-
-
-def report(paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None) -> str:
-    """The markdown report of every results file under ``paths`` (written to ``out`` with its
-    chart beside it, ``out`` with a ``.png`` suffix); ``paper`` adds the paper's figures."""
+def report(
+    paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None, reps: int = BOOTSTRAP_REPS
+) -> str:
+    """The markdown report of every results file under ``paths``: the per-task table, then
+    rliable's aggregates (`prise.report_stats`) when a method has finished runs on every task.
+    With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
+    ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
     files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
+    check_protocol(runs)
     text = markdown_table(runs, paper)
     unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
     if unfinished:
         text += "\n\nStill running or stopped early (their last evaluation is used): " + ", ".join(unfinished)
     episodes = sorted({r.episodes_per_task for r in runs}, key=str)
+    checkpoints = sorted({r.evaluations for r in runs if r.finished})
     text += (
         f"\n\nSuccess %, best / final evaluated checkpoint, mean ± std over seeds; "
-        f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}."
+        f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}; "
+        f"evaluated checkpoints per finished run: {', '.join(map(str, checkpoints)) or '-'}."
     )
+    methods, _, stats = summarize(runs)
+    grid = ScoreGrid.of(runs, methods)
+    figure = PAPER[paper] if paper else None
+    agg = aggregates(grid, reps) if grid.methods else {}
+    statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), METHOD_LABELS, figure, reps)
+    if statistics:
+        text += "\n\n" + statistics
     if out is not None:
-        chart = bar_chart(runs, out.with_suffix(".png"))
-        write_text_atomic(out, text + f"\n\n![success rates]({chart.name})\n")
+        figures = [
+            bar_chart(methods, lambda m, p: stats[m]["mean"][p], METHOD_LABELS, out.with_suffix(".png"))
+        ]
+        if statistics:
+            figures.append(
+                interval_plot(agg, METHOD_LABELS, out.with_name(f"{out.stem}_intervals.png"), figure)
+            )
+            figures.append(per_task_plot(grid, METHOD_LABELS, out.with_name(f"{out.stem}_tasks.png")))
+        images = "\n".join(f"![{f.stem}]({f.name})" for f in figures)
+        write_text_atomic(out, text + f"\n\n{images}\n")
     return text
 
 
@@ -197,14 +229,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--out", type=Path, help="write the table here (markdown) and a bar chart beside it (.png)"
     )
     parser.add_argument("--paper", choices=sorted(PAPER), help="add the paper's figure for each method")
+    parser.add_argument(
+        "--reps", type=int, default=BOOTSTRAP_REPS,
+        help=f"bootstrap replications of the confidence intervals (default: {BOOTSTRAP_REPS}, rliable's)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.reps < 100:
+        parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")
     try:
-        print(report(args.runs, args.out, args.paper))
+        print(report(args.runs, args.out, args.paper, args.reps))
     except (FileNotFoundError, ValueError) as err:
         print(f"prise-report: error: {err}", file=sys.stderr)
         return 1
     if args.out is not None:
-        print(f"\nwritten: {args.out} and {args.out.with_suffix('.png')}")
+        print(f"\nwritten: {args.out} and its figures beside it ({args.out.stem}*.png)")
     return 0
 
 
