@@ -29,95 +29,22 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
 from prise.atomic_write import write_text_atomic
-from prise.core.suites import HELDOUT5
+from prise.data.task_files import resolve_task_files
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
-from prise.report import find_results, load_run, report, seed_cell, summarize
-from prise.study_ablations import ABLATIONS, check_values
+from prise.report import report
+from prise.study_ablations import ABLATIONS, ablation_table, check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
+from prise.study_progress import PlannedRun, StudyProgress
+from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
-QUICKSTART_PRETRAIN_TASKS = (
-    "reach-v3", "push-v3", "pick-place-v3", "push-wall-v3", "stick-push-v3",
-    "pick-out-of-hole-v3", "shelf-place-v3", "sweep-v3", "coffee-push-v3", "door-open-v3",
-)  # fmt: skip
 
-
-@dataclass(frozen=True)
-class Method:
-    """A few-shot method: its config, whether it starts from the stage-I checkpoint, and the
-    overrides that make it a variant of that config (e.g. PRISE without BPE)."""
-
-    name: str  # the module's method_name (run folders are named after it)
-    config: str
-    pretrained: bool
-    overrides: tuple[str, ...] = ()
-
-
-@dataclass
-class Scale:
-    """Everything that differs between the quickstart, the CPU study and the paper's."""
-
-    root: str
-    data_dir: str
-    obs: str
-    pretrain_tasks: Sequence[str]
-    pretrain_demos: int
-    fewshot_tasks: Sequence[str]
-    pretrain_config: str
-    methods: Sequence[Method]
-    fewshot_demos: int = 5
-    generate_args: list[str] = field(default_factory=list)
-    paper: str | None = None  # the report's paper column (a benchmark of `prise.report.PAPER`)
-    benchmark: str = "metaworld"  # the suite part of run names (`prise.tracking.run_naming`)
-
-
-NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
-
-
-def _methods(folder: str, suffix: str) -> list[Method]:
-    """The paper's MetaWorld 5-shot table: BC, ACT (scratch and pretrained), PRISE without and with BPE."""
-    return [
-        Method("bc_scratch", f"{folder}/bc{suffix}.yaml", False),
-        Method("bc_pretrained", f"{folder}/bc{suffix}.yaml", True),
-        Method("act", f"{folder}/act{suffix}.yaml", False),
-        Method("act_pretrained", f"{folder}/act{suffix}.yaml", True),
-        Method("prise_nobpe", f"{folder}/fewshot{suffix}.yaml", True, (NO_BPE,)),
-        Method("prise", f"{folder}/fewshot{suffix}.yaml", True),
-    ]
-
-
-SCALES: dict[str, Scale] = {
-    "quickstart": Scale(
-        root="runs/quickstart", data_dir="data/quickstart", obs="state",
-        pretrain_tasks=QUICKSTART_PRETRAIN_TASKS, pretrain_demos=20,
-        fewshot_tasks=("stick-pull-v3", "pick-place-wall-v3"),
-        pretrain_config="configs/quickstart/pretrain.yaml",
-        methods=[Method("bc_scratch", "configs/quickstart/bc.yaml", False),
-                 Method("prise", "configs/quickstart/fewshot.yaml", True)],
-    ),
-    "cpu": Scale(
-        root="runs/metaworld_cpu", data_dir="data/metaworld_state", obs="state",
-        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
-        pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_methods("configs/metaworld", "_state"),
-        paper="metaworld",
-    ),
-    "paper": Scale(
-        root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",
-        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
-        pretrain_config="configs/metaworld/pretrain.yaml",
-        methods=_methods("configs/metaworld", ""),
-        generate_args=["--compression", "lzf"], paper="metaworld",
-    ),
-}  # fmt: skip
-
-
-def _run(cmd: list[str], log: Path | None = None) -> None:
+def _run(cmd: list[str], log: Path | None = None) -> float:
     print("$ " + " ".join(cmd), flush=True)
     start = time.perf_counter()
     if log is None:
@@ -129,7 +56,9 @@ def _run(cmd: list[str], log: Path | None = None) -> None:
     if result.returncode != 0:
         where = f"; its output is in {log}" if log else ""
         raise RuntimeError(f"command failed with exit code {result.returncode}{where}: {' '.join(cmd)}")
-    print(f"  done in {time.perf_counter() - start:.0f} s", flush=True)
+    seconds = time.perf_counter() - start
+    print(f"  done in {seconds:.0f} s", flush=True)
+    return seconds
 
 
 def _finished(folder: Path, pretraining: bool) -> bool:
@@ -168,12 +97,48 @@ class Study:
             raise ValueError(f"unknown methods {unknown}; this scale has {list(known)}")
         self.methods = [known[m] for m in methods] if methods else list(scale.methods)
         self.root = Path(scale.root)
+        self.progress: StudyProgress | None = None  # set by `run`: the expected time, progress lines
+
+    def _report_progress(self, name: str, seconds: float, resumed: bool = False) -> None:
+        if self.progress is not None and (line := self.progress.finished(name, seconds, resumed)):
+            print(line, flush=True)
 
     def generate(self) -> None:
         s = self.scale
+        seconds = 0.0
         for tasks, demos in ((s.pretrain_tasks, s.pretrain_demos), (s.fewshot_tasks, s.fewshot_demos)):
-            _run([sys.executable, "-m", "prise.data_cli", "metaworld", "--tasks", *tasks, "--demos", str(demos),
-                  "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
+            seconds += _run([sys.executable, "-m", "prise.data_cli", "metaworld", "--tasks", *tasks,
+                             "--demos", str(demos), "--obs", s.obs, "--out", s.data_dir, *s.generate_args])  # fmt: skip
+        self._report_progress("demos", seconds)
+
+    def _demos_done(self) -> bool:
+        try:
+            files = resolve_task_files(
+                [*self.scale.pretrain_tasks, *self.scale.fewshot_tasks], self.scale.data_dir
+            )
+        except (FileNotFoundError, ValueError):
+            return False
+        return all(f.is_file() for f in files)
+
+    def _planned(self, experiment: str, run: RunName) -> PlannedRun:
+        folder = run_folder(self.root / experiment, run.name, resume=True)
+        key = "pretrain" if experiment == "pretrain" else run.method
+        done = folder.exists() and _finished(folder, experiment == "pretrain")
+        return PlannedRun(key, f"{experiment}/{run.name}", done)
+
+    def plan(self) -> list[PlannedRun]:
+        """Every run of `run`, in order, those whose output is complete marked done."""
+        s = self.scale
+        runs = [PlannedRun("demos", "demos", self._demos_done())]
+        for seed in self.seeds:
+            runs.append(
+                self._planned(
+                    "pretrain", RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
+                )
+            )
+            runs += [self._planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed))
+                     for t in self.tasks for m in self.methods]  # fmt: skip
+        return runs
 
     def fit(
         self, experiment: str, config: str, run: RunName, overrides: list[str], root: Path | None = None,
@@ -200,10 +165,11 @@ class Study:
         log = (
             self.root / "logs" / f"{base.relative_to(self.root).as_posix().replace('/', '-')}-{run.name}.log"
         )
-        _run(cmd, log)
+        seconds = _run(cmd, log)
         folder = run_folder(base, run.name, resume=True)
         if not done(folder):
             raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
+        self._report_progress(f"{experiment}/{run.name}", seconds, resume)
         return folder
 
     def pretrain(self, seed: int, overrides: Sequence[str] = (), base: Path | None = None) -> Path:
@@ -232,6 +198,8 @@ class Study:
     def run(self) -> str:
         """Every step; returns the report (also written to ``<root>/report.md``)."""
         start = time.perf_counter()
+        self.progress = StudyProgress(self.plan(), self.root, self.scale.expected_s)
+        print(self.progress.announce(), flush=True)
         self.generate()
         folders, stage1s = [], []
         for seed in self.seeds:
@@ -322,18 +290,6 @@ class Study:
         target, stats = tokenize(stage1, vocab_size, out=out)
         print(f"vocabulary |V| = {stats['vocab_size']}: {target}")
         return target
-
-
-def ablation_table(name: str, about: str, rows: dict[str, list[Path]], method: str = "prise") -> str:
-    """One row per value: mean success over tasks, mean ± std over seeds, best / final."""
-    lines = [f"Ablation `{name}`: {about}.", "", f"| {name} | mean success % (best / final) | seeds | runs |",
-             "|---|---|---|---|"]  # fmt: skip
-    for value, folders in rows.items():
-        runs = [load_run(f) for f in find_results(folders)]
-        _, _, stats = summarize(runs)
-        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in ("best", "final")) if runs else "-"
-        lines.append(f"| {value} | {cell} | {len({r.seed for r in runs})} | {len(runs)} |")
-    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -11,6 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+
+from prise.report import find_results, load_run, seed_cell, summarize
 
 Overrides = Callable[[str], list[str]]
 
@@ -90,3 +93,15 @@ def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
             ) from err
         out.append(v)
     return out
+
+
+def ablation_table(name: str, about: str, rows: dict[str, list[Path]], method: str = "prise") -> str:
+    """One row per value: mean success over tasks, mean ± std over seeds, best / final."""
+    lines = [f"Ablation `{name}`: {about}.", "", f"| {name} | mean success % (best / final) | seeds | runs |",
+             "|---|---|---|---|"]  # fmt: skip
+    for value, folders in rows.items():
+        runs = [load_run(f) for f in find_results(folders)]
+        _, _, stats = summarize(runs)
+        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in ("best", "final")) if runs else "-"
+        lines.append(f"| {value} | {cell} | {len({r.seed for r in runs})} | {len(runs)} |")
+    return "\n".join(lines)

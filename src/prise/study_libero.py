@@ -24,7 +24,8 @@ from pathlib import Path
 
 from prise.core.suites import DEMO_SUFFIX, LIBERO10_FEWSHOT8
 from prise.report import report
-from prise.study import NO_BPE, Method, Scale, Study
+from prise.study import Study
+from prise.study_scales import NO_BPE, Method, Scale
 from prise.tracking.run_naming import RunName, task_set_label
 
 DOWNLOAD_HINT = (
