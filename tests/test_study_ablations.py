@@ -78,3 +78,17 @@ def test_acts_chunk_size_is_a_sweep_of_act(plan) -> None:  # type: ignore[no-unt
     fewshot = [c for c in calls if c[0] == "fewshot"]
     assert {c[2].split("-")[0] for c in fewshot} == {"act"}  # the ACT runs, not PRISE's
     assert all({"--model.init_args.chunk_size=5", "--data.init_args.future=4"} <= set(c[3]) for c in fewshot)
+
+
+def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:  # type: ignore[no-untyped-def]
+    import yaml
+
+    k = SCALES["cpu"].ablation_defaults["act_chunk"]
+    config = yaml.safe_load(Path("configs/metaworld/act_state.yaml").read_text())
+    assert (
+        config["model"]["init_args"]["chunk_size"] == int(k) and config["data.init_args.future"] == int(k) - 1
+    )
+    calls = plan("act_chunk", [k, "10"])
+    fewshot = [c for c in calls if c[0] == "fewshot"]
+    assert {c[1] for c in fewshot if f"--model.init_args.chunk_size={k}" in c[3]} == {"study"}  # main runs
+    assert {c[1] for c in fewshot if "--model.init_args.chunk_size=10" in c[3]} == {"act_chunk-10"}

@@ -223,6 +223,7 @@ class Study:
         value, per seed; one table."""
         ablation = ABLATIONS[name]
         values = check_values(ablation, values or ablation.values)
+        default = self.scale.ablation_defaults.get(name, ablation.default)
         method = next((m for m in self.scale.methods if m.name == ablation.method), None)
         if method is None:
             raise ValueError(
@@ -231,7 +232,7 @@ class Study:
         self.generate()
         rows: dict[str, list[Path]] = {}
         for value in values:
-            main_run = value == ablation.default  # the main study's runs are this value's runs
+            main_run = value == default  # the main study's runs are this value's runs
             base = None if main_run else self.root / "ablations" / f"{name}-{value}"
             folders = []
             for seed in self.seeds:

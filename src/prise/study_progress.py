@@ -104,6 +104,7 @@ class StudyProgress:
             return ""
         was_done, run.done = run.done, True
         if not was_done and not resumed:
+            self.timings = self._read()  # another study process on the same root may have added some
             self.timings.setdefault(run.key, []).append(round(seconds, 1))
             write_text_atomic(self.path, json.dumps(self.timings, indent=1, sort_keys=True))
         done = sum(r.done for r in self.runs.values())

@@ -44,6 +44,9 @@ class Scale:
     # measured seconds per run by kind (demos, pretrain, a method) for the first estimate of the
     # wall time; the study's own timings replace them as its runs finish (`prise.study_progress`)
     expected_s: dict[str, float] = field(default_factory=dict)
+    # an ablation's value that this scale's configs use, where it is not the ablation's default
+    # (its runs are then the main study's runs)
+    ablation_defaults: dict[str, str] = field(default_factory=dict)
 
 
 NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
@@ -61,6 +64,8 @@ def _methods(folder: str, suffix: str) -> list[Method]:
     ]
 
 
+# ACT's k chosen by `prise-study cpu --choose act_chunk` (configs/metaworld/act_state.yaml has it)
+CPU_ABLATION_DEFAULTS = {"act_chunk": "3"}
 CPU_EXPECTED_S = {"demos": 510, "pretrain": 798, "act": 958}
 
 SCALES: dict[str, Scale] = {
@@ -80,7 +85,7 @@ SCALES: dict[str, Scale] = {
         pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_methods("configs/metaworld", "_state"),
         paper="metaworld",
         # 2 cores, one run at a time (docs/results.md, "The CPU study's wall time")
-        expected_s=CPU_EXPECTED_S,
+        expected_s=CPU_EXPECTED_S, ablation_defaults=CPU_ABLATION_DEFAULTS,
     ),
     "paper": Scale(
         root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",
