@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import nbformat
@@ -25,12 +26,17 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
         SkillPolicy(_ckpt(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
     )
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    os.environ.update(PRISE_RUN=str(run), PRISE_FEWSHOT_RUNS=str(Path(fewshot.log_dir).parent))
+    # an ablation's other value: the run copied there (the notebook reads, never trains)
+    ablations = tmp_path / "ablations"
+    shutil.copytree(fewshot.log_dir, ablations / "vocab_size-100" / "fewshot" / Path(fewshot.log_dir).name)
+    os.environ.update(PRISE_RUN=str(run), PRISE_FEWSHOT_RUNS=str(Path(fewshot.log_dir).parent),
+                      PRISE_ABLATION="vocab_size", PRISE_ABLATIONS=str(ablations))  # fmt: skip
     try:
         NotebookClient(nb, timeout=300, kernel_name="python3",
                        resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()  # fmt: skip
     finally:
-        del os.environ["PRISE_RUN"], os.environ["PRISE_FEWSHOT_RUNS"]
+        for key in ("PRISE_RUN", "PRISE_FEWSHOT_RUNS", "PRISE_ABLATION", "PRISE_ABLATIONS"):
+            del os.environ[key]
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     text = "".join(o.get("text", "") for o in outputs)
     images = [o for o in outputs if "image/png" in o.get("data", {})]
@@ -38,4 +44,7 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
     assert f"{len(tokenizer)} tokens over {tokenizer.num_codes} codes" in text
     assert "most used tokens" in text and "| PRISE |" in text
     assert "code collapse zeta = " in text and "logged at the end of stage I: None" not in text
-    assert len(images) >= 5  # lengths, decoded skills, usage, usage over training, success curves
+    assert "| PRISE | " in text and "IQM (best)" in text  # rliable's aggregates of the runs
+    assert "Ablation `vocab_size`" in text and "\n| 100 | " in text and "\n| 200 | " in text
+    # lengths, decoded skills, usage, usage over training, success curves, intervals, the ablation
+    assert len(images) >= 7
