@@ -47,4 +47,7 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
     assert "| PRISE | " in text and "IQM (best)" in text  # rliable's aggregates of the runs
     assert "Ablation `vocab_size`" in text and "\n| 100 | " in text and "\n| 200 | " in text
     # lengths, decoded skills, usage, usage over training, success curves, intervals, the ablation
-    assert len(images) >= 7
+    per_cell = [
+        sum("image/png" in o.get("data", {}) for o in c.outputs) for c in nb.cells if c.cell_type == "code"
+    ]
+    assert len(images) >= 7, f"images per code cell: {per_cell}"

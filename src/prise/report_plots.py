@@ -17,23 +17,18 @@ COLORS = {"best": "#4C72B0", "final": "#DD8452"}
 
 def _save(fig: Any, path: Path) -> Path:
     """Write atomically (a reader never sees half a PNG)."""
-    import matplotlib.pyplot as plt
-
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     tmp.replace(path)
     return path
 
 
-def _pyplot() -> Any:
-    import matplotlib
+def _figure(figsize: tuple[float, float]) -> Any:
+    """A figure outside pyplot: no backend switched, nothing left open in a notebook's session."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(figsize=figsize)
 
 
 def bar_chart(
@@ -41,9 +36,9 @@ def bar_chart(
 ) -> Path:
     """Mean success per method, best and final checkpoint side by side, std over seeds as error
     bars; ``means(method, protocol)`` gives the per-seed means over tasks (0-1)."""
-    plt = _pyplot()
     x = np.arange(len(methods))
-    fig, ax = plt.subplots(figsize=(1.6 * len(methods) + 2, 3.5))
+    fig = _figure((1.6 * len(methods) + 2, 3.5))
+    ax = fig.subplots()
     for k, proto in enumerate(PROTOCOLS):
         vals = [100 * np.asarray(means(m, proto)) for m in methods]
         ax.bar(x + (k - 0.5) * 0.38, [v.mean() for v in vals], 0.38, yerr=[v.std() for v in vals],
@@ -65,9 +60,9 @@ def interval_plot(
     """rliable's interval-estimate figure: one panel per aggregate (mean, IQM), a row per method,
     its 95% CI as a bar and the point estimate as a tick, best and final checkpoint; the paper's
     figure (a mean) as a black cross in the mean panel."""
-    plt = _pyplot()
     methods = list(agg["best"])
-    fig, axes = plt.subplots(1, 2, figsize=(9, 0.55 * len(methods) + 1.4), sharey=True)
+    fig = _figure((9, 0.55 * len(methods) + 1.4))
+    axes = fig.subplots(1, 2, sharey=True)
     y = np.arange(len(methods))[::-1]
     for ax, name in zip(axes, ("mean", "iqm"), strict=True):
         for k, proto in enumerate(PROTOCOLS):
@@ -96,12 +91,14 @@ def interval_plot(
 def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     """Success per task, one bar per method (mean over seeds, std as error bars), a panel per
     checkpoint protocol."""
-    plt = _pyplot()
+    from matplotlib import colormaps
+
     methods, tasks = grid.methods, grid.tasks
-    fig, axes = plt.subplots(2, 1, figsize=(1.5 * len(tasks) + 3, 6), sharex=True)
+    fig = _figure((1.5 * len(tasks) + 3, 6))
+    axes = fig.subplots(2, 1, sharex=True)
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(tasks))
-    cmap = plt.get_cmap("tab10")
+    cmap = colormaps["tab10"]
     for ax, proto in zip(axes, PROTOCOLS, strict=True):
         for i, m in enumerate(methods):
             s = 100 * grid.scores[proto][m]
