@@ -40,6 +40,7 @@ from prise.study_ablations import ABLATIONS, ablation_table, check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
+from prise.study_settings import run_settings, settings_changes, write_settings
 from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
@@ -151,12 +152,20 @@ class Study:
         folder = run_folder(base, run.name, resume=True)
         pretraining = experiment == "pretrain"
         done = finished or (lambda f: _finished(f, pretraining))
+        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, f"--trainer.default_root_dir={base}",
+               f"--data.init_args.data_dir={self.scale.data_dir}", *overrides]  # fmt: skip
+        settings = run_settings(config, cmd[cmd.index(config) + 1 :])
         if folder.exists() and done(folder):
+            changes = settings_changes(folder, settings)
+            if changes:
+                raise RuntimeError(
+                    f"{folder}: finished with other settings than this study runs now ({'; '.join(changes)}); "
+                    "move the run away (another value of an ablation goes under "
+                    f"{self.root}/ablations/<name>-<value>/) or restore the settings"
+                )
             print(f"skip (finished): {folder}")
             return folder
         resume = (folder / "checkpoints" / "last.ckpt").is_file()
-        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, f"--trainer.default_root_dir={base}",
-               f"--data.init_args.data_dir={self.scale.data_dir}", *overrides]  # fmt: skip
         if self.devices > 1:
             cmd += [f"--trainer.devices={self.devices}", "--trainer.strategy=ddp"]
         if resume:
@@ -169,6 +178,7 @@ class Study:
         folder = run_folder(base, run.name, resume=True)
         if not done(folder):
             raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
+        write_settings(folder, settings)
         self._report_progress(f"{experiment}/{run.name}", seconds, resume)
         return folder
 
