@@ -25,7 +25,7 @@ def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-un
     monkeypatch.setattr(Study, "fit", fit)
     monkeypatch.setattr(Study, "generate", lambda self: None)
     monkeypatch.setattr(study_module, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
-    monkeypatch.setattr(study_module, "ablation_table", lambda name, about, rows, method="prise": "")
+    monkeypatch.setattr(study_module, "ablation_table", lambda *args, **kwargs: "")
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
 
     def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
@@ -92,3 +92,29 @@ def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:  # typ
     fewshot = [c for c in calls if c[0] == "fewshot"]
     assert {c[1] for c in fewshot if f"--model.init_args.chunk_size={k}" in c[3]} == {"study"}  # main runs
     assert {c[1] for c in fewshot if "--model.init_args.chunk_size=10" in c[3]} == {"act_chunk-10"}
+
+
+def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
+    from prise.study_ablations import ablation_table
+    from tests.test_report import _results
+
+    rows: dict[str, list[Path]] = {}
+    for value, rate in (("on", 0.6), ("off", 0.2)):
+        rows[value] = []
+        for seed in (0, 1):
+            for task in ("a-v3", "b-v3"):
+                folder = tmp_path / value / f"{task}-s{seed}"
+                _results(folder, "prise", seed, [{task: rate + 0.1 * seed}, {task: rate}])
+                rows[value].append(folder)
+    text = ablation_table(
+        "dynamics", "with or without loss_dyn", rows, zetas={"on": [0.5, 0.7], "off": [0.01]}, reps=500
+    )
+    lines = text.splitlines()
+    assert (
+        lines[2]
+        == "| dynamics | mean success % (best / final) | IQM best [95% CI] | IQM final [95% CI] | zeta (stage I) | seeds | runs |"
+    )
+    on = lines[4].split(" | ")
+    assert on[0] == "| on" and on[1] == "65.0 ± 5.0 / 60.0 ± 0.0" and on[2].startswith("65.0 [60.0, 70.0]")
+    assert on[4:] == ["0.600", "2", "4 |"]  # zeta: the mean over the value's seeds
+    assert lines[5].split(" | ")[4] == "0.010"

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import subprocess
 import sys
 import time
@@ -60,6 +61,16 @@ def _run(cmd: list[str], log: Path | None = None) -> float:
     seconds = time.perf_counter() - start
     print(f"  done in {seconds:.0f} s", flush=True)
     return seconds
+
+
+def _zeta(stage1: Path) -> list[float]:
+    """The code-collapse zeta stage II logged for a stage-I checkpoint's run (none if absent)."""
+    stats = stage1.parent.parent / "skill_vocabulary_stats.json"
+    try:
+        zeta = json.loads(stats.read_text()).get("zeta")
+    except (OSError, json.JSONDecodeError):
+        return []
+    return [float(zeta)] if zeta is not None else []
 
 
 def _finished(folder: Path, pretraining: bool) -> bool:
@@ -241,6 +252,7 @@ class Study:
             )
         self.generate()
         rows: dict[str, list[Path]] = {}
+        zetas: dict[str, list[float]] = {}
         for value in values:
             main_run = value == default  # the main study's runs are this value's runs
             base = None if main_run else self.root / "ablations" / f"{name}-{value}"
@@ -252,6 +264,7 @@ class Study:
                     if stage_overrides and not main_run
                     else self.pretrain(seed)
                 )
+                zetas.setdefault(value, []).extend(_zeta(stage1))
                 if ablation.vocab_size and not main_run:
                     assert base is not None
                     stage1 = self._vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
@@ -260,7 +273,9 @@ class Study:
                     for t in self.tasks
                 ]
             rows[value] = folders
-        text = ablation_table(name, ablation.about, rows, ablation.method)
+        text = ablation_table(
+            name, ablation.about, rows, ablation.method, zetas if ablation.method == "prise" else None
+        )
         out = self.root / "ablations" / f"{name}.md"
         write_text_atomic(out, text + "\n")
         print(f"\n{text}\n\nwritten: {out}")

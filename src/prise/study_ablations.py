@@ -13,7 +13,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from prise.report import find_results, load_run, seed_cell, summarize
+from prise.report_stats import BOOTSTRAP_REPS, PROTOCOLS, ScoreGrid, aggregates
 
 Overrides = Callable[[str], list[str]]
 
@@ -95,13 +98,31 @@ def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
     return out
 
 
-def ablation_table(name: str, about: str, rows: dict[str, list[Path]], method: str = "prise") -> str:
-    """One row per value: mean success over tasks, mean ± std over seeds, best / final."""
-    lines = [f"Ablation `{name}`: {about}.", "", f"| {name} | mean success % (best / final) | seeds | runs |",
-             "|---|---|---|---|"]  # fmt: skip
+def ablation_table(
+    name: str,
+    about: str,
+    rows: dict[str, list[Path]],
+    method: str = "prise",
+    zetas: dict[str, list[float]] | None = None,
+    reps: int = BOOTSTRAP_REPS,
+) -> str:
+    """One row per value: mean success over tasks (mean ± std over seeds), the IQM over seeds x
+    tasks with its 95% stratified bootstrap interval (`prise.report_stats`), best and final, and
+    with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds)."""
+    head = [name, "mean success % (best / final)", "IQM best [95% CI]", "IQM final [95% CI]",
+            *(["zeta (stage I)"] if zetas is not None else []), "seeds", "runs"]  # fmt: skip
+    lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for value, folders in rows.items():
         runs = [load_run(f) for f in find_results(folders)]
         _, _, stats = summarize(runs)
-        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in ("best", "final")) if runs else "-"
-        lines.append(f"| {value} | {cell} | {len({r.seed for r in runs})} | {len(runs)} |")
+        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in PROTOCOLS) if runs else "-"
+        grid = ScoreGrid.of(runs, [method])
+        agg = aggregates(grid, reps) if grid.methods else {}
+        iqm = [agg[p][method]["iqm"].percent() if agg else "-" for p in PROTOCOLS]
+        zeta = [f"{np.mean(zetas[value]):.3f}" if zetas.get(value) else "-"] if zetas is not None else []
+        lines.append(
+            f"| {value} | {cell} | "
+            + " | ".join([*iqm, *zeta])
+            + f" | {len({r.seed for r in runs})} | {len(runs)} |"
+        )
     return "\n".join(lines)
