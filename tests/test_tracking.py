@@ -74,18 +74,19 @@ def test_study_skips_finished_runs_and_resumes_stopped_ones(
 ) -> None:
     commands: list[list[str]] = []
 
-    def fake_run(cmd: list[str], log: Path | None = None) -> None:  # stands in for `prise fit`
+    def fake_run(cmd: list[str], log: Path | None = None) -> float:  # stands in for `prise fit`
         commands.append(cmd)
         run = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0"
         evaluation = Evaluation(0, 10, {"stick-pull-v3": TaskResult(0.5, 2, 1, 100.0)})
         ResultsFile("prise", 0, 2, 1000, finished=True, evaluations=[evaluation]).write(
             run / "eval" / "results.json"
         )
+        return 1.0
 
     monkeypatch.setattr(study, "_run", fake_run)
     scale = study.Scale(root=str(tmp_path), data_dir="d", obs="state", pretrain_tasks=["mt45"], pretrain_demos=1,
                         fewshot_tasks=["stick-pull-v3"], pretrain_config="p.yaml",
-                        methods=[study.Method("prise", "f.yaml", True)])  # fmt: skip
+                        methods=[study.Method("prise", "configs/metaworld/fewshot_state.yaml", True)])  # fmt: skip
     s = study.Study(scale)
     stopped = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0" / "checkpoints"
     stopped.mkdir(parents=True)
