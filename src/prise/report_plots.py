@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from prise.atomic_write import temp_path_for
 from prise.report_stats import PROTOCOLS, Interval, ScoreGrid
 
 COLORS = {"best": "#4C72B0", "final": "#DD8452"}
@@ -18,8 +19,8 @@ COLORS = {"best": "#4C72B0", "final": "#DD8452"}
 def _save(fig: Any, path: Path) -> Path:
     """Write atomically (a reader never sees half a PNG)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    tmp = temp_path_for(path)
+    fig.savefig(tmp, dpi=110, format="png")
     tmp.replace(path)
     return path
 

@@ -163,9 +163,13 @@ class Study:
         folder = run_folder(base, run.name, resume=True)
         pretraining = experiment == "pretrain"
         done = finished or (lambda f: _finished(f, pretraining))
-        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, f"--trainer.default_root_dir={base}",
-               f"--data.init_args.data_dir={self.scale.data_dir}", *overrides]  # fmt: skip
-        settings = run_settings(config, cmd[cmd.index(config) + 1 :])
+        args = [
+            f"--trainer.default_root_dir={base}",
+            f"--data.init_args.data_dir={self.scale.data_dir}",
+            *overrides,
+        ]
+        cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, *args]
+        settings = run_settings(config, args)
         if folder.exists() and done(folder):
             changes = settings_changes(folder, settings)
             if changes:

@@ -25,7 +25,7 @@ from pathlib import Path
 from prise.core.suites import DEMO_SUFFIX, LIBERO10_FEWSHOT8
 from prise.report import report
 from prise.study import Study
-from prise.study_scales import NO_BPE, Method, Scale
+from prise.study_scales import Method, Scale, fewshot_methods
 from prise.tracking.run_naming import RunName, task_set_label
 
 DOWNLOAD_HINT = (
@@ -39,14 +39,7 @@ def _libero_methods(kind: str) -> list[Method]:
     if kind == "multitask":
         return [Method("bc_scratch", f"{c}/libero90_bc.yaml", False), Method("act", f"{c}/libero90_act.yaml", False),
                 Method("prise", f"{c}/libero90_multitask.yaml", True)]  # fmt: skip
-    return [
-        Method("bc_scratch", f"{c}/libero10_bc.yaml", False),
-        Method("bc_pretrained", f"{c}/libero10_bc.yaml", True),
-        Method("act", f"{c}/libero10_act.yaml", False),
-        Method("act_pretrained", f"{c}/libero10_act.yaml", True),
-        Method("prise_nobpe", f"{c}/libero10_fewshot.yaml", True, (NO_BPE,)),
-        Method("prise", f"{c}/libero10_fewshot.yaml", True),
-    ]
+    return fewshot_methods(f"{c}/libero10_bc.yaml", f"{c}/libero10_act.yaml", f"{c}/libero10_fewshot.yaml")
 
 
 @dataclass

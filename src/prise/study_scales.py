@@ -52,16 +52,23 @@ class Scale:
 NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
 
 
-def _methods(folder: str, suffix: str) -> list[Method]:
-    """The paper's MetaWorld 5-shot table: BC, ACT (scratch and pretrained), PRISE without and with BPE."""
+def fewshot_methods(bc: str, act: str, prise: str) -> list[Method]:
+    """The paper's 5-shot table (MetaWorld and LIBERO-LONG) from its three configs: BC, ACT
+    (scratch and pretrained), PRISE without and with BPE."""
     return [
-        Method("bc_scratch", f"{folder}/bc{suffix}.yaml", False),
-        Method("bc_pretrained", f"{folder}/bc{suffix}.yaml", True),
-        Method("act", f"{folder}/act{suffix}.yaml", False),
-        Method("act_pretrained", f"{folder}/act{suffix}.yaml", True),
-        Method("prise_nobpe", f"{folder}/fewshot{suffix}.yaml", True, (NO_BPE,)),
-        Method("prise", f"{folder}/fewshot{suffix}.yaml", True),
+        Method("bc_scratch", bc, False),
+        Method("bc_pretrained", bc, True),
+        Method("act", act, False),
+        Method("act_pretrained", act, True),
+        Method("prise_nobpe", prise, True, (NO_BPE,)),
+        Method("prise", prise, True),
     ]
+
+
+def _methods(folder: str, suffix: str) -> list[Method]:
+    return fewshot_methods(
+        f"{folder}/bc{suffix}.yaml", f"{folder}/act{suffix}.yaml", f"{folder}/fewshot{suffix}.yaml"
+    )
 
 
 # ACT's k chosen by `prise-study cpu --choose act_chunk` (configs/metaworld/act_state.yaml has it)
