@@ -189,6 +189,10 @@ def main() -> int:
         from prise.tokenize_cli import main as tokenize_main
 
         return tokenize_main(sys.argv[2:])
+    if len(sys.argv) > 1 and sys.argv[1] == "diagnose":
+        from prise.diagnose_cli import main as diagnose_main
+
+        return diagnose_main(sys.argv[2:])
     try:
         cli_main()
     except Exception as err:

@@ -26,10 +26,10 @@ import torch
 
 from prise.atomic_write import free_path, temp_path_for, write_text_atomic
 from prise.callbacks.skill_tokenization import SkillTokenization
-from prise.data.datamodule import DemoDataModule
+from prise.data.checkpoint_data import datamodule_of
 from prise.lit.episode_codes import encode_episodes
 from prise.lit.pretraining import VOCAB_KEY, build_prise_model
-from prise.lit.stage1_record import Stage1CheckpointError, load_stage1_checkpoint, stage1_of
+from prise.lit.stage1_record import load_stage1_checkpoint, stage1_of
 
 
 def tokenize(
@@ -45,14 +45,7 @@ def tokenize(
     path = Path(ckpt_path)
     checkpoint = load_stage1_checkpoint(path)
     record, weights = stage1_of(checkpoint, path)
-    dm_args = dict(checkpoint.get("datamodule_hyper_parameters") or {})
-    if not dm_args:
-        raise Stage1CheckpointError(f"{path}: holds no datamodule settings; was it written by `prise fit`?")
-    if data_dir is not None:
-        dm_args["data_dir"] = data_dir
-    dm_args = {k: v for k, v in dm_args.items() if not k.startswith("_")}
-    dm = DemoDataModule(**dm_args)
-    dm.setup("fit")
+    dm = datamodule_of(checkpoint, path, data_dir=data_dir)
     model = build_prise_model(record["network"], record["data_spec"])
     model.load_state_dict(weights)
     model.to(device)
