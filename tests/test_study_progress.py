@@ -48,7 +48,7 @@ def test_the_study_prints_its_expected_time_and_a_line_per_run(
 ) -> None:
     ran: list[list[str]] = []
 
-    def fake_run(cmd: list[str], log: Path | None = None) -> float:
+    def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
         ran.append(cmd)
         return 5.0 if "prise.data_cli" in cmd else 100.0
 

@@ -33,7 +33,7 @@ def test_a_finished_run_with_other_settings_is_not_reused(
     run = RunName("act", "metaworld", "hand-insert", 0)
     study = Study(dataclasses.replace(SCALES["cpu"], root=str(tmp_path)))
 
-    def fake_run(cmd: list[str], log: Path | None = None) -> float:
+    def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
         ran.append(cmd)
         (tmp_path / "fewshot" / run.name).mkdir(parents=True, exist_ok=True)
         return 1.0

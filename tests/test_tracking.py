@@ -74,7 +74,7 @@ def test_study_skips_finished_runs_and_resumes_stopped_ones(
 ) -> None:
     commands: list[list[str]] = []
 
-    def fake_run(cmd: list[str], log: Path | None = None) -> float:  # stands in for `prise fit`
+    def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]  # stands in for `prise fit`
         commands.append(cmd)
         run = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0"
         evaluation = Evaluation(0, 10, {"stick-pull-v3": TaskResult(0.5, 2, 1, 100.0)})

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import subprocess
 import sys
 import time
@@ -39,6 +40,7 @@ from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
 from prise.study_ablations import ABLATIONS, ablation_table, check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
+from prise.study_lock import RunBusy, RunLock
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.study_settings import run_settings, settings_changes, write_settings
@@ -46,18 +48,21 @@ from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
 
-def _run(cmd: list[str], log: Path | None = None) -> float:
+def _run(cmd: list[str], log: Path | None = None, on_start: Callable[[int], None] | None = None) -> float:
+    """Run ``cmd`` (its output to ``log``), telling ``on_start`` its pid; returns its seconds."""
     print("$ " + " ".join(cmd), flush=True)
     start = time.perf_counter()
-    if log is None:
-        result = subprocess.run(cmd, check=False)
-    else:  # keep the study's own output short: each run's output goes to its log file
+    if log is not None:  # keep the study's own output short: each run's output goes to its log file
         log.parent.mkdir(parents=True, exist_ok=True)
-        with log.open("w") as f:
-            result = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, check=False)
-    if result.returncode != 0:
+    with log.open("w") if log is not None else open(os.devnull) as f:
+        out = {"stdout": f, "stderr": subprocess.STDOUT} if log is not None else {}
+        proc = subprocess.Popen(cmd, **out)  # type: ignore[call-overload]
+        if on_start is not None:
+            on_start(proc.pid)
+        returncode = proc.wait()
+    if returncode != 0:
         where = f"; its output is in {log}" if log else ""
-        raise RuntimeError(f"command failed with exit code {result.returncode}{where}: {' '.join(cmd)}")
+        raise RuntimeError(f"command failed with exit code {returncode}{where}: {' '.join(cmd)}")
     seconds = time.perf_counter() - start
     print(f"  done in {seconds:.0f} s", flush=True)
     return seconds
@@ -110,9 +115,12 @@ class Study:
         self.methods = [known[m] for m in methods] if methods else list(scale.methods)
         self.root = Path(scale.root)
         self.progress: StudyProgress | None = None  # set by `run`: the expected time, progress lines
+        self.poll_s = 30.0  # how often a study process with nothing to take checks the others' runs
 
-    def _report_progress(self, name: str, seconds: float, resumed: bool = False) -> None:
-        if self.progress is not None and (line := self.progress.finished(name, seconds, resumed)):
+    def _report_progress(
+        self, name: str, seconds: float, resumed: bool = False, elsewhere: bool = False
+    ) -> None:
+        if self.progress is not None and (line := self.progress.finished(name, seconds, resumed, elsewhere)):
             print(line, flush=True)
 
     def generate(self) -> None:
@@ -170,32 +178,67 @@ class Study:
         ]
         cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, *args]
         settings = run_settings(config, args)
-        if folder.exists() and done(folder):
-            changes = settings_changes(folder, settings)
-            if changes:
-                raise RuntimeError(
-                    f"{folder}: finished with other settings than this study runs now ({'; '.join(changes)}); "
-                    "move the run away (another value of an ablation goes under "
-                    f"{self.root}/ablations/<name>-<value>/) or restore the settings"
-                )
-            print(f"skip (finished): {folder}")
+        if self._skip(folder, done, settings, f"{experiment}/{run.name}"):
             return folder
-        resume = (folder / "checkpoints" / "last.ckpt").is_file()
-        if self.devices > 1:
-            cmd += [f"--trainer.devices={self.devices}", "--trainer.strategy=ddp"]
-        if resume:
-            cmd += ["--ckpt_path=last"]
-            print(f"resume: {folder}")
-        log = (
-            self.root / "logs" / f"{base.relative_to(self.root).as_posix().replace('/', '-')}-{run.name}.log"
-        )
-        seconds = _run(cmd, log)
-        folder = run_folder(base, run.name, resume=True)
-        if not done(folder):
-            raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
-        write_settings(folder, settings)
+        with RunLock(base, run.name) as lock:  # RunBusy while another study process trains it
+            folder = run_folder(base, run.name, resume=True)
+            if self._skip(folder, done, settings, f"{experiment}/{run.name}"):  # finished meanwhile
+                return folder
+            resume = (folder / "checkpoints" / "last.ckpt").is_file()
+            if self.devices > 1:
+                cmd += [f"--trainer.devices={self.devices}", "--trainer.strategy=ddp"]
+            if resume:
+                cmd += ["--ckpt_path=last"]
+                print(f"resume: {folder}")
+            log = (
+                self.root
+                / "logs"
+                / f"{base.relative_to(self.root).as_posix().replace('/', '-')}-{run.name}.log"
+            )
+            seconds = _run(cmd, log, lock.add_holder)
+            folder = run_folder(base, run.name, resume=True)
+            if not done(folder):
+                raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
+            write_settings(folder, settings)
         self._report_progress(f"{experiment}/{run.name}", seconds, resume)
         return folder
+
+    def _skip(self, folder: Path, done: Callable[[Path], bool], settings: dict, name: str) -> bool:
+        """Whether the run is finished (then skipped); refuses one finished with other settings."""
+        if not (folder.exists() and done(folder)):
+            return False
+        changes = settings_changes(folder, settings)
+        if changes:
+            raise RuntimeError(
+                f"{folder}: finished with other settings than this study runs now ({'; '.join(changes)}); "
+                "move the run away (another value of an ablation goes under "
+                f"{self.root}/ablations/<name>-<value>/) or restore the settings"
+            )
+        print(f"skip (finished): {folder}")
+        if self.progress is not None and self.progress.runs.get(name) and not self.progress.runs[name].done:
+            self._report_progress(name, 0.0, elsewhere=True)
+        return True
+
+    def _stage1(self, seed: int) -> Path | None:
+        """The seed's finished stage-I checkpoint, or ``None`` while it is not there yet."""
+        s = self.scale
+        run = RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
+        ckpt = run_folder(self.root / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
+        return ckpt if ckpt.is_file() else None
+
+    def _generate_once(self) -> None:
+        """`generate` by one study process at a time (the others wait for it)."""
+        while True:
+            try:
+                with RunLock(self.root, "demos"):
+                    if self._demos_done():
+                        self._report_progress("demos", 0.0, resumed=True)
+                        return
+                    self.generate()
+                    return
+            except RunBusy as busy:
+                print(f"waiting: {busy}", flush=True)
+                time.sleep(self.poll_s)
 
     def pretrain(self, seed: int, overrides: Sequence[str] = (), base: Path | None = None) -> Path:
         """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
@@ -221,22 +264,51 @@ class Study:
         return self.fit("fewshot", method.config, run, args, base, finished)
 
     def run(self) -> str:
-        """Every step; returns the report (also written to ``<root>/report.md``)."""
+        """Every step; returns the report (also written to ``<root>/report.md``).
+
+        Several `prise-study` processes with the same arguments share the work: each takes the
+        next run no other one holds (`RunLock`), runs needing a seed's stage-I checkpoint wait for
+        it, and a process with nothing left to take waits for the others' runs to finish.
+        """
         start = time.perf_counter()
         self.progress = StudyProgress(self.plan(), self.root, self.scale.expected_s)
         print(self.progress.announce(), flush=True)
-        self.generate()
-        folders, stage1s = [], []
+        self._generate_once()
+        work: list[tuple[int, Method | None, str | None]] = []
         for seed in self.seeds:
-            stage1 = self.pretrain(seed)
-            stage1s.append(stage1)
-            folders += [self.fewshot_run(m, t, seed, stage1) for t in self.tasks for m in self.methods]
+            work += [(seed, None, None), *((seed, m, t) for t in self.tasks for m in self.methods)]
+        done: dict[tuple[int, str | None, str | None], Path] = {}
+        waiting: set[str] = set()
+        while work:
+            for item in work:
+                seed, method, task = item
+                try:
+                    if method is None:
+                        folder = self.pretrain(seed).parent.parent
+                    elif method.pretrained and (stage1 := self._stage1(seed)) is None:
+                        continue  # its seed's pretraining is running in another study process
+                    else:
+                        folder = self.fewshot_run(
+                            method, str(task), seed, stage1 if method.pretrained else None
+                        )
+                except RunBusy as busy:
+                    if str(busy) not in waiting:
+                        print(f"busy: {busy}", flush=True)
+                        waiting.add(str(busy))
+                    continue
+                done[(seed, method.name if method else None, task)] = folder
+                work.remove(item)
+                break
+            else:  # everything left is held by other study processes
+                time.sleep(self.poll_s)
+        stage1s = [done[(seed, None, None)] for seed in self.seeds]
+        folders = [done[(seed, m.name, t)] for seed in self.seeds for t in self.tasks for m in self.methods]
         text = report(folders, self.root / "report.md", self.scale.paper)
         minutes, seconds = divmod(int(time.perf_counter() - start), 60)
         print(f"\n{text}\n\nreport: {self.root / 'report.md'} (chart: {self.root / 'report.png'})")
         print(f"study wall time: {minutes} min {seconds} s")
         print("run folders (metrics.csv, config.yaml, plots/, eval/results.json, eval/videos/, wandb/):")
-        for f in [*(p.parent.parent for p in stage1s), *folders]:
+        for f in [*stage1s, *folders]:
             print(f"  {f}")
         print(
             "upload the offline wandb runs later with:  wandb sync " + f"{self.root}/*/*/wandb/offline-run-*"

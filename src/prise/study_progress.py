@@ -97,18 +97,19 @@ class StudyProgress:
             + (f" ({per_kind})" if per_kind else "")
         )
 
-    def finished(self, name: str, seconds: float, resumed: bool) -> str:
-        """Mark a run done, record its time (a full run only) and return the progress line."""
+    def finished(self, name: str, seconds: float, resumed: bool, elsewhere: bool = False) -> str:
+        """Mark a run done, record its time (a full run here only; ``elsewhere``: another study
+        process ran it) and return the progress line."""
         run = self.runs.get(name)
         if run is None:  # not planned (an ablation's or choice's run): nothing to count
             return ""
         was_done, run.done = run.done, True
-        if not was_done and not resumed:
+        if not was_done and not resumed and not elsewhere:
             self.timings = self._read()  # another study process on the same root may have added some
             self.timings.setdefault(run.key, []).append(round(seconds, 1))
             write_text_atomic(self.path, json.dumps(self.timings, indent=1, sort_keys=True))
         done = sum(r.done for r in self.runs.values())
         return (
-            f"[{done}/{len(self.runs)}] {name} ({'skipped' if was_done else duration(seconds)}) · "
+            f"[{done}/{len(self.runs)}] {name} ({'skipped' if was_done else 'by another study process' if elsewhere else duration(seconds)}) · "
             f"elapsed {duration(time.perf_counter() - self.start)} · remaining {self._remaining_text()}"
         )

@@ -1,0 +1,83 @@
+"""`RunLock`: one study process per run folder, so that several `prise-study` processes can share
+one study's runs (on 2 cores: two processes, each running one run at a time).
+
+A lock is a file ``<experiment folder>/.<run name>.lock`` created exclusively; it names the study
+process and, once started, its ``prise fit`` child. A lock whose processes are all gone (a killed
+study) is stale and taken over; one with a live process makes the run busy (`RunBusy`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from types import TracebackType
+
+from prise.atomic_write import _alive
+
+
+class RunBusy(RuntimeError):
+    """The run is being trained by another live study process (its lock names it)."""
+
+
+def lock_path(base: Path, run_name: str) -> Path:
+    return base / f".{run_name}.lock"
+
+
+def _holders(path: Path) -> list[int]:
+    try:
+        return [int(p) for p in path.read_text().split() if p.isdigit()]
+    except OSError:
+        return []
+
+
+class RunLock:
+    """Hold ``lock_path(base, run_name)`` while a run trains (a context manager).
+
+    Args:
+        base: the experiment folder the run's folder is in.
+        run_name: the run's name (its folder's name).
+    """
+
+    def __init__(self, base: Path, run_name: str) -> None:
+        self.path = lock_path(base, run_name)
+        self.pids = [os.getpid()]
+
+    def acquire(self) -> None:
+        """Take the lock, or raise `RunBusy` naming the live process that holds it."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(2):  # a stale lock is removed once, then taken
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                live = [p for p in _holders(self.path) if _alive(p)]
+                if live:
+                    raise RunBusy(
+                        f"{self.path.parent / self.path.name[1:-5]}: being trained by another study process "
+                        f"(pid {', '.join(map(str, live))}; lock {self.path})"
+                    ) from None
+                self.path.unlink(missing_ok=True)
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(" ".join(map(str, self.pids)))
+            return
+        raise RunBusy(f"{self.path}: could not take the lock (another process keeps taking it)")
+
+    def add_holder(self, pid: int) -> None:
+        """Name a child process (``prise fit``) in the lock: the run stays busy while it lives,
+        even if the study process is killed."""
+        self.pids.append(pid)
+        tmp = self.path.with_name(self.path.name + f".{os.getpid()}.tmp")
+        tmp.write_text(" ".join(map(str, self.pids)))
+        os.replace(tmp, self.path)
+
+    def release(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+    def __enter__(self) -> RunLock:
+        self.acquire()
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, err: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.release()

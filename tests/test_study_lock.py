@@ -1,0 +1,115 @@
+"""Several `prise-study` processes share one study: a run is trained by one process at a time
+(`RunLock`), a stale lock is taken over, and runs needing a seed's stage I wait for it."""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import prise.study as study_module
+from prise.study import SCALES, Study
+from prise.study_lock import RunBusy, RunLock, lock_path
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_a_held_run_is_busy_and_a_stale_lock_is_taken_over(tmp_path: Path) -> None:
+    with (
+        RunLock(tmp_path, "prise-x-s0"),
+        pytest.raises(
+            RunBusy, match=rf"prise-x-s0: being trained by another study process \(pid {os.getpid()}"
+        ),
+    ):
+        RunLock(tmp_path, "prise-x-s0").acquire()
+    assert not lock_path(tmp_path, "prise-x-s0").exists()  # released
+
+    lock_path(tmp_path, "prise-x-s0").write_text(str(_dead_pid()))  # a killed study's lock
+    with RunLock(tmp_path, "prise-x-s0"):
+        assert lock_path(tmp_path, "prise-x-s0").read_text() == str(os.getpid())
+
+
+def test_a_live_child_keeps_the_run_busy_after_its_study_died(tmp_path: Path) -> None:
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock = RunLock(tmp_path, "run")
+        lock.pids = [_dead_pid()]  # the study process that took it is gone...
+        lock.acquire()
+        lock.add_holder(child.pid)  # ...but its `prise fit` still trains
+        with pytest.raises(RunBusy, match=str(child.pid)):
+            RunLock(tmp_path, "run").acquire()
+    finally:
+        child.kill()
+        child.wait()
+    with RunLock(tmp_path, "run"):  # once the child is gone, the lock is stale
+        pass
+
+
+def _study_process(scale, events: Path) -> None:  # type: ignore[no-untyped-def]
+    """One `prise-study` process whose `prise fit` commands are recorded and take 0.3 s."""
+
+    def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
+        assert log is not None
+        name = log.stem.split("-", 1)[1]  # logs/<experiment>-<run name>.log
+        with events.open("a") as f:
+            f.write(f"start {name} {os.getpid()}\n")
+        time.sleep(0.3)
+        experiment = "pretrain" if log.stem.startswith("pretrain-") else "fewshot"
+        folder = Path(scale.root) / experiment / name
+        (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
+        if experiment == "pretrain":
+            (folder / "checkpoints" / "prise_stage1.ckpt").write_bytes(b"")
+        else:
+            (folder / "finished").write_text("")
+        with events.open("a") as f:
+            f.write(f"end {name} {os.getpid()}\n")
+        return 0.3
+
+    real_finished = study_module._finished
+    study_module._run = fake_run  # a forked process: patched for it alone
+    study_module._finished = lambda f, p: real_finished(f, p) or (f / "finished").is_file()
+    study_module.report = lambda folders, out, paper: "table"
+    study = Study(scale, seeds=[0, 1])
+    study.poll_s = 0.05
+    study._demos_done = lambda: True  # type: ignore[method-assign]
+    study.run()
+
+
+def test_two_study_processes_share_the_runs_once_each(tmp_path: Path) -> None:
+    scale = dataclasses.replace(
+        SCALES["quickstart"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data")
+    )
+    events = tmp_path / "events.txt"
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_study_process, args=(scale, events)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(60)
+    assert [p.exitcode for p in procs] == [0, 0]
+
+    rows = [line.split() for line in events.read_text().splitlines()]
+    starts = [name for kind, name, _ in rows if kind == "start"]
+    planned = [r.name.split("/", 1)[1] for r in Study(scale, seeds=[0, 1]).plan()[1:]]
+    assert sorted(starts) == sorted(planned)  # every run once, none twice
+    assert len({pid for *_, pid in rows}) == 2  # both processes trained some
+    order = [(kind, name) for kind, name, _ in rows]
+    for seed in (0, 1):  # a seed's PRISE runs start only after its stage I ended
+        stage1_end = order.index(("end", f"pretrain-metaworld-10tasks-s{seed}"))
+        prise_starts = [
+            i
+            for i, (k, n) in enumerate(order)
+            if k == "start" and n.startswith("prise-") and n.endswith(f"s{seed}")
+        ]
+        assert prise_starts and min(prise_starts) > stage1_end
+    assert not list((tmp_path / "study").rglob("*.lock"))  # every lock released
