@@ -113,3 +113,20 @@ def test_two_study_processes_share_the_runs_once_each(tmp_path: Path) -> None:
         ]
         assert prise_starts and min(prise_starts) > stage1_end
     assert not list((tmp_path / "study").rglob("*.lock"))  # every lock released
+
+
+def test_status_reads_each_runs_state_from_disk(tmp_path: Path) -> None:
+    from prise.study_progress import PlannedRun
+    from prise.study_status import status_table
+
+    base = tmp_path / "fewshot"
+    (base / "stopped-s0" / "checkpoints").mkdir(parents=True)
+    (base / "stopped-s0" / "checkpoints" / "last.ckpt").write_bytes(b"")
+    plan = [PlannedRun("prise", "fewshot/done-s0", done=True), PlannedRun("prise", "fewshot/stopped-s0"),
+            PlannedRun("prise", "fewshot/busy-s0"), PlannedRun("prise", "fewshot/new-s0")]  # fmt: skip
+    with RunLock(base, "busy-s0"):
+        text = status_table(tmp_path, plan)
+    assert f"| fewshot/busy-s0 | training (pid {os.getpid()}) |" in text
+    assert "| fewshot/stopped-s0 | stopped (resumes from last.ckpt) |" in text
+    assert "| fewshot/done-s0 | finished |" in text and "| fewshot/new-s0 | not started |" in text
+    assert text.startswith(f"{tmp_path}: 4 runs: 1 finished, 1 stopped, 1 training, 1 not started")

@@ -44,6 +44,7 @@ from prise.study_lock import RunBusy, RunLock
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.study_settings import run_settings, settings_changes, write_settings
+from prise.study_status import status_table
 from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
@@ -423,6 +424,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--data", help="libero: the folder holding LIBERO's libero_90/ and libero_10/ (default: data/libero)"
     )
     parser.add_argument("--root", help="libero: where the runs go (default: runs/libero)")
+    parser.add_argument("--status", action="store_true",
+                        help="print where the study (these seeds, methods, tasks) stands, start nothing")  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="libero: check the data and print every command, run nothing")  # fmt: skip
     args = parser.parse_args(argv)
     try:
@@ -431,6 +434,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.data or args.root or args.dry_run:
             raise ValueError("--data, --root and --dry-run are options of the libero study")
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
+        if args.status:
+            if args.ablation or args.choose:
+                raise ValueError("--status shows the method table's runs; it takes no --ablation or --choose")
+            print(status_table(study.root, study.plan()))
+            return 0
         if args.ablation and args.choose:
             raise ValueError("--ablation and --choose are separate studies: give one")
         if args.ablation:

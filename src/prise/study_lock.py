@@ -23,7 +23,8 @@ def lock_path(base: Path, run_name: str) -> Path:
     return base / f".{run_name}.lock"
 
 
-def _holders(path: Path) -> list[int]:
+def holders(path: Path) -> list[int]:
+    """The process ids a lock file names (none when it is not there)."""
     try:
         return [int(p) for p in path.read_text().split() if p.isdigit()]
     except OSError:
@@ -49,7 +50,7 @@ class RunLock:
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                live = [p for p in _holders(self.path) if _alive(p)]
+                live = [p for p in holders(self.path) if _alive(p)]
                 if live:
                     raise RunBusy(
                         f"{self.path.parent / self.path.name[1:-5]}: being trained by another study process "
