@@ -118,3 +118,22 @@ def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
     assert on[0] == "| on" and on[1] == "65.0 ± 5.0 / 60.0 ± 0.0" and on[2].startswith("65.0 [60.0, 70.0]")
     assert on[4:] == ["0.600", "2", "4 |"]  # zeta: the mean over the value's seeds
     assert lines[5].split(" | ")[4] == "0.010"
+
+
+def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:  # type: ignore[no-untyped-def]
+    calls = plan("bc_encoder", ["frozen", "finetuned"])
+    fewshot = [c for c in calls if c[0] == "fewshot"]
+    assert (
+        all(c[2].startswith("bc_pretrained") for c in fewshot) and len(fewshot) == 4
+    )
+    frozen = [c for c in fewshot if c[1] == "bc_encoder-frozen"]
+    # its runs are named as `prise fit` names a frozen-encoder BCPolicy's
+    assert all(c[2].startswith("bc_pretrained_frozen-metaworld-hand-insert-s") for c in frozen)
+    assert len(frozen) == 2 and all("--model.init_args.freeze_encoder=true" in c[3] for c in frozen)
+    assert {c[1] for c in fewshot if c not in frozen} == {"study"}  # fine-tuned: the table's own runs
+    assert {c[1] for c in calls if c[0] == "pretrain"} == {"study"}
+
+
+def test_a_bad_bc_encoder_value_is_named(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["cpu", "--ablation", "bc_encoder", "--values", "thawed"]) == 1
+    assert "'thawed' is not a valid bc_encoder" in capsys.readouterr().err

@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -342,8 +343,13 @@ class Study:
                 if ablation.vocab_size and not main_run:
                     assert base is not None
                     stage1 = self._vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
+                runs_as = (
+                    method
+                    if ablation.run_method is None
+                    else replace(method, name=ablation.run_method(value))
+                )
                 folders += [
-                    self.fewshot_run(method, t, seed, stage1, ablation.fewshot(value), base)
+                    self.fewshot_run(runs_as, t, seed, stage1, ablation.fewshot(value), base)
                     for t in self.tasks
                 ]
             rows[value] = folders

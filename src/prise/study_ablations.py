@@ -1,5 +1,6 @@
 """The paper's ablations (Zheng et al., 2024, Sec. 5.4), one study flag each: what a value changes
-in stage I, in stage II and in the few-shot runs of PRISE (or, for ACT's chunk size, of ACT).
+in stage I, in stage II and in the few-shot runs of PRISE (or, for ACT's chunk size, of ACT; for
+``bc_encoder``, a diagnostic of ours, of BC pretrained).
 
     prise-study cpu --ablation vocab_size --values 100 200 300 --seeds 0 1
 
@@ -38,6 +39,8 @@ class Ablation:
         vocab_size: the value is a vocabulary size, built with `prise tokenize`.
         about: one line for ``--help`` and the report.
         method: the method whose few-shot runs the value changes (its `Method.name`).
+        run_method: the ``method_name`` a value's runs get, when the value renames the method
+            (a frozen BC encoder is ``bc_pretrained_frozen``); ``None``: ``method``.
     """
 
     name: str
@@ -48,12 +51,19 @@ class Ablation:
     vocab_size: bool = False
     about: str = ""
     method: str = "prise"
+    run_method: Callable[[str], str] | None = None
 
 
 def _bool(value: str) -> str:
     if value.lower() not in ("true", "false", "on", "off"):
         raise ValueError(f"expected on/off (or true/false), got {value!r}")
     return "true" if value.lower() in ("true", "on") else "false"
+
+
+def _frozen(value: str) -> str:
+    if value not in ("finetuned", "frozen"):
+        raise ValueError("expected finetuned or frozen")
+    return "true" if value == "frozen" else "false"
 
 
 ABLATIONS: dict[str, Ablation] = {
@@ -74,6 +84,11 @@ ABLATIONS: dict[str, Ablation] = {
                  pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
                  fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
                  about="K, the dynamics steps of stage I and the decoder horizon of stage III"),
+        Ablation("bc_encoder", ("finetuned", "frozen"), "finetuned", method="bc_pretrained",
+                 run_method=lambda v: "bc_pretrained_frozen" if _frozen(v) == "true" else "bc_pretrained",
+                 fewshot=lambda v: [f"--model.init_args.freeze_encoder={_frozen(v)}"],
+                 about="BC pretrained's stage-I encoder fine-tuned (the table's) or frozen as PRISE's is; "
+                 "a diagnostic: does PRISE lose to BC pretrained by its frozen encoder or by its codes?"),
         Ablation("act_chunk", ("3", "5", "8", "10", "15"), "10", method="act",
                  fewshot=lambda v: [f"--model.init_args.chunk_size={int(v)}", f"--data.init_args.future={int(v) - 1}"],
                  about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})"),
@@ -114,6 +129,8 @@ def ablation_table(
     lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for value, folders in rows.items():
         runs = [load_run(f) for f in find_results(folders)]
+        # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
+        method = method if not runs or any(r.method == method for r in runs) else runs[0].method
         _, _, stats = summarize(runs)
         cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in PROTOCOLS) if runs else "-"
         grid = ScoreGrid.of(runs, [method])
