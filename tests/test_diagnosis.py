@@ -13,6 +13,7 @@ import torch
 from prise.data.datamodule import DemoDataModule
 from prise.diagnose_cli import main as diagnose_main
 from prise.diagnosis import (
+    RolloutTokens,
     TokenRecorder,
     beyond_horizon_share,
     diagnose_demos,
@@ -97,20 +98,35 @@ def test_a_real_pi_is_measured_consistently(stage1_run, pretrain_data: Path) -> 
     assert sum(counts) <= sum(n * c for n, c in d.pick_lengths.items())  # cut at episode ends
 
 
-def test_the_recorder_sees_every_token_pi_plays(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_the_recorder_gives_each_episode_the_tokens_it_played(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     recorder = TokenRecorder(policy)
     envs = TaskEnvs(0)
-    try:
+    try:  # 3 episodes on 2 environments: the first one plays episodes 0 and 2
         played = evaluate(
-            recorder, _dm(pretrain_data).eval_tasks(), [0, 1], 1000, envs, num_envs=2, max_steps=25
+            recorder, _dm(pretrain_data).eval_tasks(), [0, 1, 2], 1000, envs, num_envs=2, max_steps=25
         )
     finally:
         envs.close()
-    steps = sum(length for _, _, length in played.episodes[TASK])
-    lengths = policy.tokenizer.token_lengths[recorder.picks]
-    # each step plays one code of a picked token; a new token is picked only when one is used up
-    assert lengths.sum() >= steps > lengths.sum() - 2 * lengths.max()
+    (picks,) = recorder.picks
+    lengths = policy.tokenizer.token_lengths
+    for episode, _, steps in played.episodes[TASK]:
+        codes = sum(int(lengths[token]) for e, token in picks if e == episode)
+        # each step plays one code of a token; a new token only when the last one is used up
+        assert steps <= codes < steps + lengths.max(), episode
+    assert {e for e, _ in picks} == {0, 1, 2}
+
+
+def test_rollout_tokens_split_by_outcome() -> None:
+    lengths = np.array([1, 1, 5])
+    picks = [[(0, 2), (0, 0), (1, 0), (1, 1), (1, 0)], [(0, 2)]]  # two tasks
+    outcomes = [[True, False], [False]]
+    r = RolloutTokens.of(picks, outcomes, lengths, horizon=3)
+    assert r.episodes == 3 and r.success_rate == pytest.approx(1 / 3) and r.picks == 6
+    assert r.picked_lengths == {1: 4, 5: 2}
+    assert r.mean_length_successes == 3.0 and r.mean_length_failures == pytest.approx(8 / 4)
+    assert r.picks_per_episode_successes == 2.0 and r.picks_per_episode_failures == 2.0
+    assert r.beyond_horizon_share == pytest.approx(4 / 14)
 
 
 def test_cli_writes_beside_an_earlier_diagnosis(

@@ -123,9 +123,7 @@ def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
 def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:  # type: ignore[no-untyped-def]
     calls = plan("bc_encoder", ["frozen", "finetuned"])
     fewshot = [c for c in calls if c[0] == "fewshot"]
-    assert (
-        all(c[2].startswith("bc_pretrained") for c in fewshot) and len(fewshot) == 4
-    )
+    assert all(c[2].startswith("bc_pretrained") for c in fewshot) and len(fewshot) == 4
     frozen = [c for c in fewshot if c[1] == "bc_encoder-frozen"]
     # its runs are named as `prise fit` names a frozen-encoder BCPolicy's
     assert all(c[2].startswith("bc_pretrained_frozen-metaworld-hand-insert-s") for c in frozen)

@@ -161,6 +161,10 @@ class SkillAgent(_LatentAgent):
         for i in idx:
             self.queues[i].clear()
 
+    def picked(self, env: int, token: int) -> None:
+        """Called with each token pi picks, and the environment it is for (a hook; `prise
+        diagnose` records them)."""
+
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:
         """Actions ``(k, A)`` of environments ``idx`` (default: all) for ``obs[key]: (k, ...)``."""
@@ -169,6 +173,7 @@ class SkillAgent(_LatentAgent):
         if empty:
             tokens = self.policy.pick_tokens(z[empty]).tolist()
             for j, token in zip(empty, tokens, strict=True):
+                self.picked(idx[j], int(token))
                 codes = self.policy.tokenizer.token_codes(int(token))
                 self.queues[idx[j]].extend(codes[: self.max_open_loop] if self.max_open_loop else codes)
         codes = torch.tensor([self.queues[i].popleft() for i in idx], device=self.device)

@@ -86,13 +86,11 @@ def diagnose_checkpoint(
         recorder = TokenRecorder(policy)
         played = evaluate(recorder, policy.eval_tasks, list(range(episodes)), seed, envs, num_envs, max_steps,
                           max_open_loop)  # fmt: skip
-        rows = [r for task_rows in played.episodes.values() for r in task_rows]
+        outcomes = [[bool(r[1]) for r in played.episodes[t.name]] for t in policy.eval_tasks]
         lengths = policy.tokenizer.token_lengths
         if max_open_loop:
             lengths = np.minimum(lengths, max_open_loop)  # what the agent queues of each token
-        rollouts = RolloutTokens.of(
-            recorder.picks, lengths, horizon, len(rows), sum(bool(r[1]) for r in rows)
-        )
+        rollouts = RolloutTokens.of(recorder.picks, outcomes, lengths, horizon)
         row["rollouts"] = rollouts.to_dict() | {
             "seed": seed,
             "max_steps": max_steps,
@@ -138,15 +136,18 @@ def markdown(rows: list[dict[str, Any]], command: str) -> str:
             "the demos (demo states) or in rollouts; beyond K: share of played steps at a position >= K "
             "within their token (codes the few-shot decoder loss never covered).", "",
             "| run | relabel acc % | first code % | prefix % | played length (demos) | beyond K % (demos) "
-            "| rollouts (open loop) | success % | picked length (rollouts) | beyond K % (rollouts) |",
-            "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+            "| rollouts (open loop) | success % | picked length (rollouts) | beyond K % (rollouts) "
+            "| picked length: successes / failures | picks per episode: successes / failures |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
         d, ro = r["demos"], r["rollouts"] or {}
         out.append(
             f"| {r['run']} | {_pct(d['relabel_accuracy'])} | {_pct(d['first_code_accuracy'])} "
             f"| {_pct(d['prefix_consistency'])} | {_num(_mean_length(d['played_lengths']))} "
             f"| {_pct(d['beyond_horizon_share'])} | {_episodes(ro)} | {_pct(ro.get('success_rate'))} "
-            f"| {_num(_mean_length(ro.get('picked_lengths')))} | {_pct(ro.get('beyond_horizon_share'))} |"
+            f"| {_num(_mean_length(ro.get('picked_lengths')))} | {_pct(ro.get('beyond_horizon_share'))} "
+            f"| {_num(ro.get('mean_length_successes'))} / {_num(ro.get('mean_length_failures'))} "
+            f"| {_num(ro.get('picks_per_episode_successes'), 1)} / {_num(ro.get('picks_per_episode_failures'), 1)} |"
         )
     width = min(POSITIONS_SHOWN, max((len(r["demos"]["decoder_l1_by_position"]) for r in rows), default=0))
     out += ["", "## Decoder error by position within pi's token (mean L1 per action dimension, demo states)", "",

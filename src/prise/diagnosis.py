@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from prise.agents import SkillAgent
 from prise.lit.episode_codes import encode_episodes
 from prise.tokenizer import SkillTokenizer
 
@@ -220,51 +221,69 @@ def diagnose_demos(policy: Any, episodes: Any, device: torch.device | str = "cpu
     )
 
 
-class _PickLog:
-    """A skill-token policy whose ``pick_tokens`` also appends the picks to a list; everything
-    else is the policy's."""
+class RecordingSkillAgent(SkillAgent):
+    """A `SkillAgent` that logs ``(episode, token)`` for every token pi picks.
 
-    def __init__(self, policy: Any, picks: list[int]) -> None:
-        self._policy, self._picks = policy, picks
+    Episodes are told apart as `prise.envs.episode_runner.run_episodes` plays them: environment
+    ``s`` of ``n`` plays episodes ``s, s + n, s + 2n, ...`` of its list, one after another, and is
+    ``restart`` ed between them.
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._policy, name)
+    Args:
+        log: where the ``(episode, token)`` pairs go.
+        *args: as `SkillAgent`.
+    """
 
-    def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
-        tokens = self._policy.pick_tokens(z)
-        self._picks += tokens.tolist()
-        return tokens
+    def __init__(self, log: list[tuple[int, int]], *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.log, self.n, self.restarts = log, 0, [0]
+
+    def reset(self, n: int) -> None:
+        super().reset(n)
+        self.n, self.restarts = n, [0] * n
+
+    def restart(self, idx: Sequence[int]) -> None:
+        super().restart(idx)
+        for i in idx:
+            self.restarts[i] += 1
+
+    def picked(self, env: int, token: int) -> None:
+        self.log.append((env + self.restarts[env] * self.n, token))
 
 
 class TokenRecorder:
-    """Wraps a skill-token policy so that every agent it makes records the tokens pi picks
-    (``evaluate`` only calls ``make_agent``); ``picks`` holds the token ids, in order.
+    """Stands in for a skill-token policy in `prise.eval.rollouts.evaluate` (which only calls
+    ``make_agent``, once per task, in order) and keeps, per task, the ``(episode, token)`` of every
+    token pi picks.
 
     Args:
-        policy: a `SkillPolicy` (anything whose ``make_agent`` returns a `SkillAgent`).
+        policy: a `SkillPolicy`.
     """
 
     def __init__(self, policy: Any) -> None:
         self.policy = policy
-        self.picks: list[int] = []
+        self.picks: list[list[tuple[int, int]]] = []  # per task, in evaluate's order
 
-    def make_agent(self, task_emb: Any, max_open_loop: int | None = None) -> Any:
-        agent = self.policy.make_agent(task_emb, max_open_loop)
-        agent.policy = _PickLog(agent.policy, self.picks)
-        return agent
+    def make_agent(self, task_emb: Any, max_open_loop: int | None = None) -> RecordingSkillAgent:
+        self.picks.append([])
+        p = self.policy
+        return RecordingSkillAgent(self.picks[-1], p, task_emb, p.prise.history, max_open_loop, p.device)
 
 
 @dataclass
 class RolloutTokens:
-    """The tokens pi picked in rollouts.
+    """The tokens pi picked in rollouts, over all episodes and split by their outcome.
 
     Attributes:
-        episodes: episodes played (per task, summed).
+        episodes: episodes played (all tasks).
         success_rate: their success rate.
         picks: tokens picked.
         picked_lengths: ``{length: picks}``.
         beyond_horizon_share: share of played steps at a position ``>= K`` in their token
             (tokens counted in full; the last one of an episode may be cut).
+        mean_length_successes: mean picked token length in successful episodes.
+        mean_length_failures: the same in failed ones.
+        picks_per_episode_successes: tokens picked per successful episode.
+        picks_per_episode_failures: the same per failed one.
     """
 
     episodes: int
@@ -272,18 +291,38 @@ class RolloutTokens:
     picks: int
     picked_lengths: dict[int, int]
     beyond_horizon_share: float
+    mean_length_successes: float
+    mean_length_failures: float
+    picks_per_episode_successes: float
+    picks_per_episode_failures: float
 
     @staticmethod
     def of(
-        picks: Sequence[int], lengths: np.ndarray, horizon: int, episodes: int, successes: int
+        picks: Sequence[Sequence[tuple[int, int]]],
+        outcomes: Sequence[Sequence[bool]],
+        lengths: np.ndarray,
+        horizon: int,
     ) -> RolloutTokens:
-        played = [int(lengths[p]) for p in picks]
+        """From each task's ``(episode, token)`` picks and its episodes' successes (by position)."""
+        played, by_outcome = [], {True: [], False: []}
+        for task_picks, task_outcomes in zip(picks, outcomes, strict=True):
+            for episode, token in task_picks:
+                played.append(int(lengths[token]))
+                by_outcome[bool(task_outcomes[episode])].append(int(lengths[token]))
+        n_ok = sum(sum(map(bool, o)) for o in outcomes)
+        n_all = sum(len(o) for o in outcomes)
+        mean = lambda v: float(np.mean(v)) if v else float("nan")  # noqa: E731
+        per = lambda v, n: len(v) / n if n else float("nan")  # noqa: E731
         return RolloutTokens(
-            episodes=episodes,
-            success_rate=successes / episodes if episodes else float("nan"),
+            episodes=n_all,
+            success_rate=n_ok / n_all if n_all else float("nan"),
             picks=len(played),
             picked_lengths=length_histogram(played),
             beyond_horizon_share=beyond_horizon_share(played, horizon),
+            mean_length_successes=mean(by_outcome[True]),
+            mean_length_failures=mean(by_outcome[False]),
+            picks_per_episode_successes=per(by_outcome[True], n_ok),
+            picks_per_episode_failures=per(by_outcome[False], n_all - n_ok),
         )
 
     def to_dict(self) -> dict[str, Any]:
