@@ -23,11 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from prise.atomic_write import free_path, temp_path_for, write_text_atomic
+from prise.atomic_write import free_path, write_text_atomic
 from prise.data.checkpoint_data import datamodule_of
 from prise.diagnosis import RolloutTokens, TokenRecorder, diagnose_demos, histogram_mean
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.eval_cli import load_policy
+from prise.report_plots import new_figure, save_figure
 
 POSITIONS_SHOWN = 12  # decoder error columns in the markdown (the JSON has every position)
 
@@ -164,9 +165,7 @@ def markdown(rows: list[dict[str, Any]], command: str) -> str:
 def figure(rows: list[dict[str, Any]], path: Path) -> Path:
     """Left: share of steps by target token length (demos) and by picked token length (rollouts);
     right: decoder error by position within pi's token, K marked."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 4))
+    fig = new_figure((11, 4))
     left, right = fig.subplots(1, 2)
     for k, r in enumerate(rows):
         color = f"C{k % 10}"
@@ -186,11 +185,7 @@ def figure(rows: list[dict[str, Any]], path: Path) -> Path:
     left.legend(fontsize=6)
     right.legend(fontsize=6)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path_for(path)
-    fig.savefig(tmp, dpi=110, format="png")
-    tmp.replace(path)
-    return path
+    return save_figure(fig, path)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

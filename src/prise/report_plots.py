@@ -16,7 +16,7 @@ from prise.report_stats import PROTOCOLS, Interval, ScoreGrid
 COLORS = {"best": "#4C72B0", "final": "#DD8452"}
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_figure(fig: Any, path: Path) -> Path:
     """Write atomically (a reader never sees half a PNG)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path_for(path)
@@ -25,7 +25,7 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def _figure(figsize: tuple[float, float]) -> Any:
+def new_figure(figsize: tuple[float, float]) -> Any:
     """A figure outside pyplot: no backend switched, nothing left open in a notebook's session."""
     from matplotlib.figure import Figure
 
@@ -38,7 +38,7 @@ def bar_chart(
     """Mean success per method, best and final checkpoint side by side, std over seeds as error
     bars; ``means(method, protocol)`` gives the per-seed means over tasks (0-1)."""
     x = np.arange(len(methods))
-    fig = _figure((1.6 * len(methods) + 2, 3.5))
+    fig = new_figure((1.6 * len(methods) + 2, 3.5))
     ax = fig.subplots()
     for k, proto in enumerate(PROTOCOLS):
         vals = [100 * np.asarray(means(m, proto)) for m in methods]
@@ -49,7 +49,7 @@ def bar_chart(
     ax.set_ylim(0, 100)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def interval_plot(
@@ -62,7 +62,7 @@ def interval_plot(
     its 95% CI as a bar and the point estimate as a tick, best and final checkpoint; the paper's
     figure (a mean) as a black cross in the mean panel."""
     methods = list(agg["best"])
-    fig = _figure((9, 0.55 * len(methods) + 1.4))
+    fig = new_figure((9, 0.55 * len(methods) + 1.4))
     axes = fig.subplots(1, 2, sharey=True)
     y = np.arange(len(methods))[::-1]
     for ax, name in zip(axes, ("mean", "iqm"), strict=True):
@@ -86,7 +86,7 @@ def interval_plot(
     axes[0].legend(fontsize=7, loc="lower right")
     fig.suptitle("95% stratified bootstrap confidence intervals (rliable)", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
@@ -95,7 +95,7 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     from matplotlib import colormaps
 
     methods, tasks = grid.methods, grid.tasks
-    fig = _figure((1.5 * len(tasks) + 3, 6))
+    fig = new_figure((1.5 * len(tasks) + 3, 6))
     axes = fig.subplots(2, 1, sharex=True)
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(tasks))
@@ -111,4 +111,4 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     axes[-1].set_xticks(x, [t.removesuffix("-v3") for t in tasks])
     axes[0].legend(fontsize=7, ncol=min(len(methods), 3))
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

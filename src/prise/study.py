@@ -23,8 +23,8 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 
 from __future__ import annotations
 
+import contextlib
 import json
-import os
 import subprocess
 import sys
 import time
@@ -53,7 +53,7 @@ def _run(cmd: list[str], log: Path | None = None, on_start: Callable[[int], None
     start = time.perf_counter()
     if log is not None:  # keep the study's own output short: each run's output goes to its log file
         log.parent.mkdir(parents=True, exist_ok=True)
-    with log.open("w") if log is not None else open(os.devnull) as f:
+    with log.open("w") if log is not None else contextlib.nullcontext() as f:
         out = {"stdout": f, "stderr": subprocess.STDOUT} if log is not None else {}
         proc = subprocess.Popen(cmd, **out)  # type: ignore[call-overload]
         if on_start is not None:
@@ -150,11 +150,7 @@ class Study:
         s = self.scale
         runs = [PlannedRun("demos", "demos", self._demos_done())]
         for seed in self.seeds:
-            runs.append(
-                self._planned(
-                    "pretrain", RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
-                )
-            )
+            runs.append(self._planned("pretrain", self._pretrain_run(seed)))
             runs += [self._planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed))
                      for t in self.tasks for m in self.methods]  # fmt: skip
         return runs
@@ -214,14 +210,16 @@ class Study:
                 f"{self.root}/ablations/<name>-<value>/) or restore the settings"
             )
         print(f"skip (finished): {folder}")
-        if self.progress is not None and self.progress.runs.get(name) and not self.progress.runs[name].done:
-            self._report_progress(name, 0.0, elsewhere=True)
+        self._report_progress(name, 0.0, elsewhere=True)  # a line only if another process finished it
         return True
+
+    def _pretrain_run(self, seed: int) -> RunName:
+        s = self.scale
+        return RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
 
     def _stage1(self, seed: int) -> Path | None:
         """The seed's finished stage-I checkpoint, or ``None`` while it is not there yet."""
-        s = self.scale
-        run = RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
+        run = self._pretrain_run(seed)
         ckpt = run_folder(self.root / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
         return ckpt if ckpt.is_file() else None
 
@@ -243,7 +241,7 @@ class Study:
         """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
         s = self.scale
         tasks = list(s.pretrain_tasks)
-        run = RunName("pretrain", s.benchmark, task_set_label(tasks), seed)
+        run = self._pretrain_run(seed)
         args = [f"--seed_everything={seed}", "--data.init_args.tasks=[" + ",".join(tasks) + "]", *overrides]
         return self.fit("pretrain", s.pretrain_config, run, args, base) / "checkpoints" / STAGE1_CKPT
 

@@ -31,6 +31,11 @@ def holders(path: Path) -> list[int]:
         return []
 
 
+def live_holders(path: Path) -> list[int]:
+    """The processes a lock file names that are still running (none: free or stale)."""
+    return [p for p in holders(path) if _alive(p)]
+
+
 class RunLock:
     """Hold ``lock_path(base, run_name)`` while a run trains (a context manager).
 
@@ -50,7 +55,7 @@ class RunLock:
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                live = [p for p in holders(self.path) if _alive(p)]
+                live = live_holders(self.path)
                 if live:
                     raise RunBusy(
                         f"{self.path.parent / self.path.name[1:-5]}: being trained by another study process "

@@ -103,6 +103,8 @@ class StudyProgress:
         run = self.runs.get(name)
         if run is None:  # not planned (an ablation's or choice's run): nothing to count
             return ""
+        if run.done and elsewhere:  # found finished again: nothing new to count
+            return ""
         was_done, run.done = run.done, True
         if not was_done and not resumed and not elsewhere:
             self.timings = self._read()  # another study process on the same root may have added some

@@ -10,9 +10,8 @@ from __future__ import annotations
 from collections import Counter
 from pathlib import Path
 
-from prise.atomic_write import _alive
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
-from prise.study_lock import holders, lock_path
+from prise.study_lock import live_holders, lock_path
 from prise.study_progress import PlannedRun
 from prise.tracking.run_naming import run_folder
 
@@ -33,7 +32,7 @@ def run_state(root: Path, planned: PlannedRun) -> tuple[str, str]:
                       f"{100 * results.best().mean_success:.1f} / final {100 * results.final().mean_success:.1f}")  # fmt: skip
     except ResultsError:
         pass
-    live = [p for p in holders(lock_path(root / experiment, name)) if _alive(p)]
+    live = live_holders(lock_path(root / experiment, name))
     if planned.done:
         state = "finished"
     elif live:
