@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-import prise.study as study_module
+import prise.study_ablation_runs as ablation_runs
 from prise.study import SCALES, Study, main
+from prise.tracking.run_naming import STAGE1_CKPT
 
 
 @pytest.fixture()
@@ -19,13 +20,17 @@ def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-un
 
     def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
         base = Path(root or self.root)
-        calls.append((experiment, base.name, run.name, tuple(overrides)))
-        return base / experiment / run.name
+        folder = base / experiment / run.name
+        if not (folder / "checkpoints").is_dir():  # a run already there is skipped, as `fit` does
+            calls.append((experiment, base.name, run.name, tuple(overrides)))
+            (folder / "checkpoints").mkdir(parents=True)
+            (folder / "checkpoints" / STAGE1_CKPT).write_bytes(b"")
+        return folder
 
     monkeypatch.setattr(Study, "fit", fit)
-    monkeypatch.setattr(Study, "generate", lambda self: None)
-    monkeypatch.setattr(study_module, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
-    monkeypatch.setattr(study_module, "ablation_table", lambda *args, **kwargs: "")
+    monkeypatch.setattr(Study, "generate_once", lambda self: None)
+    monkeypatch.setattr(ablation_runs, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
+    monkeypatch.setattr(ablation_runs, "ablation_table", lambda *args, **kwargs: "")
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
 
     def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import multiprocessing
 import os
 import subprocess
@@ -55,43 +56,51 @@ def test_a_live_child_keeps_the_run_busy_after_its_study_died(tmp_path: Path) ->
         pass
 
 
-def _study_process(scale, events: Path) -> None:  # type: ignore[no-untyped-def]
-    """One `prise-study` process whose `prise fit` commands are recorded and take 0.3 s."""
+def _study_process(scale, events: Path, ablation: str | None) -> None:  # type: ignore[no-untyped-def]
+    """One `prise-study` process (the method table, or ``ablation`` at its non-default value)
+    whose `prise fit` commands are recorded and take 0.3 s."""
+    import prise.study_ablation_runs as ablation_runs
 
     def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
         assert log is not None
-        name = log.stem.split("-", 1)[1]  # logs/<experiment>-<run name>.log
+        base = Path(next(a.split("=", 1)[1] for a in cmd if a.startswith("--trainer.default_root_dir=")))
+        prefix = base.relative_to(scale.root).as_posix().replace("/", "-") + "-"  # logs/<base>-<run>.log
+        name = log.stem[len(prefix) :]
         with events.open("a") as f:
-            f.write(f"start {name} {os.getpid()}\n")
+            f.write(f"start {base.relative_to(scale.root).as_posix()}/{name} {os.getpid()}\n")
         time.sleep(0.3)
-        experiment = "pretrain" if log.stem.startswith("pretrain-") else "fewshot"
-        folder = Path(scale.root) / experiment / name
+        folder = base / name
         (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-        if experiment == "pretrain":
+        if base.name == "pretrain":
             (folder / "checkpoints" / "prise_stage1.ckpt").write_bytes(b"")
         else:
             (folder / "finished").write_text("")
         with events.open("a") as f:
-            f.write(f"end {name} {os.getpid()}\n")
+            f.write(f"end {base.relative_to(scale.root).as_posix()}/{name} {os.getpid()}\n")
         return 0.3
 
     real_finished = study_module._finished
     study_module._run = fake_run  # a forked process: patched for it alone
     study_module._finished = lambda f, p: real_finished(f, p) or (f / "finished").is_file()
     study_module.report = lambda folders, out, paper: "table"
+    ablation_runs.ablation_table = lambda *args, **kwargs: "table"
     study = Study(scale, seeds=[0, 1])
     study.poll_s = 0.05
     study._demos_done = lambda: True  # type: ignore[method-assign]
-    study.run()
+    if ablation:
+        study.ablate(ablation, ["5"])
+    else:
+        study.run()
 
 
-def test_two_study_processes_share_the_runs_once_each(tmp_path: Path) -> None:
+@pytest.mark.parametrize("ablation", [None, "horizon"])
+def test_two_study_processes_share_the_runs_once_each(tmp_path: Path, ablation: str | None) -> None:
     scale = dataclasses.replace(
         SCALES["quickstart"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data")
     )
     events = tmp_path / "events.txt"
     ctx = multiprocessing.get_context("fork")
-    procs = [ctx.Process(target=_study_process, args=(scale, events)) for _ in range(2)]
+    procs = [ctx.Process(target=_study_process, args=(scale, events, ablation)) for _ in range(2)]
     for p in procs:
         p.start()
     for p in procs:
@@ -100,16 +109,26 @@ def test_two_study_processes_share_the_runs_once_each(tmp_path: Path) -> None:
 
     rows = [line.split() for line in events.read_text().splitlines()]
     starts = [name for kind, name, _ in rows if kind == "start"]
-    planned = [r.name.split("/", 1)[1] for r in Study(scale, seeds=[0, 1]).plan()[1:]]
+    study = Study(scale, seeds=[0, 1])
+    if ablation:
+        from prise.study_ablation_runs import ablation_plan
+
+        planned = [r.name for r in ablation_plan(study, ablation, ["5"])]
+        assert all(n.startswith("ablations/horizon-5/") for n in planned) and len(planned) == 6
+        timings = json.loads((tmp_path / "study" / "ablations" / "timings.json").read_text())
+        assert {k: len(v) for k, v in timings.items()} == {"horizon:pretrain": 2, "horizon:prise": 4}
+    else:
+        planned = [r.name for r in study.plan()[1:]]
     assert sorted(starts) == sorted(planned)  # every run once, none twice
     assert len({pid for *_, pid in rows}) == 2  # both processes trained some
     order = [(kind, name) for kind, name, _ in rows]
+    under = "ablations/horizon-5/" if ablation else ""
     for seed in (0, 1):  # a seed's PRISE runs start only after its stage I ended
-        stage1_end = order.index(("end", f"pretrain-metaworld-10tasks-s{seed}"))
+        stage1_end = order.index(("end", f"{under}pretrain/pretrain-metaworld-10tasks-s{seed}"))
         prise_starts = [
             i
             for i, (k, n) in enumerate(order)
-            if k == "start" and n.startswith("prise-") and n.endswith(f"s{seed}")
+            if k == "start" and n.startswith(f"{under}fewshot/prise-") and n.endswith(f"s{seed}")
         ]
         assert prise_starts and min(prise_starts) > stage1_end
     assert not list((tmp_path / "study").rglob("*.lock"))  # every lock released
@@ -130,3 +149,18 @@ def test_status_reads_each_runs_state_from_disk(tmp_path: Path) -> None:
     assert "| fewshot/stopped-s0 | stopped (resumes from last.ckpt) |" in text
     assert "| fewshot/done-s0 | finished |" in text and "| fewshot/new-s0 | not started |" in text
     assert text.startswith(f"{tmp_path}: 4 runs: 1 finished, 1 stopped, 1 training, 1 not started")
+
+
+def test_status_adds_up_each_phases_wall_time(tmp_path: Path) -> None:
+    from prise.study_progress import PlannedRun
+    from prise.study_status import phase_times
+
+    (tmp_path / "timings.json").write_text(json.dumps({"prise": [60.0, 120.0]}))
+    plan = [PlannedRun("pretrain", "pretrain/p-s0", done=True), PlannedRun("pretrain", "pretrain/p-s1"),
+            *(PlannedRun("prise", f"fewshot/prise-s{i}", done=i < 3) for i in range(4))]  # fmt: skip
+    text = phase_times(tmp_path, plan, {"pretrain": 600.0})
+    # prise: its two recorded runs as measured, a third (resumed, so unrecorded) at their median
+    assert "| prise | 3 / 4 | 2 | 1 min 30 s | 4 min 30 s |" in text
+    # pretrain: no record of its own, so the expected figure, marked
+    assert "| pretrain | 1 / 2 | 0 | 10 min 00 s* | 10 min 00 s |" in text
+    assert "total 14 min 30 s" in text and "* not timed here yet" in text

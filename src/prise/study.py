@@ -24,12 +24,10 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 from __future__ import annotations
 
 import contextlib
-import json
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -37,13 +35,12 @@ from prise.atomic_write import write_text_atomic
 from prise.data.task_files import resolve_task_files
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
-from prise.study_ablations import ABLATIONS, ablation_table, check_values
+from prise.study_ablations import check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
-from prise.study_lock import RunBusy, RunLock
+from prise.study_lock import RunBusy, RunLock, share_work
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.study_settings import run_settings, settings_changes, write_settings
-from prise.tokenize_cli import tokenize
 from prise.tracking.run_naming import STAGE1_CKPT, RunName, run_folder, task_set_label
 
 
@@ -65,16 +62,6 @@ def _run(cmd: list[str], log: Path | None = None, on_start: Callable[[int], None
     seconds = time.perf_counter() - start
     print(f"  done in {seconds:.0f} s", flush=True)
     return seconds
-
-
-def _zeta(stage1: Path) -> list[float]:
-    """The code-collapse zeta stage II logged for a stage-I checkpoint's run (none if absent)."""
-    stats = stage1.parent.parent / "skill_vocabulary_stats.json"
-    try:
-        zeta = json.loads(stats.read_text()).get("zeta")
-    except (OSError, json.JSONDecodeError):
-        return []
-    return [float(zeta)] if zeta is not None else []
 
 
 def _finished(folder: Path, pretraining: bool) -> bool:
@@ -139,19 +126,25 @@ class Study:
             return False
         return all(f.is_file() for f in files)
 
-    def _planned(self, experiment: str, run: RunName) -> PlannedRun:
-        folder = run_folder(self.root / experiment, run.name, resume=True)
-        key = "pretrain" if experiment == "pretrain" else run.method
+    def planned(self, experiment: str, run: RunName, root: Path | None = None, kind: str = "") -> PlannedRun:
+        """A run of the plan, named as `fit` reports it (``kind``: a prefix of its timing key)."""
+        base = (root or self.root) / experiment
+        folder = run_folder(base, run.name, resume=True)
+        key = kind + ("pretrain" if experiment == "pretrain" else run.method)
         done = folder.exists() and _finished(folder, experiment == "pretrain")
-        return PlannedRun(key, f"{experiment}/{run.name}", done)
+        return PlannedRun(key, self._progress_name(base, run.name), done)
+
+    def _progress_name(self, base: Path, name: str) -> str:
+        """A run's name in the progress lines: its folder's path below the study root."""
+        return (base / name).relative_to(self.root).as_posix()
 
     def plan(self) -> list[PlannedRun]:
         """Every run of `run`, in order, those whose output is complete marked done."""
         s = self.scale
         runs = [PlannedRun("demos", "demos", self._demos_done())]
         for seed in self.seeds:
-            runs.append(self._planned("pretrain", self._pretrain_run(seed)))
-            runs += [self._planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed))
+            runs.append(self.planned("pretrain", self.pretrain_run(seed)))
+            runs += [self.planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed))
                      for t in self.tasks for m in self.methods]  # fmt: skip
         return runs
 
@@ -173,11 +166,12 @@ class Study:
         ]
         cmd = [sys.executable, "-m", "prise.cli", "fit", "--config", config, *args]
         settings = run_settings(config, args)
-        if self._skip(folder, done, settings, f"{experiment}/{run.name}"):
+        name = self._progress_name(base, run.name)
+        if self._skip(folder, done, settings, name):
             return folder
         with RunLock(base, run.name) as lock:  # RunBusy while another study process trains it
             folder = run_folder(base, run.name, resume=True)
-            if self._skip(folder, done, settings, f"{experiment}/{run.name}"):  # finished meanwhile
+            if self._skip(folder, done, settings, name):  # finished meanwhile
                 return folder
             resume = (folder / "checkpoints" / "last.ckpt").is_file()
             if self.devices > 1:
@@ -195,7 +189,7 @@ class Study:
             if not done(folder):
                 raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
             write_settings(folder, settings)
-        self._report_progress(f"{experiment}/{run.name}", seconds, resume)
+        self._report_progress(name, seconds, resume)
         return folder
 
     def _skip(self, folder: Path, done: Callable[[Path], bool], settings: dict, name: str) -> bool:
@@ -213,17 +207,27 @@ class Study:
         self._report_progress(name, 0.0, elsewhere=True)  # a line only if another process finished it
         return True
 
-    def _pretrain_run(self, seed: int) -> RunName:
+    def pretrain_run(self, seed: int) -> RunName:
         s = self.scale
         return RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
 
-    def _stage1(self, seed: int) -> Path | None:
-        """The seed's finished stage-I checkpoint, or ``None`` while it is not there yet."""
-        run = self._pretrain_run(seed)
-        ckpt = run_folder(self.root / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
+    def stage1(self, seed: int, root: Path | None = None) -> Path | None:
+        """The seed's finished stage-I checkpoint (of the study, or of an ablation's ``root``), or
+        ``None`` while it is not there yet."""
+        run = self.pretrain_run(seed)
+        ckpt = (
+            run_folder((root or self.root) / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
+        )
         return ckpt if ckpt.is_file() else None
 
-    def _generate_once(self) -> None:
+    def _fewshot_step(self, method: Method, task: str, seed: int) -> Path | None:
+        """A `run` step: ``None`` while the seed's stage I is still training elsewhere."""
+        if not method.pretrained:
+            return self.fewshot_run(method, task, seed, None)
+        stage1 = self.stage1(seed)
+        return None if stage1 is None else self.fewshot_run(method, task, seed, stage1)
+
+    def generate_once(self) -> None:
         """`generate` by one study process at a time (the others wait for it)."""
         while True:
             try:
@@ -241,7 +245,7 @@ class Study:
         """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
         s = self.scale
         tasks = list(s.pretrain_tasks)
-        run = self._pretrain_run(seed)
+        run = self.pretrain_run(seed)
         args = [f"--seed_everything={seed}", "--data.init_args.tasks=[" + ",".join(tasks) + "]", *overrides]
         return self.fit("pretrain", s.pretrain_config, run, args, base) / "checkpoints" / STAGE1_CKPT
 
@@ -270,36 +274,15 @@ class Study:
         start = time.perf_counter()
         self.progress = StudyProgress(self.plan(), self.root, self.scale.expected_s)
         print(self.progress.announce(), flush=True)
-        self._generate_once()
-        work: list[tuple[int, Method | None, str | None]] = []
+        self.generate_once()
+        steps: list[Callable[[], Path | None]] = []
         for seed in self.seeds:
-            work += [(seed, None, None), *((seed, m, t) for t in self.tasks for m in self.methods)]
-        done: dict[tuple[int, str | None, str | None], Path] = {}
-        waiting: set[str] = set()
-        while work:
-            for item in work:
-                seed, method, task = item
-                try:
-                    if method is None:
-                        folder = self.pretrain(seed).parent.parent
-                    elif method.pretrained and (stage1 := self._stage1(seed)) is None:
-                        continue  # its seed's pretraining is running in another study process
-                    else:
-                        folder = self.fewshot_run(
-                            method, str(task), seed, stage1 if method.pretrained else None
-                        )
-                except RunBusy as busy:
-                    if str(busy) not in waiting:
-                        print(f"busy: {busy}", flush=True)
-                        waiting.add(str(busy))
-                    continue
-                done[(seed, method.name if method else None, task)] = folder
-                work.remove(item)
-                break
-            else:  # everything left is held by other study processes
-                time.sleep(self.poll_s)
-        stage1s = [done[(seed, None, None)] for seed in self.seeds]
-        folders = [done[(seed, m.name, t)] for seed in self.seeds for t in self.tasks for m in self.methods]
+            steps.append(partial(lambda seed: self.pretrain(seed).parent.parent, seed))
+            steps += [partial(self._fewshot_step, m, t, seed) for t in self.tasks for m in self.methods]
+        done = share_work(steps, self.poll_s)
+        per_seed = 1 + len(self.tasks) * len(self.methods)
+        stage1s = done[::per_seed]
+        folders = [f for i, f in enumerate(done) if i % per_seed]
         text = report(folders, self.root / "report.md", self.scale.paper)
         minutes, seconds = divmod(int(time.perf_counter() - start), 60)
         print(f"\n{text}\n\nreport: {self.root / 'report.md'} (chart: {self.root / 'report.png'})")
@@ -314,50 +297,10 @@ class Study:
 
     def ablate(self, name: str, values: Sequence[str] | None = None) -> str:
         """The ablation's method (PRISE, or ACT for its chunk size) on the held-out tasks for each
-        value, per seed; one table."""
-        ablation = ABLATIONS[name]
-        values = check_values(ablation, values or ablation.values)
-        default = self.scale.ablation_defaults.get(name, ablation.default)
-        method = next((m for m in self.scale.methods if m.name == ablation.method), None)
-        if method is None:
-            raise ValueError(
-                f"this scale has no {ablation.method} method to ablate; it has {[m.name for m in self.scale.methods]}"
-            )
-        self.generate()
-        rows: dict[str, list[Path]] = {}
-        zetas: dict[str, list[float]] = {}
-        for value in values:
-            main_run = value == default  # the main study's runs are this value's runs
-            base = None if main_run else self.root / "ablations" / f"{name}-{value}"
-            folders = []
-            for seed in self.seeds:
-                stage_overrides = ablation.pretrain(value)
-                stage1 = (
-                    self.pretrain(seed, stage_overrides, base)
-                    if stage_overrides and not main_run
-                    else self.pretrain(seed)
-                )
-                zetas.setdefault(value, []).extend(_zeta(stage1))
-                if ablation.vocab_size and not main_run:
-                    assert base is not None
-                    stage1 = self._vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
-                runs_as = (
-                    method
-                    if ablation.run_method is None
-                    else replace(method, name=ablation.run_method(value))
-                )
-                folders += [
-                    self.fewshot_run(runs_as, t, seed, stage1, ablation.fewshot(value), base)
-                    for t in self.tasks
-                ]
-            rows[value] = folders
-        text = ablation_table(
-            name, ablation.about, rows, ablation.method, zetas if ablation.method == "prise" else None
-        )
-        out = self.root / "ablations" / f"{name}.md"
-        write_text_atomic(out, text + "\n")
-        print(f"\n{text}\n\nwritten: {out}")
-        return text
+        value, per seed; one table (`prise.study_ablation_runs`)."""
+        from prise.study_ablation_runs import ablate  # it builds on this module
+
+        return ablate(self, name, values)
 
     def choose(self, name: str, values: Sequence[str] | None = None) -> str:
         """Pick the value of a tuned setting on pretraining tasks' validation data (see
@@ -384,16 +327,6 @@ class Study:
         write_text_atomic(out, text + "\n")
         print(f"\n{text}\n\nwritten: {out}")
         return text
-
-    @staticmethod
-    def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
-        if out.is_file():
-            print(f"skip (built): {out}")
-            return out
-        out.parent.mkdir(parents=True, exist_ok=True)
-        target, stats = tokenize(stage1, vocab_size, out=out)
-        print(f"vocabulary |V| = {stats['vocab_size']}: {target}")
-        return target
 
 
 def main(argv: Sequence[str] | None = None) -> int:

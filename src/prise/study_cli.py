@@ -46,7 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--root", help="libero: where the runs go (default: runs/libero)")
     parser.add_argument("--status", action="store_true",
-                        help="print where the study (these seeds, methods, tasks) stands, start nothing")  # fmt: skip
+                        help="print where the study (these seeds, methods, tasks; with --ablation, its runs) stands and its wall time by phase, start nothing")  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="libero: check the data and print every command, run nothing")  # fmt: skip
     args = parser.parse_args(argv)
     try:
@@ -56,9 +56,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError("--data, --root and --dry-run are options of the libero study")
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
         if args.status:
-            if args.ablation or args.choose:
-                raise ValueError("--status shows the method table's runs; it takes no --ablation or --choose")
-            print(status_table(study.root, study.plan()))
+            if args.choose:
+                raise ValueError(
+                    "--status shows the method table's or an ablation's runs; it takes no --choose"
+                )
+            if args.ablation:
+                from prise.study_ablation_runs import ablation_progress
+
+                progress = ablation_progress(study, args.ablation, args.values)
+                plan = list(progress.runs.values())
+                print(status_table(study.root, plan, progress.path.parent, progress.expected_s))
+            else:
+                print(status_table(study.root, study.plan(), expected_s=study.scale.expected_s))
             return 0
         if args.ablation and args.choose:
             raise ValueError("--ablation and --choose are separate studies: give one")

@@ -4,15 +4,21 @@ one study's runs (on 2 cores: two processes, each running one run at a time).
 A lock is a file ``<experiment folder>/.<run name>.lock`` created exclusively; it names the study
 process and, once started, its ``prise fit`` child. A lock whose processes are all gone (a killed
 study) is stale and taken over; one with a live process makes the run busy (`RunBusy`).
+`share_work` runs a study's list of steps in such a process, taking whichever is free.
 """
 
 from __future__ import annotations
 
 import os
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
+from typing import TypeVar
 
 from prise.atomic_write import _alive
+
+T = TypeVar("T")
 
 
 class RunBusy(RuntimeError):
@@ -87,3 +93,31 @@ class RunLock:
         self, kind: type[BaseException] | None, err: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.release()
+
+
+def share_work(steps: Sequence[Callable[[], T | None]], poll_s: float) -> list[T]:
+    """Every step done once by this process or another, their results in order.
+
+    A step returns its result, ``None`` while it cannot start yet (it needs a stage I another
+    process trains), or raises `RunBusy` while another process runs it; this process always takes
+    the first step it can, and waits ``poll_s`` when every step left is held or not ready.
+    """
+    results: dict[int, T] = {}
+    left = list(range(len(steps)))
+    seen: set[str] = set()
+    while left:
+        for i in left:
+            try:
+                out = steps[i]()
+            except RunBusy as busy:
+                if str(busy) not in seen:
+                    print(f"busy: {busy}", flush=True)
+                    seen.add(str(busy))
+                continue
+            if out is not None:
+                results[i] = out
+                left.remove(i)
+                break
+        else:
+            time.sleep(poll_s)
+    return [results[i] for i in range(len(steps))]

@@ -1,0 +1,153 @@
+"""Running one of the paper's ablations (`prise.study_ablations`) as part of a `Study`.
+
+    prise-study cpu --ablation horizon --seeds 0 1
+
+Per value and seed: its stage I (the main study's where the value leaves stage I alone), for a
+vocabulary size a stage II of its own on that stage I (`prise tokenize`), then the ablated method on
+each held-out task. Like the main study, several processes with the same arguments share the work
+(`prise.study_lock.share_work`); each run's wall time goes to ``<root>/ablations/timings.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from functools import partial
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from prise.atomic_write import write_text_atomic
+from prise.study_ablations import ABLATIONS, Ablation, ablation_table, check_values
+from prise.study_lock import RunLock, share_work
+from prise.study_progress import PlannedRun, StudyProgress
+from prise.study_scales import Method
+from prise.tokenize_cli import tokenize
+from prise.tracking.run_naming import RunName, task_set_label
+
+if TYPE_CHECKING:
+    from prise.study import Study
+
+
+def ablation_plan(study: Study, name: str, values: Sequence[str] | None = None) -> list[PlannedRun]:
+    """The runs an ablation adds to the main study's: each value but the main study's, per seed
+    its stage I (where the value changes it) and its few-shot runs; timing keys
+    ``<ablation>:<kind>``."""
+    ablation = ABLATIONS[name]
+    default = study.scale.ablation_defaults.get(name, ablation.default)
+    runs = []
+    for value in check_values(ablation, values or ablation.values):
+        if value == default:
+            continue
+        base, kind = _value_root(study, name, value), f"{name}:"
+        method = ablation.method if ablation.run_method is None else ablation.run_method(value)
+        for seed in study.seeds:
+            if ablation.pretrain(value):
+                runs.append(study.planned("pretrain", study.pretrain_run(seed), base, kind))
+            runs += [study.planned("fewshot", RunName(method, study.scale.benchmark, task_set_label([t]), seed),
+                                   base, kind) for t in study.tasks]  # fmt: skip
+    return runs
+
+
+def ablation_progress(study: Study, name: str, values: Sequence[str] | None = None) -> StudyProgress:
+    """Progress of an ablation's own runs; until it has timings of its own, a run is expected to
+    take the main study's median of its kind."""
+    main = StudyProgress(study.plan(), study.root, study.scale.expected_s)
+    plan = ablation_plan(study, name, values)
+    method = ABLATIONS[name].method
+    expected = {}
+    for run in plan:
+        kind = run.key.split(":", 1)[1]
+        if (seconds := main.expected(kind) or main.expected(method)) is not None:
+            expected[run.key] = seconds
+    return StudyProgress(plan, study.root / "ablations", expected)
+
+
+def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
+    """Every run of the ablation (shared with other study processes), then its table, written to
+    ``<root>/ablations/<name>.md`` and returned."""
+    ablation = ABLATIONS[name]
+    values = check_values(ablation, values or ablation.values)
+    default = study.scale.ablation_defaults.get(name, ablation.default)
+    method = next((m for m in study.scale.methods if m.name == ablation.method), None)
+    if method is None:
+        raise ValueError(
+            f"this scale has no {ablation.method} method to ablate; it has {[m.name for m in study.scale.methods]}"
+        )
+    study.generate_once()
+    study.progress = ablation_progress(study, name, values)
+    print(study.progress.announce(), flush=True)
+    own = {v: v != default and bool(ablation.pretrain(v)) for v in values}  # a stage I of its own
+    steps: list[Callable[[], Path | None]] = []
+    rows: dict[str, list[int]] = {}  # value -> the steps of its few-shot runs
+    for value in values:
+        runs_as = method if ablation.run_method is None else replace(method, name=ablation.run_method(value))
+        stage_root = _value_root(study, name, value) if own[value] else None
+        for seed in study.seeds:
+            steps.append(
+                partial(study.pretrain, seed, ablation.pretrain(value) if own[value] else [], stage_root)
+            )
+            for task in study.tasks:
+                rows.setdefault(value, []).append(len(steps))
+                steps.append(partial(_fewshot_step, study, ablation, value, value == default, own[value], runs_as, task, seed))  # fmt: skip
+    done = share_work(steps, study.poll_s)
+    zetas = {v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, _value_root(study, name, v) if own[v] else None))]
+             for v in values}  # fmt: skip
+    text = ablation_table(
+        name, ablation.about, {v: [done[i] for i in idx] for v, idx in rows.items()}, ablation.method,
+        zetas if ablation.method == "prise" else None,
+    )  # fmt: skip
+    out = study.root / "ablations" / f"{name}.md"
+    write_text_atomic(out, text + "\n")
+    print(f"\n{text}\n\nwritten: {out}")
+    return text
+
+
+def _value_root(study: Study, name: str, value: str) -> Path:
+    """Where a value's own runs go: beside the main study's, never over them."""
+    return study.root / "ablations" / f"{name}-{value}"
+
+
+def _fewshot_step(
+    study: Study,
+    ablation: Ablation,
+    value: str,
+    main_run: bool,
+    own: bool,
+    method: Method,
+    task: str,
+    seed: int,
+) -> Path | None:
+    """One few-shot run of a value; ``None`` while its stage I is still training elsewhere."""
+    base = None if main_run else _value_root(study, ablation.name, value)
+    stage1 = study.stage1(seed, base if own else None)
+    if stage1 is None:
+        return None
+    if ablation.vocab_size and not main_run:
+        assert base is not None
+        stage1 = _vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
+    return study.fewshot_run(method, task, seed, stage1, ablation.fewshot(value), base)
+
+
+def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
+    """Stage II of ``vocab_size`` on a stage-I checkpoint, built once (by one process at a time)."""
+    if out.is_file():
+        return out
+    with RunLock(out.parent, out.name):  # RunBusy while another study process builds it
+        if out.is_file():  # built meanwhile
+            return out
+        out.parent.mkdir(parents=True, exist_ok=True)
+        target, stats = tokenize(stage1, vocab_size, out=out)
+        print(f"vocabulary |V| = {stats['vocab_size']}: {target}")
+        return target
+
+
+def _zeta(stage1: Path | None) -> list[float]:
+    """The code-collapse zeta stage II logged for a stage-I checkpoint's run (none if absent)."""
+    if stage1 is None:
+        return []
+    try:
+        zeta = json.loads((stage1.parent.parent / "skill_vocabulary_stats.json").read_text()).get("zeta")
+    except (OSError, json.JSONDecodeError):
+        return []
+    return [float(zeta)] if zeta is not None else []
