@@ -16,7 +16,7 @@ import pytest
 
 import prise.study as study_module
 from prise.study import SCALES, Study
-from prise.study_lock import RunBusy, RunLock, lock_path
+from prise.study_lock import RunBusy, RunLock, lock_path, study_processes
 
 
 def _dead_pid() -> int:
@@ -54,6 +54,20 @@ def test_a_live_child_keeps_the_run_busy_after_its_study_died(tmp_path: Path) ->
         child.wait()
     with RunLock(tmp_path, "run"):  # once the child is gone, the lock is stale
         pass
+
+
+def test_the_study_processes_are_counted_by_their_locks(tmp_path: Path) -> None:
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        assert study_processes(tmp_path) == 1  # this one
+        lock_path(tmp_path / "fewshot", "a-s0").parent.mkdir()
+        lock_path(tmp_path / "fewshot", "a-s0").write_text(f"{other.pid} {os.getpid()}")
+        lock_path(tmp_path / "fewshot", "b-s0").write_text(str(_dead_pid()))  # a killed study's
+        with RunLock(tmp_path / "fewshot", "c-s0"):  # this process's own run
+            assert study_processes(tmp_path) == 2
+    finally:
+        other.kill()
+        other.wait()
 
 
 def _study_process(scale, events: Path, ablation: str | None) -> None:  # type: ignore[no-untyped-def]

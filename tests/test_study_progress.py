@@ -37,6 +37,16 @@ def test_own_timings_replace_the_scales_figure(tmp_path: Path) -> None:
     assert StudyProgress(runs, tmp_path, {}).expected("act") == 300.0  # a resumed study reads them back
 
 
+def test_the_remaining_time_is_shared_by_the_study_processes(tmp_path: Path) -> None:
+    runs = [PlannedRun("act", "a0"), PlannedRun("act", "a1"), PlannedRun("act", "a2")]
+    alone = StudyProgress(runs, tmp_path, {"act": 600})
+    shared = StudyProgress(runs, tmp_path, {"act": 600}, processes=lambda: 2)
+    assert alone.announce().endswith("expected wall time ~30 min 00 s (3 act x 10 min 00 s)")
+    assert shared.finished("a0", 600.0, resumed=False).endswith(
+        "remaining ~10 min 00 s (shared by 2 study processes)"
+    )
+
+
 def test_a_broken_timings_file_is_named(tmp_path: Path) -> None:
     (tmp_path / "timings.json").write_text("{not json")
     with pytest.raises(ValueError, match="timings.json: not a study timings file"):

@@ -37,7 +37,7 @@ from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
 from prise.study_ablations import check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
-from prise.study_lock import RunBusy, RunLock, share_work
+from prise.study_lock import RunBusy, RunLock, share_work, study_processes
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.study_settings import run_settings, settings_changes, write_settings
@@ -272,7 +272,9 @@ class Study:
         it, and a process with nothing left to take waits for the others' runs to finish.
         """
         start = time.perf_counter()
-        self.progress = StudyProgress(self.plan(), self.root, self.scale.expected_s)
+        self.progress = StudyProgress(
+            self.plan(), self.root, self.scale.expected_s, partial(study_processes, self.root)
+        )
         print(self.progress.announce(), flush=True)
         self.generate_once()
         steps: list[Callable[[], Path | None]] = []

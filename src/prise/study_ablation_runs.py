@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from prise.atomic_write import write_text_atomic
 from prise.study_ablations import ABLATIONS, Ablation, ablation_table, check_values
-from prise.study_lock import RunLock, share_work
+from prise.study_lock import RunLock, share_work, study_processes
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import Method
 from prise.tokenize_cli import tokenize
@@ -60,7 +60,7 @@ def ablation_progress(study: Study, name: str, values: Sequence[str] | None = No
         kind = run.key.split(":", 1)[1]
         if (seconds := main.expected(kind) or main.expected(method)) is not None:
             expected[run.key] = seconds
-    return StudyProgress(plan, study.root / "ablations", expected)
+    return StudyProgress(plan, study.root / "ablations", expected, partial(study_processes, study.root))
 
 
 def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:

@@ -42,6 +42,13 @@ def live_holders(path: Path) -> list[int]:
     return [p for p in holders(path) if _alive(p)]
 
 
+def study_processes(root: Path) -> int:
+    """How many study processes work on the study under ``root`` now: this one and each other
+    one that holds a run's lock there."""
+    others = {pids[0] for path in root.rglob(".*.lock") if (pids := holders(path)) and _alive(pids[0])}
+    return len(others - {os.getpid()}) + 1
+
+
 class RunLock:
     """Hold ``lock_path(base, run_name)`` while a run trains (a context manager).
 

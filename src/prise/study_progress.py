@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import statistics
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,9 +46,15 @@ class StudyProgress:
         runs: every run of the study, in order, those already complete marked ``done``.
         root: the study's folder (its ``timings.json`` is read and updated).
         expected_s: seconds per run by kind when the study has no timing of its own yet.
+        processes: how many study processes share the study now (the remaining time is divided
+            among them); default: this one alone.
     """
 
-    def __init__(self, runs: list[PlannedRun], root: Path, expected_s: Mapping[str, float]) -> None:
+    def __init__(
+        self, runs: list[PlannedRun], root: Path, expected_s: Mapping[str, float],
+        processes: Callable[[], int] | None = None,
+    ) -> None:  # fmt: skip
+        self.processes = processes or (lambda: 1)
         self.runs = {r.name: r for r in runs}
         self.path = root / TIMINGS_FILE
         self.expected_s = dict(expected_s)
@@ -79,7 +85,12 @@ class StudyProgress:
 
     def _remaining_text(self) -> str:
         seconds, unknown = self.remaining()
-        return f"~{duration(seconds)}" + (f" + {unknown} runs not timed yet" if unknown else "")
+        n = max(self.processes(), 1)
+        return (
+            f"~{duration(seconds / n)}"
+            + (f" + {unknown} runs not timed yet" if unknown else "")
+            + (f" (shared by {n} study processes)" if n > 1 else "")
+        )
 
     def announce(self) -> str:
         """The line printed before the study starts."""
