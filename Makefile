@@ -18,8 +18,19 @@ export TOKENIZERS_PARALLELISM := false
 
 DATA ?= data/libero
 DEVICES ?= 1
+# Study processes sharing one study (a run each, one thread each): 2 on a 2-core machine.
+PROCS ?= 1
+ABLATIONS ?= vocab_size num_codes dynamics horizon
+ABLATION_SEEDS ?= 0 1
 
-.PHONY: setup test quickstart reproduce-metaworld reproduce-libero lint format bench clean
+# `prise-study ARGS` in $(PROCS) processes: the extra ones log to runs/prise-study-<i>.log.
+define in_processes
+@mkdir -p runs; if [ $(PROCS) -gt 1 ]; then export OMP_NUM_THREADS=1; fi; \
+	for i in $$(seq 2 $(PROCS)); do $(BIN)/prise-study $(1) > runs/prise-study-$$i.log 2>&1 & done; \
+	$(BIN)/prise-study $(1); status=$$?; wait; exit $$status
+endef
+
+.PHONY: setup test quickstart reproduce-metaworld reproduce-ablations reproduce-libero lint format bench clean
 
 setup: $(STAMP)
 
@@ -41,7 +52,16 @@ quickstart: setup
 
 # The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
 reproduce-metaworld: setup
-	$(BIN)/prise-study $(SCALE) --seeds $(SEEDS)
+	$(call in_processes,$(SCALE) --seeds $(SEEDS))
+
+# The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), one after the other.
+reproduce-ablations: setup
+	@for a in $(ABLATIONS); do \
+	  $(MAKE) --no-print-directory study-processes ARGS="$(SCALE) --ablation $$a --seeds $(ABLATION_SEEDS)" || exit 1; \
+	done
+
+study-processes:
+	$(call in_processes,$(ARGS))
 
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.
