@@ -78,21 +78,24 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
     study.progress = ablation_progress(study, name, values)
     print(study.progress.announce(), flush=True)
     own = {v: v != default and bool(ablation.pretrain(v)) for v in values}  # a stage I of its own
+    stage_roots = {v: _value_root(study, name, v) if own[v] else None for v in values}  # None: the main
     steps: list[Callable[[], Path | None]] = []
     rows: dict[str, list[int]] = {}  # value -> the steps of its few-shot runs
     for value in values:
         runs_as = method if ablation.run_method is None else replace(method, name=ablation.run_method(value))
-        stage_root = _value_root(study, name, value) if own[value] else None
         for seed in study.seeds:
             steps.append(
-                partial(study.pretrain, seed, ablation.pretrain(value) if own[value] else [], stage_root)
+                partial(
+                    study.pretrain, seed, ablation.pretrain(value) if own[value] else [], stage_roots[value]
+                )
             )
             for task in study.tasks:
                 rows.setdefault(value, []).append(len(steps))
                 steps.append(partial(_fewshot_step, study, ablation, value, value == default, own[value], runs_as, task, seed))  # fmt: skip
     done = share_work(steps, study.poll_s)
-    zetas = {v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, _value_root(study, name, v) if own[v] else None))]
-             for v in values}  # fmt: skip
+    zetas = {
+        v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, stage_roots[v]))] for v in values
+    }
     text = ablation_table(
         name, ablation.about, {v: [done[i] for i in idx] for v, idx in rows.items()}, ablation.method,
         zetas if ablation.method == "prise" else None,
