@@ -42,7 +42,7 @@ def ablation_plan(study: Study, name: str, values: Sequence[str] | None = None) 
         base, kind = _value_root(study, name, value), f"{name}:"
         method = ablation.method if ablation.run_method is None else ablation.run_method(value)
         for seed in study.seeds:
-            if ablation.pretrain(value):
+            if _stage_root(study, ablation, value, default) is not None:
                 runs.append(study.planned("pretrain", study.pretrain_run(seed), base, kind))
             runs += [study.planned("fewshot", RunName(method, study.scale.benchmark, task_set_label([t]), seed),
                                    base, kind) for t in study.tasks]  # fmt: skip
@@ -52,7 +52,7 @@ def ablation_plan(study: Study, name: str, values: Sequence[str] | None = None) 
 def ablation_progress(study: Study, name: str, values: Sequence[str] | None = None) -> StudyProgress:
     """Progress of an ablation's own runs; until it has timings of its own, a run is expected to
     take the main study's median of its kind."""
-    main = StudyProgress(study.plan(), study.root, study.scale.expected_s)
+    main = StudyProgress([], study.root, study.scale.expected_s)  # its timings only
     plan = ablation_plan(study, name, values)
     method = ABLATIONS[name].method
     expected = {}
@@ -77,21 +77,18 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
     study.generate_once()
     study.progress = ablation_progress(study, name, values)
     print(study.progress.announce(), flush=True)
-    own = {v: v != default and bool(ablation.pretrain(v)) for v in values}  # a stage I of its own
-    stage_roots = {v: _value_root(study, name, v) if own[v] else None for v in values}  # None: the main
+    stage_roots = {v: _stage_root(study, ablation, v, default) for v in values}
     steps: list[Callable[[], Path | None]] = []
     rows: dict[str, list[int]] = {}  # value -> the steps of its few-shot runs
     for value in values:
         runs_as = method if ablation.run_method is None else replace(method, name=ablation.run_method(value))
+        stage_overrides = ablation.pretrain(value) if stage_roots[value] is not None else []
+        base = None if value == default else _value_root(study, name, value)  # None: the main runs
         for seed in study.seeds:
-            steps.append(
-                partial(
-                    study.pretrain, seed, ablation.pretrain(value) if own[value] else [], stage_roots[value]
-                )
-            )
+            steps.append(partial(study.pretrain, seed, stage_overrides, stage_roots[value]))
             for task in study.tasks:
                 rows.setdefault(value, []).append(len(steps))
-                steps.append(partial(_fewshot_step, study, ablation, value, value == default, own[value], runs_as, task, seed))  # fmt: skip
+                steps.append(partial(_fewshot_step, study, ablation, value, base, stage_roots[value], runs_as, task, seed))  # fmt: skip
     done = share_work(steps, study.poll_s)
     zetas = {
         v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, stage_roots[v]))] for v in values
@@ -111,23 +108,22 @@ def _value_root(study: Study, name: str, value: str) -> Path:
     return study.root / "ablations" / f"{name}-{value}"
 
 
+def _stage_root(study: Study, ablation: Ablation, value: str, default: str) -> Path | None:
+    """The root of the stage I a value's runs use: its own where it changes stage I, else ``None``
+    (the main study's)."""
+    return _value_root(study, ablation.name, value) if value != default and ablation.pretrain(value) else None
+
+
 def _fewshot_step(
-    study: Study,
-    ablation: Ablation,
-    value: str,
-    main_run: bool,
-    own: bool,
-    method: Method,
-    task: str,
-    seed: int,
-) -> Path | None:
-    """One few-shot run of a value; ``None`` while its stage I is still training elsewhere."""
-    base = None if main_run else _value_root(study, ablation.name, value)
-    stage1 = study.stage1(seed, base if own else None)
+    study: Study, ablation: Ablation, value: str, base: Path | None, stage_root: Path | None,
+    method: Method, task: str, seed: int,
+) -> Path | None:  # fmt: skip
+    """One few-shot run of a value under ``base`` (``None``: the main study's run) on the stage I
+    under ``stage_root``; ``None`` while that stage I is still training elsewhere."""
+    stage1 = study.stage1(seed, stage_root)
     if stage1 is None:
         return None
-    if ablation.vocab_size and not main_run:
-        assert base is not None
+    if ablation.vocab_size and base is not None:
         stage1 = _vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
     return study.fewshot_run(method, task, seed, stage1, ablation.fewshot(value), base)
 
