@@ -26,6 +26,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from prise.closed_pipe import stops_quietly_on_closed_pipe
 from prise.core.suites import DEMO_SUFFIX, expand_metaworld_tasks
 from prise.data.demo_file import DemoFileError, DemoFileSummary, inspect_demo_file
 
@@ -237,6 +238,7 @@ def run_inspect(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+@stops_quietly_on_closed_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "metaworld":

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from prise.atomic_write import write_text_atomic
+from prise.closed_pipe import stops_quietly_on_closed_pipe
 from prise.eval.results import RESULTS_FILE, ResultsFile
 from prise.report_plots import bar_chart, interval_plot, per_task_plot
 from prise.report_stats import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
@@ -220,6 +221,7 @@ def report(
     return text
 
 
+@stops_quietly_on_closed_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="prise-report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter

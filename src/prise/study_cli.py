@@ -8,6 +8,7 @@ import dataclasses
 import sys
 from collections.abc import Sequence
 
+from prise.closed_pipe import stops_quietly_on_closed_pipe
 from prise.study import Study
 from prise.study import __doc__ as STUDY_DOC
 from prise.study_ablations import ABLATIONS
@@ -16,6 +17,7 @@ from prise.study_scales import SCALES
 from prise.study_status import status_table
 
 
+@stops_quietly_on_closed_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="prise-study", description=STUDY_DOC, formatter_class=argparse.RawDescriptionHelpFormatter
