@@ -178,3 +178,27 @@ def test_status_adds_up_each_phases_wall_time(tmp_path: Path) -> None:
     # pretrain: no record of its own, so the expected figure, marked
     assert "| pretrain | 1 / 2 | 0 | 10 min 00 s* | 10 min 00 s |" in text
     assert "total 14 min 30 s" in text and "* not timed here yet" in text
+
+
+def test_status_of_some_seeds_counts_only_their_runs_times(tmp_path: Path) -> None:
+    """Times are kept per run, so a plan of seed 0 alone does not add up seed 1's runs; times of
+    the earlier format (no run named) count for the plan's finished runs without a time."""
+    from prise.study_progress import PlannedRun, StudyProgress
+    from prise.study_status import phase_times
+
+    (tmp_path / "timings.json").write_text(json.dumps({"act": {"fewshot/act-s0": 100.0, "fewshot/act-s1": 300.0},
+                                                       "prise": [50.0, 70.0, 90.0]}))  # fmt: skip
+    seed0 = [
+        PlannedRun("act", "fewshot/act-s0", done=True),
+        PlannedRun("prise", "fewshot/prise-s0", done=True),
+    ]
+    text = phase_times(tmp_path, seed0, {})
+    assert "| act | 1 / 1 | 1 | 3 min 20 s | 1 min 40 s |" in text  # its own 100 s; median over both seeds
+    assert "| prise | 1 / 1 | 1 | 1 min 10 s | 50 s |" in text  # one unattributed time for its one run
+    assert "total 2 min 30 s" in text
+    # a new time is written under its run's name, beside the earlier format's placeholders
+    progress = StudyProgress([PlannedRun("prise", "fewshot/prise-s1")], tmp_path, {})
+    progress.finished("fewshot/prise-s1", 80.0, resumed=False)
+    assert json.loads((tmp_path / "timings.json").read_text())["prise"] == {
+        "#1": 50.0, "#2": 70.0, "#3": 90.0, "fewshot/prise-s1": 80.0
+    }  # fmt: skip

@@ -31,9 +31,9 @@ def test_own_timings_replace_the_scales_figure(tmp_path: Path) -> None:
     assert line.startswith("[2/4] a0 (5 min 00 s) · elapsed ") and line.endswith(
         "remaining ~5 min 00 s + 1 runs not timed yet"
     )
-    assert json.loads((tmp_path / "timings.json").read_text()) == {"act": [300.0]}
+    assert json.loads((tmp_path / "timings.json").read_text()) == {"act": {"a0": 300.0}}
     progress.finished("x", 50.0, resumed=True)  # part of a run: not a timing
-    assert json.loads((tmp_path / "timings.json").read_text()) == {"act": [300.0]}
+    assert json.loads((tmp_path / "timings.json").read_text()) == {"act": {"a0": 300.0}}
     assert StudyProgress(runs, tmp_path, {}).expected("act") == 300.0  # a resumed study reads them back
 
 
@@ -103,4 +103,10 @@ def test_the_study_prints_its_expected_time_and_a_line_per_run(
     # once BC and PRISE ran, their own time (100 s) is the estimate of the rest
     assert lines[2].endswith("remaining ~3 min 20 s") and lines[-1].endswith("remaining ~0 s")
     timings = json.loads((tmp_path / "study" / "timings.json").read_text())
-    assert timings == {"bc_scratch": [100.0, 100.0], "demos": [10.0], "prise": [100.0, 100.0]}
+    assert {k: sorted(v.values()) for k, v in timings.items()} == {
+        "bc_scratch": [100.0, 100.0], "demos": [10.0], "prise": [100.0, 100.0]
+    }  # fmt: skip
+    assert set(timings["prise"]) == {
+        "fewshot/prise-metaworld-stick-pull-s0",
+        "fewshot/prise-metaworld-pick-place-wall-s0",
+    }

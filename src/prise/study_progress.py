@@ -2,9 +2,11 @@
 run (runs done / total, elapsed, remaining).
 
 Each run's expected time is the median of the study's own recorded runs of that kind (``pretrain``,
-``demos`` or a method's name), kept in ``<root>/timings.json`` so a resumed study knows them,
-and until there is one, the scale's measured figure (`prise.study.Scale.expected_s`). A resumed
-run's time is not recorded (it covers part of a run).
+``demos`` or a method's name), kept in ``<root>/timings.json`` (``{kind: {run: seconds}}``) so a
+resumed study knows them, and until there is one, the scale's measured figure
+(`prise.study.Scale.expected_s`). A resumed run's time is not recorded (it covers part of a run).
+A file of the earlier format (``{kind: [seconds, ...]}``, times without their runs) is read with
+its times under placeholder names (``#1``, ``#2``, ...: `UNATTRIBUTED`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 from prise.atomic_write import write_text_atomic
 
 TIMINGS_FILE = "timings.json"
+UNATTRIBUTED = "#"  # name prefix of a time whose run is unknown (a file of the earlier format)
 
 
 def duration(seconds: float) -> str:
@@ -58,15 +61,21 @@ class StudyProgress:
         self.runs = {r.name: r for r in runs}
         self.path = root / TIMINGS_FILE
         self.expected_s = dict(expected_s)
-        self.timings: dict[str, list[float]] = self._read()
+        self.timings: dict[str, dict[str, float]] = self._read()
         self.start = time.perf_counter()
 
-    def _read(self) -> dict[str, list[float]]:
+    def _read(self) -> dict[str, dict[str, float]]:
+        """``{kind: {run name: seconds}}``."""
         if not self.path.is_file():
             return {}
         try:
             data = json.loads(self.path.read_text())
-            return {str(k): [float(v) for v in vs] for k, vs in data.items()}
+            return {
+                str(k): {str(n): float(v) for n, v in vs.items()}
+                if isinstance(vs, dict)
+                else {f"{UNATTRIBUTED}{i}": float(v) for i, v in enumerate(vs, 1)}
+                for k, vs in data.items()
+            }
         except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as err:
             raise ValueError(
                 f"{self.path}: not a study timings file ({err}); move it away to start afresh"
@@ -75,7 +84,7 @@ class StudyProgress:
     def expected(self, key: str) -> float | None:
         """Seconds one run of kind ``key`` is expected to take (``None``: no figure yet)."""
         if self.timings.get(key):
-            return statistics.median(self.timings[key])
+            return statistics.median(self.timings[key].values())
         return self.expected_s.get(key)
 
     def remaining(self) -> tuple[float, int]:
@@ -119,10 +128,19 @@ class StudyProgress:
         was_done, run.done = run.done, True
         if not was_done and not resumed and not elsewhere:
             self.timings = self._read()  # another study process on the same root may have added some
-            self.timings.setdefault(run.key, []).append(round(seconds, 1))
+            self.timings.setdefault(run.key, {})[name] = round(seconds, 1)
             write_text_atomic(self.path, json.dumps(self.timings, indent=1, sort_keys=True))
         done = sum(r.done for r in self.runs.values())
         return (
             f"[{done}/{len(self.runs)}] {name} ({'skipped' if was_done else 'by another study process' if elsewhere else duration(seconds)}) · "
             f"elapsed {duration(time.perf_counter() - self.start)} · remaining {self._remaining_text()}"
         )
+
+    def timed(self, key: str) -> list[float]:
+        """Recorded seconds of this plan's finished runs of kind ``key``: each run's own, and times
+        of unknown runs (`UNATTRIBUTED`) for as many finished runs of the kind as have none."""
+        recorded = self.timings.get(key, {})
+        finished = [r.name for r in self.runs.values() if r.key == key and r.done]
+        own = [recorded[n] for n in finished if n in recorded]
+        unknown = [v for n, v in recorded.items() if n.startswith(UNATTRIBUTED)]
+        return own + unknown[: len(finished) - len(own)]

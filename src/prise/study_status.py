@@ -68,8 +68,8 @@ def status_table(
 def phase_times(root: Path, plan: list[PlannedRun], expected_s: Mapping[str, float]) -> str:
     """Wall time per phase (a run kind: ``demos``, ``pretrain``, a method) of the finished runs.
 
-    A resumed run's time is not recorded (`StudyProgress`): a phase's total counts its recorded
-    runs as measured and each finished run without a record at the phase's median, or, with none,
+    A resumed run's time is not recorded (`StudyProgress`): a phase's total counts the plan's
+    recorded runs as measured (`StudyProgress.timed`) and each finished run without a record at the phase's median, or, with none,
     at ``expected_s`` (marked ``*``).
     """
     progress = StudyProgress(plan, root, expected_s)
@@ -79,11 +79,11 @@ def phase_times(root: Path, plan: list[PlannedRun], expected_s: Mapping[str, flo
     for key in dict.fromkeys(r.key for r in plan):
         runs = [r for r in plan if r.key == key]
         finished = sum(r.done for r in runs)
-        timed = progress.timings.get(key, [])
+        timed = progress.timed(key)  # this plan's runs' own times, not other seeds' of the kind
         per_run = progress.expected(key)
         phase = sum(timed) + (per_run or 0.0) * max(finished - len(timed), 0)
         total += phase
-        mark = "" if timed or per_run is None else "*"
+        mark = "" if progress.timings.get(key) or per_run is None else "*"
         marked = marked or (bool(mark) and finished > 0)
         lines.append(f"| {key} | {finished} / {len(runs)} | {len(timed)} | "
                      f"{duration(per_run) + mark if per_run is not None else '-'} | {duration(phase)} |")  # fmt: skip
