@@ -83,9 +83,11 @@ def interval_plot(
         ax.set_xlim(0, 100)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y, [labels.get(m, m) for m in methods])
-    axes[0].legend(fontsize=7, loc="lower right")
+    # below the panels: inside, it covers the bottom method's interval or the paper's cross
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, fontsize=7, loc="lower center", ncol=len(names), frameon=False)
     fig.suptitle("95% stratified bootstrap confidence intervals (rliable)", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     return save_figure(fig, path)
 
 
@@ -109,6 +111,7 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
         ax.set_ylim(0, 100)
         ax.grid(axis="y", alpha=0.3)
     axes[-1].set_xticks(x, [t.removesuffix("-v3") for t in tasks])
-    axes[0].legend(fontsize=7, ncol=min(len(methods), 3))
-    fig.tight_layout()
+    handles, names = axes[0].get_legend_handles_labels()  # above the panels, clear of the bars
+    fig.legend(handles, names, fontsize=7, loc="upper center", ncol=len(names), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return save_figure(fig, path)
