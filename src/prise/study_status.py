@@ -69,8 +69,8 @@ def phase_times(root: Path, plan: list[PlannedRun], expected_s: Mapping[str, flo
     """Wall time per phase (a run kind: ``demos``, ``pretrain``, a method) of the finished runs.
 
     A resumed run's time is not recorded (`StudyProgress`): a phase's total counts the plan's
-    recorded runs as measured (`StudyProgress.timed`) and each finished run without a record at the phase's median, or, with none,
-    at ``expected_s`` (marked ``*``).
+    recorded runs as measured (`StudyProgress.timed`) and each finished run without a record at
+    the phase's median, or, with none, at ``expected_s`` (marked ``*``).
     """
     progress = StudyProgress(plan, root, expected_s)
     lines = ["| phase | runs finished / planned | runs timed | median per run | total (finished runs) |",
