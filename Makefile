@@ -54,14 +54,10 @@ quickstart: setup
 reproduce-metaworld: setup
 	$(call in_processes,$(SCALE) --seeds $(SEEDS))
 
-# The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), one after the other.
+# The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), one after the other; a
+# process whose ablation's last runs others train goes on to the next (their last writes the table).
 reproduce-ablations: setup
-	@for a in $(ABLATIONS); do \
-	  $(MAKE) --no-print-directory study-processes ARGS="$(SCALE) --ablation $$a --seeds $(ABLATION_SEEDS)" || exit 1; \
-	done
-
-study-processes:
-	$(call in_processes,$(ARGS))
+	$(call in_processes,$(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS))
 
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.

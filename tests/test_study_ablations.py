@@ -140,3 +140,14 @@ def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:
 def test_a_bad_bc_encoder_value_is_named(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["cpu", "--ablation", "bc_encoder", "--values", "thawed"]) == 1
     assert "'thawed' is not a valid bc_encoder" in capsys.readouterr().err
+
+
+def test_several_ablations_run_one_after_the_other(monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    ran: list[tuple[str, object]] = []
+    monkeypatch.setattr(Study, "ablate", lambda self, name, values: ran.append((name, values)))
+    assert main(["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1"]) == 0
+    assert ran == [("vocab_size", None), ("horizon", None)]
+    assert main(["cpu", "--ablation", "vocab_size", "horizon", "--values", "100"]) == 1
+    assert "--values belongs to one ablation; --ablation names 2" in capsys.readouterr().err
+    assert len(ran) == 2

@@ -96,7 +96,7 @@ def _study_process(scale, events: Path, ablation: str | None) -> None:  # type: 
     real_finished = study_module._finished
     study_module._run = fake_run  # a forked process: patched for it alone
     study_module._finished = lambda f, p: real_finished(f, p) or (f / "finished").is_file()
-    study_module.report = lambda folders, out, paper: "table"
+    study_module.report = lambda folders, out, paper: (out.write_text("table"), "table")[1]
     ablation_runs.ablation_table = lambda *args, **kwargs: "table"
     study = Study(scale, seeds=[0, 1])
     study.poll_s = 0.05
@@ -146,6 +146,32 @@ def test_two_study_processes_share_the_runs_once_each(tmp_path: Path, ablation: 
         ]
         assert prise_starts and min(prise_starts) > stage1_end
     assert not list((tmp_path / "study").rglob("*.lock"))  # every lock released
+    # a process left with only the other's runs stops; the table is still written, by the last
+    assert (tmp_path / "study" / ("ablations/horizon.md" if ablation else "report.md")).is_file()
+
+
+def test_a_process_left_with_only_held_steps_leaves_them_to_their_holders() -> None:
+    from prise.study_lock import share_work
+
+    done: list[int] = []
+
+    def step(i: int, held: bool) -> int:
+        if held:
+            raise RunBusy(f"step {i}: being trained by another study process")
+        done.append(i)
+        return i
+
+    steps = [lambda: step(0, False), lambda: step(1, True), lambda: step(2, False)]
+    assert share_work(steps, poll_s=0.01, leave_held=True) is None
+    assert done == [0, 2]  # every free step first
+
+    # a step that is not ready (its stage I trains elsewhere) is waited for, not left
+    polls = iter([None, None, 7])
+    waited = share_work([lambda: step(0, False), lambda: next(polls)], poll_s=0.01, leave_held=True)
+    assert waited == [0, 7]
+    # without leave_held, a held step is waited for until its holder finished it
+    holds = iter([True, True, False])
+    assert share_work([lambda: step(3, next(holds))], poll_s=0.01) == [3]
 
 
 def test_status_reads_each_runs_state_from_disk(tmp_path: Path) -> None:

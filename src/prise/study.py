@@ -37,7 +37,7 @@ from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
 from prise.study_ablations import check_values
 from prise.study_choice import CHOICES, choice_finished, choice_table
-from prise.study_lock import RunBusy, RunLock, share_work, study_processes
+from prise.study_lock import RunBusy, RunLock, left_to_others, share_work, study_processes
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import NO_BPE, QUICKSTART_PRETRAIN_TASKS, SCALES, Method, Scale  # noqa: F401 (re-exported)
 from prise.study_settings import run_settings, settings_changes, write_settings
@@ -264,12 +264,13 @@ class Study:
         run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
         return self.fit("fewshot", method.config, run, args, base, finished)
 
-    def run(self) -> str:
+    def run(self) -> str | None:
         """Every step; returns the report (also written to ``<root>/report.md``).
 
         Several `prise-study` processes with the same arguments share the work: each takes the
         next run no other one holds (`RunLock`), runs needing a seed's stage-I checkpoint wait for
-        it, and a process with nothing left to take waits for the others' runs to finish.
+        it, and a process left with only runs others train stops (``None``): the last of them to
+        finish writes the report.
         """
         start = time.perf_counter()
         self.progress = StudyProgress(
@@ -281,7 +282,10 @@ class Study:
         for seed in self.seeds:
             steps.append(partial(lambda seed: self.pretrain(seed).parent.parent, seed))
             steps += [partial(self._fewshot_step, m, t, seed) for t in self.tasks for m in self.methods]
-        done = share_work(steps, self.poll_s)
+        done = share_work(steps, self.poll_s, leave_held=True)
+        if done is None:
+            print(left_to_others(self.root / "report.md"), flush=True)
+            return None
         per_seed = 1 + len(self.tasks) * len(self.methods)
         stage1s = done[::per_seed]
         folders = [f for i, f in enumerate(done) if i % per_seed]
@@ -297,9 +301,10 @@ class Study:
         )
         return text
 
-    def ablate(self, name: str, values: Sequence[str] | None = None) -> str:
+    def ablate(self, name: str, values: Sequence[str] | None = None) -> str | None:
         """The ablation's method (PRISE, or ACT for its chunk size) on the held-out tasks for each
-        value, per seed; one table (`prise.study_ablation_runs`)."""
+        value, per seed; one table (`prise.study_ablation_runs`; ``None``: left to the processes training its
+        last runs)."""
         from prise.study_ablation_runs import ablate  # it builds on this module
 
         return ablate(self, name, values)

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 from prise.atomic_write import write_text_atomic
 from prise.study_ablations import ABLATIONS, Ablation, ablation_table, check_values
-from prise.study_lock import RunLock, share_work, study_processes
+from prise.study_lock import RunLock, left_to_others, share_work, study_processes
 from prise.study_progress import PlannedRun, StudyProgress
 from prise.study_scales import Method
 from prise.tokenize_cli import tokenize
@@ -63,9 +63,10 @@ def ablation_progress(study: Study, name: str, values: Sequence[str] | None = No
     return StudyProgress(plan, study.root / "ablations", expected, partial(study_processes, study.root))
 
 
-def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
+def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str | None:
     """Every run of the ablation (shared with other study processes), then its table, written to
-    ``<root>/ablations/<name>.md`` and returned."""
+    ``<root>/ablations/<name>.md`` and returned; ``None`` when this process left the last runs to
+    the processes training them (the last of them writes the table)."""
     ablation = ABLATIONS[name]
     values = check_values(ablation, values or ablation.values)
     default = study.scale.ablation_defaults.get(name, ablation.default)
@@ -89,7 +90,11 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
             for task in study.tasks:
                 rows.setdefault(value, []).append(len(steps))
                 steps.append(partial(_fewshot_step, study, ablation, value, base, stage_roots[value], runs_as, task, seed))  # fmt: skip
-    done = share_work(steps, study.poll_s)
+    out = study.root / "ablations" / f"{name}.md"
+    done = share_work(steps, study.poll_s, leave_held=True)
+    if done is None:
+        print(left_to_others(out), flush=True)
+        return None
     zetas = {
         v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, stage_roots[v]))] for v in values
     }
@@ -97,7 +102,6 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str:
         name, ablation.about, {v: [done[i] for i in idx] for v, idx in rows.items()}, ablation.method,
         zetas if ablation.method == "prise" else None,
     )  # fmt: skip
-    out = study.root / "ablations" / f"{name}.md"
     write_text_atomic(out, text + "\n")
     print(f"\n{text}\n\nwritten: {out}")
     return text

@@ -34,8 +34,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
-    parser.add_argument("--ablation", choices=sorted(ABLATIONS),
-                        help="run one of the paper's ablations (PRISE only; act_chunk: ACT) instead of the method table: "
+    parser.add_argument("--ablation", choices=sorted(ABLATIONS), nargs="+",
+                        help="run the paper's ablations, one after the other (PRISE only; act_chunk: ACT), instead of the method table: "
                         + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
     parser.add_argument("--choose", choices=sorted(CHOICES),
                         help="pick a tuned setting on pretraining tasks' validation data (never the held-out tasks): "
@@ -56,6 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _libero(args)
         if args.data or args.root or args.dry_run:
             raise ValueError("--data, --root and --dry-run are options of the libero study")
+        if args.ablation and args.values and len(args.ablation) > 1:
+            raise ValueError(f"--values belongs to one ablation; --ablation names {len(args.ablation)}")
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
         if args.status:
             if args.choose:
@@ -65,16 +67,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.ablation:
                 from prise.study_ablation_runs import ablation_progress
 
-                progress = ablation_progress(study, args.ablation, args.values)
-                plan = list(progress.runs.values())
-                print(status_table(study.root, plan, progress.path.parent, progress.expected_s))
+                for name in args.ablation:
+                    progress = ablation_progress(study, name, args.values)
+                    plan = list(progress.runs.values())
+                    print(status_table(study.root, plan, progress.path.parent, progress.expected_s))
             else:
                 print(status_table(study.root, study.plan(), expected_s=study.scale.expected_s))
             return 0
         if args.ablation and args.choose:
             raise ValueError("--ablation and --choose are separate studies: give one")
         if args.ablation:
-            study.ablate(args.ablation, args.values)
+            for name in args.ablation:  # each leaves its last runs to others: no idle core between
+                study.ablate(name, args.values)
         elif args.choose:
             study.choose(args.choose, args.values)
         else:

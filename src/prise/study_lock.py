@@ -4,7 +4,8 @@ one study's runs (on 2 cores: two processes, each running one run at a time).
 A lock is a file ``<experiment folder>/.<run name>.lock`` created exclusively; it names the study
 process and, once started, its ``prise fit`` child. A lock whose processes are all gone (a killed
 study) is stale and taken over; one with a live process makes the run busy (`RunBusy`).
-`share_work` runs a study's list of steps in such a process, taking whichever is free.
+`share_work` runs a study's list of steps in such a process, taking whichever is free; with
+``leave_held`` it leaves the last runs to the processes holding them, whose last writes the table.
 """
 
 from __future__ import annotations
@@ -102,17 +103,35 @@ class RunLock:
         self.release()
 
 
-def share_work(steps: Sequence[Callable[[], T | None]], poll_s: float) -> list[T]:
+def left_to_others(table: Path) -> str:
+    """What a process that left its study's last runs to others prints."""
+    return (
+        "the runs left are being trained by other study processes; the last of them to finish "
+        f"writes {table} (this process is done)"
+    )
+
+
+def share_work(
+    steps: Sequence[Callable[[], T | None]], poll_s: float, leave_held: bool = False
+) -> list[T] | None:
     """Every step done once by this process or another, their results in order.
 
     A step returns its result, ``None`` while it cannot start yet (it needs a stage I another
     process trains), or raises `RunBusy` while another process runs it; this process always takes
     the first step it can, and waits ``poll_s`` when every step left is held or not ready.
+
+    Args:
+        steps: the study's steps, in the order to take them.
+        poll_s: seconds between looks at steps that are held or not ready.
+        leave_held: return ``None`` once every step left is held by other processes, instead of
+            waiting for them: the last of those to finish sees every result and writes the table,
+            and this process is free for the next study (no core idles at an ablation's end).
     """
     results: dict[int, T] = {}
     left = list(range(len(steps)))
     seen: set[str] = set()
     while left:
+        held = 0
         for i in left:
             try:
                 out = steps[i]()
@@ -120,11 +139,14 @@ def share_work(steps: Sequence[Callable[[], T | None]], poll_s: float) -> list[T
                 if str(busy) not in seen:
                     print(f"busy: {busy}", flush=True)
                     seen.add(str(busy))
+                held += 1
                 continue
             if out is not None:
                 results[i] = out
                 left.remove(i)
                 break
         else:
+            if leave_held and held == len(left):
+                return None
             time.sleep(poll_s)
     return [results[i] for i in range(len(steps))]
