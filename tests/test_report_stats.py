@@ -89,6 +89,9 @@ def test_report_has_intervals_and_is_reproducible(tmp_path) -> None:
     assert "| PRISE > PRISE w/o BPE | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] |" in lines
     again = report([tmp_path / "runs"], paper="metaworld", reps=2000)
     assert again == text  # a second report prints the identical table
+    # the same runs given one by one in another order (as a study's plan lists them), one twice
+    folders = sorted((tmp_path / "runs").iterdir(), reverse=True)
+    assert report([*folders, folders[0]], paper="metaworld", reps=2000) == text
     for name in ("report.png", "report_intervals.png", "report_tasks.png"):
         assert Image.open(tmp_path / "out" / name).size[0] > 300
     assert "![report_intervals](report_intervals.png)" in (tmp_path / "out" / "report.md").read_text()

@@ -184,7 +184,10 @@ def report(
     rliable's aggregates (`prise.report_stats`) when a method has finished runs on every task.
     With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
     ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
-    files = find_results(paths)
+    # Sorted and each once: the order the folders come in (a study's plan, a shell glob) would
+    # otherwise change float sums, and so a rounded digit, and the bootstrap's resamples.
+    files = sorted({f.resolve(): f for f in find_results(paths)}.items())
+    files = [f for _, f in files]
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
