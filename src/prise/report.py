@@ -66,7 +66,9 @@ class RunResult:
 
 
 def find_results(paths: Iterable[str | Path]) -> list[Path]:
-    """``eval/results.json`` files in or under each path (a run folder or any folder above)."""
+    """``eval/results.json`` files in or under each path (a run folder or any folder above),
+    sorted and each once: the order the folders come in (a study's plan, a shell glob) would
+    otherwise change float sums, and so a rounded digit, and the bootstrap's resamples."""
     found: list[Path] = []
     for p in map(Path, paths):
         if p.is_file():
@@ -74,10 +76,10 @@ def find_results(paths: Iterable[str | Path]) -> list[Path]:
         elif (p / "eval" / RESULTS_FILE).is_file():
             found.append(p / "eval" / RESULTS_FILE)
         elif p.is_dir():
-            found += sorted(p.rglob(f"eval/{RESULTS_FILE}"))
+            found += p.rglob(f"eval/{RESULTS_FILE}")
         else:
             raise FileNotFoundError(f"{p}: no such run folder or results file")
-    return found
+    return [f for _, f in sorted({f.resolve(): f for f in found}.items())]
 
 
 def load_run(path: Path) -> RunResult:
@@ -184,10 +186,7 @@ def report(
     rliable's aggregates (`prise.report_stats`) when a method has finished runs on every task.
     With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
     ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
-    # Sorted and each once: the order the folders come in (a study's plan, a shell glob) would
-    # otherwise change float sums, and so a rounded digit, and the bootstrap's resamples.
-    files = sorted({f.resolve(): f for f in find_results(paths)}.items())
-    files = [f for _, f in files]
+    files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
