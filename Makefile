@@ -22,6 +22,8 @@ DEVICES ?= 1
 PROCS ?= 1
 ABLATIONS ?= vocab_size num_codes dynamics horizon
 ABLATION_SEEDS ?= 0 1
+# The study's results without checkpoints (prise.study_archive): a folder to commit, restored first.
+RESULTS ?= results/$(SCALE)
 
 # `prise-study ARGS` in $(PROCS) processes: the extra ones log to runs/prise-study-<i>.log.
 define in_processes
@@ -52,12 +54,12 @@ quickstart: setup
 
 # The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
 reproduce-metaworld: setup
-	$(call in_processes,$(SCALE) --seeds $(SEEDS))
+	$(call in_processes,$(SCALE) --seeds $(SEEDS) --results $(RESULTS))
 
 # The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), one after the other; a
 # process whose ablation's last runs others train goes on to the next (their last writes the table).
 reproduce-ablations: setup
-	$(call in_processes,$(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS))
+	$(call in_processes,$(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS) --results $(RESULTS))
 
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.

@@ -36,6 +36,7 @@ from prise.data.task_files import resolve_task_files
 from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.report import report
 from prise.study_ablations import check_values
+from prise.study_archive import save_results
 from prise.study_choice import CHOICES, choice_finished, choice_table
 from prise.study_lock import RunBusy, RunLock, left_to_others, share_work, study_processes
 from prise.study_progress import PlannedRun, StudyProgress
@@ -102,6 +103,18 @@ class Study:
         self.root = Path(scale.root)
         self.progress: StudyProgress | None = None  # set by `run`: the expected time, progress lines
         self.poll_s = 30.0  # how often a study process with nothing to take checks the others' runs
+        self.results: Path | None = None  # an archive each finished run is copied to (`save`)
+
+    def save(self) -> None:
+        """Copy the finished runs' results into ``results`` (`prise.study_archive`), if set; a
+        conflict is printed, not raised: the run itself is safe in its folder."""
+        if self.results is None:
+            return
+        try:
+            if written := save_results(self.root, self.results):
+                print(f"results: {len(written)} files archived in {self.results}", flush=True)
+        except (OSError, ValueError) as err:
+            print(f"results not archived: {err}", file=sys.stderr, flush=True)
 
     def _report_progress(
         self, name: str, seconds: float, resumed: bool = False, elsewhere: bool = False
@@ -190,6 +203,7 @@ class Study:
                 raise RuntimeError(f"{folder}: the run ended without its final artifacts; see {log}")
             write_settings(folder, settings)
         self._report_progress(name, seconds, resume)
+        self.save()
         return folder
 
     def _skip(self, folder: Path, done: Callable[[Path], bool], settings: dict, name: str) -> bool:
@@ -211,21 +225,47 @@ class Study:
         s = self.scale
         return RunName("pretrain", s.benchmark, task_set_label(list(s.pretrain_tasks)), seed)
 
+    def stage1_path(self, seed: int, root: Path | None = None) -> Path:
+        """Where the seed's stage-I checkpoint is (of the study, or of an ablation's ``root``),
+        there or not."""
+        run = self.pretrain_run(seed)
+        return (
+            run_folder((root or self.root) / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
+        )
+
     def stage1(self, seed: int, root: Path | None = None) -> Path | None:
         """The seed's finished stage-I checkpoint (of the study, or of an ablation's ``root``), or
         ``None`` while it is not there yet."""
-        run = self.pretrain_run(seed)
-        ckpt = (
-            run_folder((root or self.root) / "pretrain", run.name, resume=True) / "checkpoints" / STAGE1_CKPT
-        )
+        ckpt = self.stage1_path(seed, root)
         return ckpt if ckpt.is_file() else None
+
+    def fewshot_done(self, method: str, task: str, seed: int, base: Path | None = None) -> bool:
+        """Whether the few-shot run of ``method`` (its run name) on ``task`` is finished."""
+        run = RunName(method, self.scale.benchmark, task_set_label([task]), seed)
+        return self.planned("fewshot", run, base).done
+
+    def pretrain_for(
+        self,
+        seed: int,
+        dependents: Callable[[], bool],
+        overrides: Sequence[str] = (),
+        base: Path | None = None,
+    ) -> Path:
+        """`pretrain`, unless ``dependents()`` says every few-shot run needing this stage I is
+        finished while its checkpoint is gone (the runs restored from an archive, see
+        `prise.study_archive`): then nothing is trained again. Returns the run folder."""
+        if self.stage1(seed, base) is None and dependents():
+            print(f"skip (its few-shot runs are finished): {self.stage1_path(seed, base).parent.parent}")
+            return self.stage1_path(seed, base).parent.parent
+        return self.pretrain(seed, overrides, base).parent.parent
 
     def _fewshot_step(self, method: Method, task: str, seed: int) -> Path | None:
         """A `run` step: ``None`` while the seed's stage I is still training elsewhere."""
         if not method.pretrained:
             return self.fewshot_run(method, task, seed, None)
-        stage1 = self.stage1(seed)
-        return None if stage1 is None else self.fewshot_run(method, task, seed, stage1)
+        if self.stage1(seed) is None and not self.fewshot_done(method.name, task, seed):
+            return None
+        return self.fewshot_run(method, task, seed, self.stage1_path(seed))
 
     def generate_once(self) -> None:
         """`generate` by one study process at a time (the others wait for it)."""
@@ -280,7 +320,11 @@ class Study:
         self.generate_once()
         steps: list[Callable[[], Path | None]] = []
         for seed in self.seeds:
-            steps.append(partial(lambda seed: self.pretrain(seed).parent.parent, seed))
+            pretrained = [(m.name, t) for t in self.tasks for m in self.methods if m.pretrained]
+            finished = partial(
+                lambda seed, runs: all(self.fewshot_done(*r, seed) for r in runs), seed, pretrained
+            )
+            steps.append(partial(self.pretrain_for, seed, finished))
             steps += [partial(self._fewshot_step, m, t, seed) for t in self.tasks for m in self.methods]
         done = share_work(steps, self.poll_s, leave_held=True)
         if done is None:

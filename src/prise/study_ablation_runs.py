@@ -42,10 +42,13 @@ def ablation_plan(study: Study, name: str, values: Sequence[str] | None = None) 
         base, kind = _value_root(study, name, value), f"{name}:"
         method = ablation.method if ablation.run_method is None else ablation.run_method(value)
         for seed in study.seeds:
+            fewshot = [study.planned("fewshot", RunName(method, study.scale.benchmark, task_set_label([t]), seed),
+                                     base, kind) for t in study.tasks]  # fmt: skip
             if _stage_root(study, ablation, value, default) is not None:
-                runs.append(study.planned("pretrain", study.pretrain_run(seed), base, kind))
-            runs += [study.planned("fewshot", RunName(method, study.scale.benchmark, task_set_label([t]), seed),
-                                   base, kind) for t in study.tasks]  # fmt: skip
+                stage = study.planned("pretrain", study.pretrain_run(seed), base, kind)
+                stage.done = stage.done or all(r.done for r in fewshot)  # not trained again (`pretrain_for`)
+                runs.append(stage)
+            runs += fewshot
     return runs
 
 
@@ -75,18 +78,23 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str 
         raise ValueError(
             f"this scale has no {ablation.method} method to ablate; it has {[m.name for m in study.scale.methods]}"
         )
+    run_name = ablation.run_method or (lambda v: ablation.method)
     study.generate_once()
     study.progress = ablation_progress(study, name, values)
     print(study.progress.announce(), flush=True)
     stage_roots = {v: _stage_root(study, ablation, v, default) for v in values}
     steps: list[Callable[[], Path | None]] = []
     rows: dict[str, list[int]] = {}  # value -> the steps of its few-shot runs
+    bases = {v: None if v == default else _value_root(study, name, v) for v in values}  # None: the main runs
     for value in values:
         runs_as = method if ablation.run_method is None else replace(method, name=ablation.run_method(value))
         stage_overrides = ablation.pretrain(value) if stage_roots[value] is not None else []
-        base = None if value == default else _value_root(study, name, value)  # None: the main runs
+        base = bases[value]
+        # every value's runs on this stage I (the main one serves all values that leave it alone)
+        sharing = [(run_name(v), bases[v]) for v in values if stage_roots[v] == stage_roots[value]]
         for seed in study.seeds:
-            steps.append(partial(study.pretrain, seed, stage_overrides, stage_roots[value]))
+            finished = partial(lambda seed, sharing: all(study.fewshot_done(m, t, seed, b) for m, b in sharing for t in study.tasks), seed, sharing)  # fmt: skip
+            steps.append(partial(study.pretrain_for, seed, finished, stage_overrides, stage_roots[value]))
             for task in study.tasks:
                 rows.setdefault(value, []).append(len(steps))
                 steps.append(partial(_fewshot_step, study, ablation, value, base, stage_roots[value], runs_as, task, seed))  # fmt: skip
@@ -96,7 +104,7 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str 
         print(left_to_others(out), flush=True)
         return None
     zetas = {
-        v: [z for seed in study.seeds for z in _zeta(study.stage1(seed, stage_roots[v]))] for v in values
+        v: [z for seed in study.seeds for z in _zeta(study.stage1_path(seed, stage_roots[v]))] for v in values
     }
     text = ablation_table(
         name, ablation.about, {v: [done[i] for i in idx] for v, idx in rows.items()}, ablation.method,
@@ -125,11 +133,19 @@ def _fewshot_step(
     """One few-shot run of a value under ``base`` (``None``: the main study's run) on the stage I
     under ``stage_root``; ``None`` while that stage I is still training elsewhere."""
     stage1 = study.stage1(seed, stage_root)
-    if stage1 is None:
+    if study.fewshot_done(method.name, task, seed, base):  # its stage I may be gone (restored results)
+        stage1 = study.stage1_path(seed, stage_root)
+        if ablation.vocab_size and base is not None:
+            stage1 = _vocabulary_path(base, seed, value)
+    elif stage1 is None:
         return None
-    if ablation.vocab_size and base is not None:
-        stage1 = _vocabulary(stage1, int(value), base / f"stage1-s{seed}-vocab{value}.ckpt")
+    elif ablation.vocab_size and base is not None:
+        stage1 = _vocabulary(stage1, int(value), _vocabulary_path(base, seed, value))
     return study.fewshot_run(method, task, seed, stage1, ablation.fewshot(value), base)
+
+
+def _vocabulary_path(base: Path, seed: int, value: str) -> Path:
+    return base / f"stage1-s{seed}-vocab{value}.ckpt"
 
 
 def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
@@ -145,10 +161,9 @@ def _vocabulary(stage1: Path, vocab_size: int, out: Path) -> Path:
         return target
 
 
-def _zeta(stage1: Path | None) -> list[float]:
-    """The code-collapse zeta stage II logged for a stage-I checkpoint's run (none if absent)."""
-    if stage1 is None:
-        return []
+def _zeta(stage1: Path) -> list[float]:
+    """The code-collapse zeta stage II logged for a stage-I checkpoint's run (none if absent; the
+    checkpoint itself need not be there)."""
     try:
         zeta = json.loads((stage1.parent.parent / "skill_vocabulary_stats.json").read_text()).get("zeta")
     except (OSError, json.JSONDecodeError):

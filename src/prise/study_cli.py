@@ -7,11 +7,13 @@ import argparse
 import dataclasses
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from prise.closed_pipe import stops_quietly_on_closed_pipe
 from prise.study import Study
 from prise.study import __doc__ as STUDY_DOC
 from prise.study_ablations import ABLATIONS
+from prise.study_archive import restore_results
 from prise.study_choice import CHOICES
 from prise.study_scales import SCALES
 from prise.study_status import status_table
@@ -47,6 +49,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--data", help="libero: the folder holding LIBERO's libero_90/ and libero_10/ (default: data/libero)"
     )
     parser.add_argument("--root", help="libero: where the runs go (default: runs/libero)")
+    parser.add_argument("--results", metavar="DIR",
+                        help="an archive of the study's results without checkpoints, to commit (prise.study_archive): "
+                        "restored into the study's root first (finished runs are skipped), each finished run copied into it")  # fmt: skip
     parser.add_argument("--status", action="store_true",
                         help="print where the study (these seeds, methods, tasks; with --ablation, its runs) stands and its wall time by phase, start nothing")  # fmt: skip
     parser.add_argument("--dry-run", action="store_true", help="libero: check the data and print every command, run nothing")  # fmt: skip
@@ -59,6 +64,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.ablation and args.values and len(args.ablation) > 1:
             raise ValueError(f"--values belongs to one ablation; --ablation names {len(args.ablation)}")
         study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
+        if args.results and not args.status:  # --status writes nothing
+            restored = restore_results(args.results, study.root)
+            print(f"results: {len(restored)} files restored from {args.results} into {study.root}")
+            study.results = Path(args.results)
         if args.status:
             if args.choose:
                 raise ValueError(
@@ -85,6 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.values:
                 raise ValueError("--values needs --ablation or --choose")
             study.run()
+        study.save()  # the tables too
     except (RuntimeError, ValueError) as err:
         print(f"prise-study: error: {err}", file=sys.stderr)
         return 1
