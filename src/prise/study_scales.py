@@ -73,7 +73,12 @@ def _methods(folder: str, suffix: str) -> list[Method]:
 
 # ACT's k chosen by `prise-study cpu --choose act_chunk` (configs/metaworld/act_state.yaml has it)
 CPU_ABLATION_DEFAULTS = {"act_chunk": "3"}
-CPU_EXPECTED_S = {"demos": 510, "pretrain": 798, "act": 958}
+# Median seconds per run of the 4-seed study, two runs at a time on 2 cores (docs/results.md,
+# "Wall time of the study, by phase"): a fresh root's expected time until it has timings of its own.
+CPU_EXPECTED_S = {
+    "demos": 510, "pretrain": 1315, "bc_scratch": 588, "bc_pretrained": 552, "act": 1030,
+    "act_pretrained": 1001, "prise_nobpe": 436, "prise": 458,
+}  # fmt: skip
 
 SCALES: dict[str, Scale] = {
     "quickstart": Scale(
