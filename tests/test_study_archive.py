@@ -163,3 +163,25 @@ def test_the_cli_archives_as_it_goes_and_a_fresh_root_trains_nothing_again(
     assert main(args) == 0
     assert calls == []  # everything restored: no stage I, no few-shot run trained again
     assert (tmp_path / "clone" / "ablations" / "dynamics.md").read_text() == table
+
+
+def test_the_main_study_skips_a_stage_one_its_restored_runs_no_longer_need(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    calls: list[str] = []
+
+    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
+        folder = Path(root or self.root) / experiment / run.name
+        if not _finished(folder, experiment == "pretrain"):
+            calls.append(run.name)
+        return folder
+
+    monkeypatch.setattr(Study, "fit", fit)
+    monkeypatch.setattr(Study, "generate_once", lambda self: None)
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data"))
+    _results(tmp_path / "study" / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])  # restored, no checkpoints
+    study = Study(scale, seeds=[0], tasks=["hand-insert-v3"], methods=["prise"])
+    assert [r.done for r in study.plan()] == [False, True, True]  # demos to make; stage I not needed
+    study.run()
+    assert calls == []
+    assert (tmp_path / "study" / "report.md").is_file()

@@ -156,9 +156,11 @@ class Study:
         s = self.scale
         runs = [PlannedRun("demos", "demos", self._demos_done())]
         for seed in self.seeds:
-            runs.append(self.planned("pretrain", self.pretrain_run(seed)))
-            runs += [self.planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed))
-                     for t in self.tasks for m in self.methods]  # fmt: skip
+            stage = self.planned("pretrain", self.pretrain_run(seed))
+            fewshot = [(m, self.planned("fewshot", RunName(m.name, s.benchmark, task_set_label([t]), seed)))
+                       for t in self.tasks for m in self.methods]  # fmt: skip
+            stage.done = stage.done or all(r.done for m, r in fewshot if m.pretrained)  # see `pretrain_for`
+            runs += [stage, *(r for _, r in fewshot)]
         return runs
 
     def fit(
