@@ -151,3 +151,22 @@ def test_several_ablations_run_one_after_the_other(monkeypatch: pytest.MonkeyPat
     assert main(["cpu", "--ablation", "vocab_size", "horizon", "--values", "100"]) == 1
     assert "--values belongs to one ablation; --ablation names 2" in capsys.readouterr().err
     assert len(ran) == 2
+
+
+def test_the_plan_counts_the_main_runs_an_ablation_needs(tmp_path: Path) -> None:
+    from prise.study_ablation_runs import ablation_plan
+
+    study = Study(
+        dataclasses.replace(SCALES["cpu"], root=str(tmp_path)), seeds=[0, 1], tasks=["hand-insert-v3"]
+    )
+    plan = [(r.key, r.name) for r in ablation_plan(study, "vocab_size", ["100", "200"])]
+    assert plan == [
+        ("pretrain", "pretrain/pretrain-metaworld-mt45-s0"),  # the main stage I, once per seed
+        ("vocab_size:prise", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s0"),
+        ("pretrain", "pretrain/pretrain-metaworld-mt45-s1"),
+        ("vocab_size:prise", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s1"),
+        ("prise", "fewshot/prise-metaworld-hand-insert-s0"),  # the default value: the main study's runs
+        ("prise", "fewshot/prise-metaworld-hand-insert-s1"),
+    ]
+    own = [r.name for r in ablation_plan(study, "num_codes", ["20"])]  # a value with its own stage I only
+    assert own[0] == "ablations/num_codes-20/pretrain/pretrain-metaworld-mt45-s0" and len(own) == 4

@@ -30,37 +30,42 @@ if TYPE_CHECKING:
 
 
 def ablation_plan(study: Study, name: str, values: Sequence[str] | None = None) -> list[PlannedRun]:
-    """The runs an ablation adds to the main study's: each value but the main study's, per seed
-    its stage I (where the value changes it) and its few-shot runs; timing keys
-    ``<ablation>:<kind>``."""
+    """Every run the ablation needs: per value and seed its stage I and its few-shot runs, timing
+    keys ``<ablation>:<kind>``; the default value's are the main study's runs (keys ``pretrain``
+    and the method's), as is the stage I of a value that leaves stage I alone. A stage I whose
+    few-shot runs are all finished counts as done (`Study.pretrain_for` does not train it)."""
     ablation = ABLATIONS[name]
     default = study.scale.ablation_defaults.get(name, ablation.default)
-    runs = []
-    for value in check_values(ablation, values or ablation.values):
-        if value == default:
-            continue
-        base, kind = _value_root(study, name, value), f"{name}:"
+    values = check_values(ablation, values or ablation.values)
+    runs: dict[str, PlannedRun] = {}
+    stages: dict[str, list[PlannedRun]] = {}  # a stage I's name -> the few-shot runs on it
+    for value in values:
+        base = None if value == default else _value_root(study, name, value)
+        kind = "" if value == default else f"{name}:"
         method = ablation.method if ablation.run_method is None else ablation.run_method(value)
+        own_stage = _stage_root(study, ablation, value, default) is not None
         for seed in study.seeds:
+            stage = study.planned("pretrain", study.pretrain_run(seed), base if own_stage else None,
+                                  kind if own_stage else "")  # fmt: skip
             fewshot = [study.planned("fewshot", RunName(method, study.scale.benchmark, task_set_label([t]), seed),
                                      base, kind) for t in study.tasks]  # fmt: skip
-            if _stage_root(study, ablation, value, default) is not None:
-                stage = study.planned("pretrain", study.pretrain_run(seed), base, kind)
-                stage.done = stage.done or all(r.done for r in fewshot)  # not trained again (`pretrain_for`)
-                runs.append(stage)
-            runs += fewshot
-    return runs
+            runs.setdefault(stage.name, stage)
+            stages.setdefault(stage.name, []).extend(fewshot)
+            runs.update((r.name, r) for r in fewshot)
+    for stage_name, fewshot in stages.items():
+        runs[stage_name].done = runs[stage_name].done or all(r.done for r in fewshot)
+    return list(runs.values())
 
 
 def ablation_progress(study: Study, name: str, values: Sequence[str] | None = None) -> StudyProgress:
-    """Progress of an ablation's own runs; until it has timings of its own, a run is expected to
+    """Progress of an ablation's runs; until it has timings of its own, a run is expected to
     take the main study's median of its kind."""
     main = StudyProgress([], study.root, study.scale.expected_s)  # its timings only
     plan = ablation_plan(study, name, values)
     method = ABLATIONS[name].method
     expected = {}
     for run in plan:
-        kind = run.key.split(":", 1)[1]
+        kind = run.key.rpartition(":")[2]
         if (seconds := main.expected(kind) or main.expected(method)) is not None:
             expected[run.key] = seconds
     return StudyProgress(plan, study.root / "ablations", expected, partial(study_processes, study.root))
