@@ -123,6 +123,12 @@ def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
     assert on[0] == "| on" and on[1] == "65.0 ± 5.0 / 60.0 ± 0.0" and on[2].startswith("65.0 [60.0, 70.0]")
     assert on[4:] == ["0.600", "2", "4 |"]  # zeta: the mean over the value's seeds
     assert lines[5].split(" | ")[4] == "0.010"
+    assert lines[7:10] == [
+        "| dynamics | a | b |",
+        "|---|---|---|",
+        "| on | 65.0 ± 5.0 / 60.0 ± 0.0 | 65.0 ± 5.0 / 60.0 ± 0.0 |",
+    ]
+    assert lines[10] == "| off | 25.0 ± 5.0 / 20.0 ± 0.0 | 25.0 ± 5.0 / 20.0 ± 0.0 |"
 
 
 def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:  # type: ignore[no-untyped-def]

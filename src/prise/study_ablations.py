@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prise.report import find_results, load_run, seed_cell, summarize
+from prise.report import MAX_TASK_COLUMNS, find_results, load_run, seed_cell, summarize
 from prise.report_stats import BOOTSTRAP_REPS, PROTOCOLS, ScoreGrid, aggregates
 
 Overrides = Callable[[str], list[str]]
@@ -123,15 +123,18 @@ def ablation_table(
 ) -> str:
     """One row per value: mean success over tasks (mean ± std over seeds), the IQM over seeds x
     tasks with its 95% stratified bootstrap interval (`prise.report_stats`), best and final, and
-    with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds)."""
+    with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds); then, for
+    up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds)."""
     head = [name, "mean success % (best / final)", "IQM best [95% CI]", "IQM final [95% CI]",
             *(["zeta (stage I)"] if zetas is not None else []), "seeds", "runs"]  # fmt: skip
     lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
     for value, folders in rows.items():
         runs = [load_run(f) for f in find_results(folders)]
         # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
         method = method if not runs or any(r.method == method for r in runs) else runs[0].method
         _, _, stats = summarize(runs)
+        per_task[value] = stats.get(method, {})
         cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in PROTOCOLS) if runs else "-"
         grid = ScoreGrid.of(runs, [method])
         agg = aggregates(grid, reps) if grid.methods else {}
@@ -142,4 +145,15 @@ def ablation_table(
             + " | ".join([*iqm, *zeta])
             + f" | {len({r.seed for r in runs})} | {len(runs)} |"
         )
+    tasks = sorted({t for by_task in per_task.values() for t in by_task if t != "mean"})
+    if tasks and len(tasks) <= MAX_TASK_COLUMNS:
+        lines += ["", "| " + " | ".join([name, *(t.removesuffix("-v3") for t in tasks)]) + " |",
+                  "|" + "---|" * (len(tasks) + 1)]  # fmt: skip
+        for value, by_task in per_task.items():
+            cells = [
+                " / ".join(seed_cell(by_task[t][p]) if t in by_task else "-" for p in PROTOCOLS)
+                for t in tasks
+            ]
+            lines.append(f"| {value} | " + " | ".join(cells) + " |")
+        lines += ["", "Per task: success %, best / final evaluated checkpoint, mean ± std over seeds."]
     return "\n".join(lines)
