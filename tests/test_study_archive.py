@@ -20,6 +20,39 @@ from tests.test_report import _results
 RUN = "fewshot/prise-metaworld-hand-insert-s0"
 
 
+class FakeFit:
+    """Stands in for `Study.fit`: "trains" an unfinished run by writing what a finished one leaves
+    (stage-I checkpoint, settings, and results or zeta) and records ``(experiment, base, run)``."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, str, str]] = []
+
+    def __call__(
+        self, study: Study, experiment: str, config: str, run, overrides, root=None, finished=None
+    ) -> Path:  # type: ignore[no-untyped-def]
+        base = Path(root or study.root)
+        folder = base / experiment / run.name
+        if not _finished(folder, experiment == "pretrain"):
+            self.calls.append((experiment, base.name, run.name))
+            (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
+            (folder / "checkpoints" / STAGE1_CKPT).write_bytes(b"")
+            (folder / SETTINGS_FILE).write_text("{}")
+            if experiment == "fewshot":
+                _results(folder, "prise", 0, [{"hand-insert-v3": 0.5}])
+            else:
+                (folder / "skill_vocabulary_stats.json").write_text('{"zeta": 0.25}')
+        return folder
+
+
+@pytest.fixture
+def fake_fit(monkeypatch: pytest.MonkeyPatch) -> FakeFit:
+    """`Study.fit` replaced by a `FakeFit` and the demos taken as made."""
+    fake = FakeFit()
+    monkeypatch.setattr(Study, "fit", lambda self, *args, **kwargs: fake(self, *args, **kwargs))
+    monkeypatch.setattr(Study, "generate_once", lambda self: None)
+    return fake
+
+
 def _study_root(root: Path) -> None:
     """A study with one finished few-shot run, one finished pretraining, timings and a table."""
     run = root / "fewshot" / "prise-metaworld-hand-insert-s0"
@@ -95,22 +128,8 @@ def test_restoring_over_an_unfinished_run_of_that_name_is_refused(tmp_path: Path
 
 
 def test_a_stage_one_whose_few_shot_runs_are_restored_is_not_trained_again(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    monkeypatch: pytest.MonkeyPatch, fake_fit: FakeFit, tmp_path: Path
 ) -> None:
-    calls: list[tuple[str, str, str]] = []
-
-    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
-        folder = Path(root or self.root) / experiment / run.name
-        if not _finished(folder, experiment == "pretrain"):
-            calls.append((experiment, Path(root or self.root).name, run.name))
-            (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-            (folder / "checkpoints" / STAGE1_CKPT).write_bytes(b"")
-            if experiment == "fewshot":
-                _results(folder, "prise", 0, [{"hand-insert-v3": 0.5}])
-        return folder
-
-    monkeypatch.setattr(Study, "fit", fit)
-    monkeypatch.setattr(Study, "generate_once", lambda self: None)
     monkeypatch.setattr(ablation_runs, "ablation_table", lambda *args, **kwargs: "")
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
     # seed 0's few-shot runs of both values restored from an archive: no checkpoints with them
@@ -118,70 +137,54 @@ def test_a_stage_one_whose_few_shot_runs_are_restored_is_not_trained_again(
         _results(tmp_path / base / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])
     study = Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"])
     study.ablate("num_codes", ["10", "20"])
-    assert sorted(c for c in calls if c[0] == "pretrain") == [
+    assert sorted(c for c in fake_fit.calls if c[0] == "pretrain") == [
         ("pretrain", "num_codes-20", "pretrain-metaworld-mt45-s1"),
         ("pretrain", "study", "pretrain-metaworld-mt45-s1"),
     ]  # seed 1's only: seed 0's stage Is have nothing left to serve
-    assert sorted(c[1] for c in calls if c[0] == "fewshot") == ["num_codes-20", "study"]  # seed 1's runs
+    assert sorted(c[1] for c in fake_fit.calls if c[0] == "fewshot") == [
+        "num_codes-20",
+        "study",
+    ]  # seed 1's runs
     progress = ablation_runs.ablation_progress(study, "num_codes", ["10", "20"])
     assert all(r.done for r in progress.runs.values())  # and the plan counts nothing left
 
 
 def test_the_cli_archives_as_it_goes_and_a_fresh_root_trains_nothing_again(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    monkeypatch: pytest.MonkeyPatch, fake_fit: FakeFit, tmp_path: Path
 ) -> None:
     from prise.study_cli import main
 
-    calls: list[str] = []
-
-    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
-        folder = Path(root or self.root) / experiment / run.name
-        if not _finished(folder, experiment == "pretrain"):
-            calls.append(f"{Path(root or self.root).name}/{run.name}")
-            (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
-            (folder / "checkpoints" / STAGE1_CKPT).write_bytes(b"")
-            (folder / SETTINGS_FILE).write_text("{}")
-            if experiment == "fewshot":
-                _results(folder, "prise", 0, [{"hand-insert-v3": 0.5}])
-            else:
-                (folder / "skill_vocabulary_stats.json").write_text('{"zeta": 0.25}')
-        return folder
-
-    monkeypatch.setattr(Study, "fit", fit)
-    monkeypatch.setattr(Study, "generate_once", lambda self: None)
     archive = tmp_path / "results"
     args = ["cpu", "--ablation", "dynamics", "--seeds", "0", "--tasks", "hand-insert-v3"]
     args += ["--results", str(archive)]
     monkeypatch.setitem(SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "first")))
     assert main(args) == 0
-    assert len(calls) == 4  # each value's stage I and its one few-shot run
+    assert len(fake_fit.calls) == 4  # each value's stage I and its one few-shot run
     table = (archive / "ablations" / "dynamics.md").read_text()
     assert "| off |" in table and "0.250" in table  # zeta read from the archived stats
 
-    calls.clear()
+    fake_fit.calls.clear()
     monkeypatch.setitem(SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "clone")))
     assert main(args) == 0
-    assert calls == []  # everything restored: no stage I, no few-shot run trained again
+    assert fake_fit.calls == []  # everything restored: no stage I, no few-shot run trained again
     assert (tmp_path / "clone" / "ablations" / "dynamics.md").read_text() == table
 
 
 def test_the_main_study_skips_a_stage_one_its_restored_runs_no_longer_need(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    fake_fit: FakeFit, tmp_path: Path
 ) -> None:
-    calls: list[str] = []
-
-    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
-        folder = Path(root or self.root) / experiment / run.name
-        if not _finished(folder, experiment == "pretrain"):
-            calls.append(run.name)
-        return folder
-
-    monkeypatch.setattr(Study, "fit", fit)
-    monkeypatch.setattr(Study, "generate_once", lambda self: None)
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data"))
     _results(tmp_path / "study" / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])  # restored, no checkpoints
     study = Study(scale, seeds=[0], tasks=["hand-insert-v3"], methods=["prise"])
     assert [r.done for r in study.plan()] == [False, True, True]  # demos to make; stage I not needed
     study.run()
-    assert calls == []
+    assert fake_fit.calls == []
     assert (tmp_path / "study" / "report.md").is_file()
+
+
+def test_timings_of_the_earlier_format_are_archived_under_placeholder_names(tmp_path: Path) -> None:
+    root, archive = tmp_path / "study", tmp_path / "results"
+    _study_root(root)
+    (root / "timings.json").write_text(json.dumps({"prise": [480.0, 500.0]}))  # times without their runs
+    save_results(root, archive)
+    assert json.loads((archive / "timings.json").read_text()) == {"prise": {"#1": 480.0, "#2": 500.0}}

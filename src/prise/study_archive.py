@@ -22,7 +22,7 @@ import shutil
 from pathlib import Path
 
 from prise.atomic_write import temp_path_for, write_text_atomic
-from prise.study_progress import TIMINGS_FILE
+from prise.study_progress import TIMINGS_FILE, read_timings
 from prise.study_settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
@@ -52,19 +52,9 @@ def _copy(src: Path, dst: Path, replace: bool = False) -> bool:
     return True
 
 
-def _read_timings(path: Path) -> dict[str, dict[str, float]]:
-    if not path.is_file():
-        return {}
-    try:
-        data = json.loads(path.read_text())
-        return {str(k): {str(n): float(s) for n, s in v.items()} for k, v in data.items()}
-    except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as err:
-        raise ValueError(f"{path}: not a study timings file ({err})") from err
-
-
 def _merge_timings(src: Path, dst: Path) -> bool:
     """Add ``src``'s timings to ``dst``'s (each kind's runs, ``dst``'s time kept where both have one)."""
-    into, new = _read_timings(dst), _read_timings(src)
+    into, new = read_timings(dst), read_timings(src)
     merged = {k: {**new.get(k, {}), **into.get(k, {})} for k in sorted(set(into) | set(new))}
     if merged == into:
         return False

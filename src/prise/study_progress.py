@@ -32,6 +32,23 @@ def duration(seconds: float) -> str:
     return f"{s // 60} min {s % 60:02d} s" if s >= 60 else f"{s} s"
 
 
+def read_timings(path: Path) -> dict[str, dict[str, float]]:
+    """A study's ``timings.json`` as ``{kind: {run name: seconds}}`` (``{}`` when there is none);
+    a file of the earlier format gets placeholder run names (`UNATTRIBUTED`)."""
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+        return {
+            str(k): {str(n): float(v) for n, v in vs.items()}
+            if isinstance(vs, dict)
+            else {f"{UNATTRIBUTED}{i}": float(v) for i, v in enumerate(vs, 1)}
+            for k, vs in data.items()
+        }
+    except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: not a study timings file ({err}); move it away to start afresh") from err
+
+
 @dataclass
 class PlannedRun:
     """One run of the study: ``key`` its kind (``pretrain``, ``demos`` or a method), ``name``
@@ -61,25 +78,8 @@ class StudyProgress:
         self.runs = {r.name: r for r in runs}
         self.path = root / TIMINGS_FILE
         self.expected_s = dict(expected_s)
-        self.timings: dict[str, dict[str, float]] = self._read()
+        self.timings: dict[str, dict[str, float]] = read_timings(self.path)
         self.start = time.perf_counter()
-
-    def _read(self) -> dict[str, dict[str, float]]:
-        """``{kind: {run name: seconds}}``."""
-        if not self.path.is_file():
-            return {}
-        try:
-            data = json.loads(self.path.read_text())
-            return {
-                str(k): {str(n): float(v) for n, v in vs.items()}
-                if isinstance(vs, dict)
-                else {f"{UNATTRIBUTED}{i}": float(v) for i, v in enumerate(vs, 1)}
-                for k, vs in data.items()
-            }
-        except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as err:
-            raise ValueError(
-                f"{self.path}: not a study timings file ({err}); move it away to start afresh"
-            ) from err
 
     def expected(self, key: str) -> float | None:
         """Seconds one run of kind ``key`` is expected to take (``None``: no figure yet)."""
@@ -127,7 +127,9 @@ class StudyProgress:
             return ""
         was_done, run.done = run.done, True
         if not was_done and not resumed and not elsewhere:
-            self.timings = self._read()  # another study process on the same root may have added some
+            self.timings = read_timings(
+                self.path
+            )  # another study process on the same root may have added some
             self.timings.setdefault(run.key, {})[name] = round(seconds, 1)
             write_text_atomic(self.path, json.dumps(self.timings, indent=1, sort_keys=True))
         done = sum(r.done for r in self.runs.values())
