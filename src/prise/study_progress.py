@@ -127,9 +127,8 @@ class StudyProgress:
             return ""
         was_done, run.done = run.done, True
         if not was_done and not resumed and not elsewhere:
-            self.timings = read_timings(
-                self.path
-            )  # another study process on the same root may have added some
+            # another study process on the same root may have added some
+            self.timings = read_timings(self.path)
             self.timings.setdefault(run.key, {})[name] = round(seconds, 1)
             write_text_atomic(self.path, json.dumps(self.timings, indent=1, sort_keys=True))
         done = sum(r.done for r in self.runs.values())
