@@ -22,7 +22,8 @@ RUN = "fewshot/prise-metaworld-hand-insert-s0"
 
 class FakeFit:
     """Stands in for `Study.fit`: "trains" an unfinished run by writing what a finished one leaves
-    (stage-I checkpoint, settings, and results or zeta) and records ``(experiment, base, run)``."""
+    (stage-I checkpoint, settings, and results or zeta) and records ``(experiment, base, run)``;
+    `generate` records ``("demos", root, "demos")``."""
 
     def __init__(self) -> None:
         self.calls: list[tuple[str, str, str]] = []
@@ -49,7 +50,7 @@ def fake_fit(monkeypatch: pytest.MonkeyPatch) -> FakeFit:
     """`Study.fit` replaced by a `FakeFit` and the demos taken as made."""
     fake = FakeFit()
     monkeypatch.setattr(Study, "fit", lambda self, *args, **kwargs: fake(self, *args, **kwargs))
-    monkeypatch.setattr(Study, "generate_once", lambda self: None)
+    monkeypatch.setattr(Study, "generate", lambda self: fake.calls.append(("demos", self.root.name, "demos")))
     return fake
 
 
@@ -131,7 +132,7 @@ def test_a_stage_one_whose_few_shot_runs_are_restored_is_not_trained_again(
     monkeypatch: pytest.MonkeyPatch, fake_fit: FakeFit, tmp_path: Path
 ) -> None:
     monkeypatch.setattr(ablation_runs, "ablation_table", lambda *args, **kwargs: "")
-    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data"))
     # seed 0's few-shot runs of both values restored from an archive: no checkpoints with them
     for base in ("study", "study/ablations/num_codes-20"):
         _results(tmp_path / base / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])
@@ -157,16 +158,22 @@ def test_the_cli_archives_as_it_goes_and_a_fresh_root_trains_nothing_again(
     archive = tmp_path / "results"
     args = ["cpu", "--ablation", "dynamics", "--seeds", "0", "--tasks", "hand-insert-v3"]
     args += ["--results", str(archive)]
-    monkeypatch.setitem(SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "first")))
+    data = str(tmp_path / "data")  # no demos there
+    monkeypatch.setitem(
+        SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "first"), data_dir=data)
+    )
     assert main(args) == 0
-    assert len(fake_fit.calls) == 4  # each value's stage I and its one few-shot run
+    assert [c[0] for c in fake_fit.calls].count("demos") == 1
+    assert len(fake_fit.calls) == 5  # the demos, each value's stage I and its one few-shot run
     table = (archive / "ablations" / "dynamics.md").read_text()
     assert "| off |" in table and "0.250" in table  # zeta read from the archived stats
 
     fake_fit.calls.clear()
-    monkeypatch.setitem(SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "clone")))
+    monkeypatch.setitem(
+        SCALES, "cpu", dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "clone"), data_dir=data)
+    )
     assert main(args) == 0
-    assert fake_fit.calls == []  # everything restored: no stage I, no few-shot run trained again
+    assert fake_fit.calls == []  # everything restored: no demos, no stage I, no few-shot run again
     assert (tmp_path / "clone" / "ablations" / "dynamics.md").read_text() == table
 
 
@@ -176,9 +183,9 @@ def test_the_main_study_skips_a_stage_one_its_restored_runs_no_longer_need(
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"), data_dir=str(tmp_path / "data"))
     _results(tmp_path / "study" / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])  # restored, no checkpoints
     study = Study(scale, seeds=[0], tasks=["hand-insert-v3"], methods=["prise"])
-    assert [r.done for r in study.plan()] == [False, True, True]  # demos to make; stage I not needed
+    assert [r.done for r in study.plan()] == [True, True, True]  # stage I not needed, nor demos
     study.run()
-    assert fake_fit.calls == []
+    assert fake_fit.calls == []  # nothing trained, no demos made
     assert (tmp_path / "study" / "report.md").is_file()
 
 

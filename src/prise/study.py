@@ -27,7 +27,7 @@ import contextlib
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from functools import partial
 from pathlib import Path
 
@@ -161,6 +161,7 @@ class Study:
                        for t in self.tasks for m in self.methods]  # fmt: skip
             stage.done = stage.done or all(r.done for m, r in fewshot if m.pretrained)  # see `pretrain_for`
             runs += [stage, *(r for _, r in fewshot)]
+        runs[0].done = runs[0].done or all(r.done for r in runs[1:])  # nothing to train: no demos needed
         return runs
 
     def fit(
@@ -283,6 +284,12 @@ class Study:
                 print(f"waiting: {busy}", flush=True)
                 time.sleep(self.poll_s)
 
+    def generate_if_needed(self, plan: Iterable[PlannedRun]) -> None:
+        """`generate_once`, unless every run of ``plan`` but the demos is finished: a study
+        restored from its archive (`prise.study_archive`) trains nothing, so it needs no demos."""
+        if not all(r.done for r in plan if r.key != "demos"):
+            self.generate_once()
+
     def pretrain(self, seed: int, overrides: Sequence[str] = (), base: Path | None = None) -> Path:
         """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
         s = self.scale
@@ -319,7 +326,7 @@ class Study:
             self.plan(), self.root, self.scale.expected_s, partial(study_processes, self.root)
         )
         print(self.progress.announce(), flush=True)
-        self.generate_once()
+        self.generate_if_needed(self.progress.runs.values())
         steps: list[Callable[[], Path | None]] = []
         for seed in self.seeds:
             pretrained = [(m.name, t) for t in self.tasks for m in self.methods if m.pretrained]

@@ -84,9 +84,9 @@ def ablate(study: Study, name: str, values: Sequence[str] | None = None) -> str 
             f"this scale has no {ablation.method} method to ablate; it has {[m.name for m in study.scale.methods]}"
         )
     run_name = ablation.run_method or (lambda v: ablation.method)
-    study.generate_once()
     study.progress = ablation_progress(study, name, values)
     print(study.progress.announce(), flush=True)
+    study.generate_if_needed(study.progress.runs.values())
     stage_roots = {v: _stage_root(study, ablation, v, default) for v in values}
     steps: list[Callable[[], Path | None]] = []
     rows: dict[str, list[int]] = {}  # value -> the steps of its few-shot runs
