@@ -47,7 +47,7 @@ class FakeFit:
 
 @pytest.fixture
 def fake_fit(monkeypatch: pytest.MonkeyPatch) -> FakeFit:
-    """`Study.fit` replaced by a `FakeFit` and the demos taken as made."""
+    """`Study.fit` replaced by a `FakeFit`, and `Study.generate` by a record of its call."""
     fake = FakeFit()
     monkeypatch.setattr(Study, "fit", lambda self, *args, **kwargs: fake(self, *args, **kwargs))
     monkeypatch.setattr(Study, "generate", lambda self: fake.calls.append(("demos", self.root.name, "demos")))

@@ -74,6 +74,11 @@ def _finished(folder: Path, pretraining: bool) -> bool:
         return False
 
 
+def _trains_nothing(plan: Iterable[PlannedRun]) -> bool:
+    """Whether every run of ``plan`` but the demos is finished: then the study needs no demos."""
+    return all(r.done for r in plan if r.key != "demos")
+
+
 class Study:
     """The study at one scale, under its root folder.
 
@@ -161,7 +166,7 @@ class Study:
                        for t in self.tasks for m in self.methods]  # fmt: skip
             stage.done = stage.done or all(r.done for m, r in fewshot if m.pretrained)  # see `pretrain_for`
             runs += [stage, *(r for _, r in fewshot)]
-        runs[0].done = runs[0].done or all(r.done for r in runs[1:])  # nothing to train: no demos needed
+        runs[0].done = runs[0].done or _trains_nothing(runs)
         return runs
 
     def fit(
@@ -287,7 +292,7 @@ class Study:
     def generate_if_needed(self, plan: Iterable[PlannedRun]) -> None:
         """`generate_once`, unless every run of ``plan`` but the demos is finished: a study
         restored from its archive (`prise.study_archive`) trains nothing, so it needs no demos."""
-        if not all(r.done for r in plan if r.key != "demos"):
+        if not _trains_nothing(plan):
             self.generate_once()
 
     def pretrain(self, seed: int, overrides: Sequence[str] = (), base: Path | None = None) -> Path:
