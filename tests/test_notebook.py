@@ -11,6 +11,7 @@ import pytest
 from nbclient import NotebookClient
 
 from prise.lit.skill_policy import SkillPolicy
+from prise.report import report
 from prise.tokenizer import SkillTokenizer
 
 from .test_skill_policy import _ckpt, _fit_with_rollouts
@@ -45,6 +46,9 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
     assert "most used tokens" in text and "| PRISE |" in text
     assert "code collapse zeta = " in text and "logged at the end of stage I: None" not in text
     assert "| PRISE | " in text and "IQM (best)" in text  # rliable's aggregates of the runs
+    # the same statistics as prise-report over the same folder, digit for digit (same replications)
+    statistics = next(o["text"] for o in outputs if "IQM (best)" in o.get("text", ""))
+    assert statistics.strip() in report([Path(fewshot.log_dir).parent], paper="metaworld")
     assert "Ablation `vocab_size`" in text and "\n| 100 | " in text and "\n| 200 | " in text
     # lengths, decoded skills, usage, usage over training, success curves, intervals, the ablation
     per_cell = [
