@@ -101,3 +101,22 @@ def test_a_mean_over_fewer_tasks_says_so(tmp_path: Path) -> None:
     lines = report([tmp_path]).splitlines()
     assert lines[2] == "| ACT | 50.0 / 50.0 | 10.0 / 10.0 | **30.0 / 30.0** | 1 |"
     assert lines[3] == "| PRISE | 70.0 / 70.0 | - / - | **70.0 / 70.0** (1 of 2 tasks) | 1 |"
+
+
+def test_out_remakes_a_report_but_never_overwrites_a_foreign_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _results(tmp_path / "runs" / "a", "prise", 0, [{"t1-v3": 0.4}, {"t1-v3": 0.8}])
+    runs, out = str(tmp_path / "runs"), tmp_path / "out" / "report.md"
+    assert main([runs, "--out", str(out)]) == 0
+    first = out.read_text()
+    assert main([runs, "--out", str(out)]) == 0 and out.read_text() == first  # a report is remade
+    notes = tmp_path / "notes.md"
+    notes.write_text("my notes\n")
+    assert main([runs, "--out", str(notes)]) == 1
+    assert notes.read_text() == "my notes\n" and not (tmp_path / "notes.png").exists()
+    assert "notes.md: exists and is not a prise-report report" in capsys.readouterr().err
+    (tmp_path / "plot_tasks.png").write_bytes(b"mine")  # a figure's name taken, no report beside it
+    assert main([runs, "--out", str(tmp_path / "plot.md")]) == 1
+    assert (tmp_path / "plot_tasks.png").read_bytes() == b"mine" and not (tmp_path / "plot.md").exists()
+    assert "plot_tasks.png, which no report links" in capsys.readouterr().err

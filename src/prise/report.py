@@ -179,6 +179,42 @@ def check_protocol(runs: Sequence[RunResult]) -> None:
                 )
 
 
+def _figure_paths(out: Path) -> list[Path]:
+    """The figures `report` writes beside ``out``."""
+    return [
+        out.with_suffix(".png"),
+        out.with_name(f"{out.stem}_intervals.png"),
+        out.with_name(f"{out.stem}_tasks.png"),
+    ]
+
+
+def check_out_is_ours(out: Path) -> None:
+    """Refuse an ``out`` that would overwrite something `report` did not write: an existing file
+    that is not a report (a report links its bar chart, ``![<stem>](<stem>.png)``), or, where there
+    is no report yet, an existing file of a figure's name. A report of ours is remade in place."""
+    if out.is_dir():
+        raise ValueError(
+            f"--out {out}: is a folder; give the markdown file to write, e.g. {out / 'report.md'}"
+        )
+    if out.exists():
+        try:
+            ours = f"![{out.stem}]({out.stem}.png)" in out.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            ours = False
+        if not ours:
+            raise ValueError(
+                f"--out {out}: exists and is not a prise-report report; refusing to overwrite it "
+                "(choose another --out, or move it away)"
+            )
+        return
+    taken = [str(f) for f in _figure_paths(out) if f.exists()]
+    if taken:
+        raise ValueError(
+            f"--out {out}: its figures would overwrite {', '.join(taken)}, which no report links; "
+            "choose another --out, or move them away"
+        )
+
+
 def report(
     paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None, reps: int = BOOTSTRAP_REPS
 ) -> str:
@@ -186,6 +222,8 @@ def report(
     rliable's aggregates (`prise.report_stats`) when a method has finished runs on every task.
     With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
     ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
+    if out is not None:
+        check_out_is_ours(out)
     files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
@@ -210,14 +248,11 @@ def report(
     if statistics:
         text += "\n\n" + statistics
     if out is not None:
-        figures = [
-            bar_chart(methods, lambda m, p: stats[m]["mean"][p], METHOD_LABELS, out.with_suffix(".png"))
-        ]
+        bars, intervals, tasks = _figure_paths(out)
+        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], METHOD_LABELS, bars)]
         if statistics:
-            figures.append(
-                interval_plot(agg, METHOD_LABELS, out.with_name(f"{out.stem}_intervals.png"), figure)
-            )
-            figures.append(per_task_plot(grid, METHOD_LABELS, out.with_name(f"{out.stem}_tasks.png")))
+            figures.append(interval_plot(agg, METHOD_LABELS, intervals, figure))
+            figures.append(per_task_plot(grid, METHOD_LABELS, tasks))
         images = "\n".join(f"![{f.stem}]({f.name})" for f in figures)
         write_text_atomic(out, text + f"\n\n{images}\n")
     return text
