@@ -120,3 +120,5 @@ def test_out_remakes_a_report_but_never_overwrites_a_foreign_file(
     assert main([runs, "--out", str(tmp_path / "plot.md")]) == 1
     assert (tmp_path / "plot_tasks.png").read_bytes() == b"mine" and not (tmp_path / "plot.md").exists()
     assert "plot_tasks.png, which no report links" in capsys.readouterr().err
+    assert main([runs, "--out", str(tmp_path)]) == 1  # a folder: names the file to give instead
+    assert "is a folder; give the markdown file to write" in capsys.readouterr().err

@@ -188,6 +188,11 @@ def _figure_paths(out: Path) -> list[Path]:
     ]
 
 
+def _image_link(figure: Path) -> str:
+    """A figure's markdown link in the report beside it (also how `check_out_is_ours` knows a report)."""
+    return f"![{figure.stem}]({figure.name})"
+
+
 def check_out_is_ours(out: Path) -> None:
     """Refuse an ``out`` that would overwrite something `report` did not write: an existing file
     that is not a report (a report links its bar chart, ``![<stem>](<stem>.png)``), or, where there
@@ -198,7 +203,7 @@ def check_out_is_ours(out: Path) -> None:
         )
     if out.exists():
         try:
-            ours = f"![{out.stem}]({out.stem}.png)" in out.read_text(encoding="utf-8")
+            ours = _image_link(_figure_paths(out)[0]) in out.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError):
             ours = False
         if not ours:
@@ -253,7 +258,7 @@ def report(
         if statistics:
             figures.append(interval_plot(agg, METHOD_LABELS, intervals, figure))
             figures.append(per_task_plot(grid, METHOD_LABELS, tasks))
-        images = "\n".join(f"![{f.stem}]({f.name})" for f in figures)
+        images = "\n".join(map(_image_link, figures))
         write_text_atomic(out, text + f"\n\n{images}\n")
     return text
 
@@ -265,7 +270,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("runs", nargs="+", help="run folders, folders of runs, or results.json files")
     parser.add_argument(
-        "--out", type=Path, help="write the table here (markdown) and a bar chart beside it (.png)"
+        "--out",
+        type=Path,
+        help="write the table here (markdown) and its figures beside it (.png); a report written "
+        "before is remade, any other existing file is refused",
     )
     parser.add_argument("--paper", choices=sorted(PAPER), help="add the paper's figure for each method")
     parser.add_argument(
