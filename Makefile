@@ -22,7 +22,7 @@ DEVICES ?= 1
 PROCS ?= 1
 ABLATIONS ?= vocab_size num_codes dynamics horizon
 ABLATION_SEEDS ?= 0 1
-# The study's results without checkpoints (prise.study_archive): a folder to commit, restored first.
+# The study's results without checkpoints (prise.study.archive): a folder to commit, restored first.
 RESULTS ?= results/$(SCALE)
 
 # `prise-study ARGS` in $(PROCS) processes: the extra ones log to runs/prise-study-<i>.log.

@@ -28,7 +28,7 @@ import h5py
 import numpy as np
 
 from prise.data.datamodule import DemoDataModule
-from prise.metaworld_demos import GenerationConfig, generate
+from prise.sources.metaworld import GenerationConfig, generate
 
 TASKS = ["reach-v3", "drawer-close-v3", "button-press-v3"]
 

@@ -20,8 +20,8 @@ import lightning.pytorch as pl
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from prise.lit.pretraining import PrisePretraining
-from prise.nn.prise_model import NetworkSpec
+from prise.actions.prise.network import NetworkSpec
+from prise.actions.prise.pretraining import PrisePretraining
 
 HISTORY, FUTURE = 10, 3
 SPEC = {

@@ -43,16 +43,16 @@ import numpy as np
 import psutil
 import torch
 
-from prise.agents import SkillAgent
+from prise.actions.prise.network import NetworkSpec
+from prise.actions.prise.pretraining import PrisePretraining
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
 from prise.envs.env_pool import EnvPool, StepRequest
 from prise.envs.episode_runner import Episode, run_episodes
 from prise.envs.factory import ObservationSelector
 from prise.envs.metaworld import MetaWorldEnv
-from prise.lit.act_policy import ActPolicy
-from prise.lit.pretraining import PrisePretraining
-from prise.lit.skill_policy import SkillPolicy
-from prise.nn.prise_model import NetworkSpec
-from prise.tokenizer import SkillTokenizer
+from prise.policies.act.policy import ActPolicy
+from prise.policies.prise.agent import SkillAgent
+from prise.policies.prise.skill_policy import SkillPolicy
 
 TASK = "drawer-close-v3"
 MODES: dict[str, dict[str, Any]] = {

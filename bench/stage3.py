@@ -29,13 +29,13 @@ import lightning.pytorch as pl
 import numpy as np
 import torch
 
+from prise.actions.prise.network import NetworkSpec
+from prise.actions.prise.pretraining import build_prise_model
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
-from prise.lit.pretraining import build_prise_model
-from prise.lit.skill_policy import SkillPolicy
-from prise.metaworld_demos import GenerationConfig, generate
-from prise.nn.prise_model import NetworkSpec
-from prise.nn.token_decoder_loss import per_token_decoder_loss
-from prise.tokenizer import SkillTokenizer
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.policies.prise.token_decoder_loss import per_token_decoder_loss
+from prise.sources.metaworld import GenerationConfig, generate
 
 NETWORK = NetworkSpec(encoders={"state": "mlp"}, latent_dim=64, depth=2, heads=4, dropout=0.0,
                       code_dim=32, decoder_hidden=128)  # fmt: skip

@@ -19,7 +19,7 @@ STATE_TASKS = ["reach-v3", "drawer-close-v3"]
 @pytest.fixture(scope="session")
 def state_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 tasks x 3 successful scripted demos, state observations."""
-    from prise.metaworld_demos import GenerationConfig, generate
+    from prise.sources.metaworld import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_state")
     generate(STATE_TASKS, out, GenerationConfig(demos=3, obs="state", seed=0))
@@ -29,7 +29,7 @@ def state_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def pixel_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 tasks x 2 demos with 84x84 corner frames, written by two worker processes."""
-    from prise.metaworld_demos import GenerationConfig, generate
+    from prise.sources.metaworld import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_pixels")
     generate(STATE_TASKS, out, GenerationConfig(demos=2, obs="pixels", seed=0), workers=2)
@@ -107,7 +107,7 @@ PRETRAIN_TASKS = ["reach-v3", "drawer-close-v3", "button-press-topdown-v3", "doo
 @pytest.fixture(scope="session")
 def pretrain_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """4 tasks x 6 noisy scripted demos (state), enough for stage I to learn something."""
-    from prise.metaworld_demos import GenerationConfig, generate
+    from prise.sources.metaworld import GenerationConfig, generate
 
     out = tmp_path_factory.mktemp("mw_pretrain")
     generate(PRETRAIN_TASKS, out, GenerationConfig(demos=6, obs="state", seed=1, noise=0.1))
@@ -121,11 +121,11 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  
     import lightning.pytorch as pl
     from lightning.pytorch.loggers import CSVLogger
 
-    from prise.callbacks.code_usage_plot import CodeUsagePlot
-    from prise.callbacks.skill_tokenization import SkillTokenization
+    from prise.actions.prise.network import NetworkSpec
+    from prise.actions.prise.pretraining import PrisePretraining
     from prise.data.datamodule import DemoDataModule
-    from prise.lit.pretraining import PrisePretraining
-    from prise.nn.prise_model import NetworkSpec
+    from prise.training.callbacks.code_usage_plot import CodeUsagePlot
+    from prise.training.callbacks.skill_tokenization import SkillTokenization
 
     root = tmp_path_factory.mktemp("pretrain_run")
     pl.seed_everything(0)

@@ -20,7 +20,7 @@ GOLDEN = Path(__file__).parent / "golden" / "values.json"
 
 def prise_model_case() -> dict[str, Any]:
     """Stage-I losses and codes of a tiny seeded `PriseModel` on a seeded batch and episode."""
-    from prise.nn.prise_model import NetworkSpec, PriseModel
+    from prise.actions.prise.network import NetworkSpec, PriseModel
 
     torch.manual_seed(0)
     spec = NetworkSpec(
@@ -61,7 +61,7 @@ def prise_model_case() -> dict[str, Any]:
 
 def tokenizer_case() -> dict[str, Any]:
     """BPE vocabulary and both relabelings of a seeded motif corpus."""
-    from prise.tokenizer import SkillTokenizer
+    from prise.actions.prise.skill_tokenizer import SkillTokenizer
 
     rng = np.random.default_rng(0)
     motifs = [rng.integers(0, 10, size=rng.integers(2, 7)) for _ in range(12)]

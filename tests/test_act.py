@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import torch
 
-from prise.agents import ChunkAgent
-from prise.lit.act_policy import ActPolicy
-from prise.nn.act import ActNetwork, chunk_l1, kl_to_standard_normal
-from prise.nn.prise_model import NetworkSpec
+from prise.actions.prise.network import NetworkSpec
+from prise.policies.act.agent import ChunkAgent
+from prise.policies.act.network import ActNetwork, chunk_l1, kl_to_standard_normal
+from prise.policies.act.policy import ActPolicy
 
 from .test_skill_policy import FEWSHOT_TASK, _ckpt, _dm, _fit_with_rollouts
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from prise.agents import SkillAgent, TokenHistory
-from prise.tokenizer import SkillTokenizer
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.policies.latent_agent import TokenHistory
+from prise.policies.prise.agent import SkillAgent
 
 
 class ScriptedPolicy:
@@ -88,8 +89,8 @@ def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: i
     """Encoding step by step equals encoding the start-padded window at once, as in training."""
     from pathlib import Path
 
-    from prise.agents import _latent
-    from prise.lit.skill_policy import SkillPolicy
+    from prise.policies.latent_agent import _latent
+    from prise.policies.prise.skill_policy import SkillPolicy
 
     trainer, _ = stage1_run
     policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")).eval()

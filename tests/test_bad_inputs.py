@@ -19,8 +19,8 @@ import h5py
 import numpy as np
 import pytest
 
-from prise.cli import main as prise_main
-from prise.data_cli import main as prise_data
+from prise.cli.data import main as prise_data
+from prise.cli.main import main as prise_main
 
 CONFIGS = Path(__file__).parents[1] / "configs" / "metaworld"
 TASK = "reach-v3"
@@ -185,7 +185,7 @@ def test_generator_never_replaces_other_settings_data(
 
 
 def test_dead_writers_temp_files_are_cleared(tmp_path: Path) -> None:
-    from prise.metaworld_demos import GenerationConfig, generate
+    from prise.sources.metaworld import GenerationConfig, generate
 
     out = tmp_path / "d"
     out.mkdir()

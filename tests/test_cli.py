@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from prise.cli import cli_main
+from prise.cli.fit import cli_main
 
 from .conftest import STATE_TASKS
 
@@ -65,3 +65,28 @@ def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeyp
         run_folder / "checkpoints" / "last.ckpt"
     ).exists()
     assert list(tmp_path.glob("wandb/offline-run-*/files/media/images/stage2/token_lengths_*.png"))
+
+
+def test_prise_help_lists_every_subcommand(capsys) -> None:  # type: ignore[no-untyped-def]
+    from prise.cli.main import SUBCOMMANDS, main
+
+    assert main(["--help"]) == 0
+    listed = [line.split()[0] for line in capsys.readouterr().out.splitlines() if line.startswith("  ")]
+    assert {"fit", "validate", "test", "eval", "tokenize", "diagnose"} <= set(listed)
+    assert set(SUBCOMMANDS) <= set(listed)
+
+
+def test_predict_is_not_offered(capsys) -> None:  # type: ignore[no-untyped-def]
+    """No module has a predict_step: `prise predict` is refused by name, and LightningCLI lacks it."""
+    from prise.cli.fit import PriseCLI
+    from prise.cli.main import main
+
+    assert main(["predict", "--config", "x.yaml"]) == 2
+    assert "unknown subcommand 'predict'" in capsys.readouterr().err
+    assert set(PriseCLI.subcommands()) == {"fit", "validate", "test"}
+
+
+def test_python_dash_m_prise_cli_is_the_prise_command() -> None:
+    """torchrun and SLURM run `python -m prise.cli fit ...` (README): the same dispatcher."""
+    out = subprocess.run([sys.executable, "-m", "prise.cli", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "diagnose" in out.stdout

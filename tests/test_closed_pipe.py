@@ -7,9 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from prise.closed_pipe import CLOSED_PIPE_STATUS
+from prise.cli.closed_pipe import CLOSED_PIPE_STATUS
 
-STATUS = "from prise.study_cli import main; sys.exit(main(['cpu', '--seeds', '0', '--status']))"
+STATUS = "from prise.cli.study import main; sys.exit(main(['cpu', '--seeds', '0', '--status']))"
 
 
 def _run_into_closed_pipe(code: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -12,11 +12,12 @@ from pathlib import Path
 import pytest
 import yaml
 
-from prise.cli import cli_main
+from prise.cli.fit import cli_main
 
 CONFIGS = Path(__file__).parents[1] / "configs"
 ALL = sorted(CONFIGS.rglob("*.yaml"))
-EXPERIMENTS = [c for c in ALL if "experiment" in yaml.safe_load(c.read_text())]
+# experiments name their runs' folder; a file at the top (configs/libero90.yaml) is an entry point
+EXPERIMENTS = [c for c in ALL if "experiment" in yaml.safe_load(c.read_text()) or c.parent == CONFIGS]
 LINKED = {"self", "data_spec"}  # data_spec is linked from the datamodule, never written in a config
 
 
@@ -39,10 +40,10 @@ def test_print_config(config: Path, capsys: pytest.CaptureFixture[str]) -> None:
         cli_main(["fit", "--config", str(config), "--print_config"])
     assert done.value.code in (0, None)
     printed = yaml.safe_load(capsys.readouterr().out)
-    given = yaml.safe_load(config.read_text())
     model = next(m for c in _chain(config) if (m := yaml.safe_load(c.read_text()).get("model")))
+    experiment = next(e for c in _chain(config) if (e := yaml.safe_load(c.read_text()).get("experiment")))
     assert printed["model"]["class_path"] == model["class_path"]
-    assert printed["experiment"] == given["experiment"]  # every experiment names its runs' folder
+    assert printed["experiment"] == experiment  # every experiment names its runs' folder
     # Every model option is spelled out, defaults included: the printed config is the full record.
     signature = inspect.signature(_class(printed["model"]["class_path"]))
     assert set(printed["model"]["init_args"]) == set(signature.parameters) - LINKED
@@ -135,3 +136,15 @@ def test_unknown_option_names_itself(tmp_path: Path, capsys: pytest.CaptureFixtu
         cli_main(["fit", "--config", str(bad), "--print_config"])
     assert done.value.code != 0
     assert "histroy" in capsys.readouterr().err
+
+
+def test_the_design_cards_libero_command_is_stage_one_on_libero_90(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """`prise fit --config configs/libero90.yaml` (README, DESIGN.md) is LIBERO-90's pretraining."""
+    with pytest.raises(SystemExit):
+        cli_main(["fit", "--config", str(CONFIGS / "libero90.yaml"), "--print_config"])
+    printed = yaml.safe_load(capsys.readouterr().out)
+    assert printed["model"]["class_path"].endswith("PrisePretraining")
+    assert printed["data"]["init_args"]["tasks"] == ["libero_90"]
+    assert printed["experiment"] == "libero90_pretrain"

@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
-from prise.lit.pretraining import VOCAB_KEY
-from prise.tokenizer import SkillTokenizer
+from prise.actions.prise.pretraining import VOCAB_KEY
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 
 from .conftest import STATE_TASKS
 
@@ -51,7 +51,7 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
 
     # Few-shot PRISE from that checkpoint: 3 episodes split over the 2 ranks (2 + 1), gathered.
     rollouts = {
-        "class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
+        "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
         "init_args": {
             "episodes_per_task": 3,
             "every_n_epochs": 0,

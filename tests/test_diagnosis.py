@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 import torch
 
+from prise.actions.prise.episode_codes import encode_episodes
+from prise.cli.diagnose import main as diagnose_main
 from prise.data.datamodule import DemoDataModule
-from prise.diagnose_cli import main as diagnose_main
-from prise.diagnosis import (
+from prise.eval.rollouts import TaskEnvs, evaluate
+from prise.policies.prise.diagnosis import (
     RolloutTokens,
     TokenRecorder,
     beyond_horizon_share,
@@ -21,9 +23,7 @@ from prise.diagnosis import (
     length_histogram,
     played_segments,
 )
-from prise.eval.rollouts import TaskEnvs, evaluate
-from prise.lit.episode_codes import encode_episodes
-from prise.lit.skill_policy import SkillPolicy
+from prise.policies.prise.skill_policy import SkillPolicy
 
 TASK = "reach-v3"
 

@@ -11,13 +11,13 @@ import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
 
+from prise.actions.prise.decoders import DeterministicDecoder, GMMDecoder
+from prise.actions.prise.network import NetworkSpec, PriseModel
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
-from prise.lit.demo_latents import DemoLatents
-from prise.lit.skill_policy import SkillPolicy
-from prise.nn.decoders import DeterministicDecoder, GMMDecoder
-from prise.nn.prise_model import NetworkSpec, PriseModel
-from prise.nn.token_decoder_loss import per_code_decoder_loss, per_token_decoder_loss
-from prise.tokenizer import SkillTokenizer
+from prise.policies.prise.demo_latents import DemoLatents
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.policies.prise.token_decoder_loss import per_code_decoder_loss, per_token_decoder_loss
 
 from .test_skill_policy import _dm
 
@@ -179,7 +179,7 @@ def test_metaworld_refuses_more_than_its_path_length() -> None:
 
 @pytest.mark.parametrize("decoder", ["deterministic", "gmm"])
 def test_zeta_is_zero_when_the_decoder_ignores_the_code(decoder: str) -> None:
-    from prise.nn.code_collapse import code_collapse_zeta
+    from prise.actions.prise.code_collapse import code_collapse_zeta
 
     torch.manual_seed(0)
     dec = DeterministicDecoder(8, 4, 3, 16) if decoder == "deterministic" else GMMDecoder(8, 4, 3, 3, 16)
@@ -211,7 +211,7 @@ def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path)
 
     import lightning.pytorch as pl
 
-    from prise.callbacks.rollout_evaluation import RolloutEvaluation
+    from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 
     trainer, _ = stage1_run
     policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt"), mode="fewshot")

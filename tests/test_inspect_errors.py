@@ -9,8 +9,8 @@ import h5py
 import numpy as np
 import pytest
 
+from prise.cli.data import main as prise_data
 from prise.data.demo_file import DemoFileError, inspect_demo_file
-from prise.data_cli import main as prise_data
 
 from .conftest import write_libero_file
 

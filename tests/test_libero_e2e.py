@@ -11,9 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from prise.cli.study import main
 from prise.core.suites import DEMO_SUFFIX
-from prise.study import main
-from prise.study_libero import LIBERO, LiberoScale, LiberoStudy
+from prise.experiments.libero import LIBERO, LiberoScale
+from prise.study.libero import LiberoStudy
 
 from .conftest import write_libero_file
 
@@ -29,7 +30,7 @@ def _rollouts(every_n_steps: int) -> str:
     init = {"episodes_per_task": 1, "every_n_epochs": 0, "every_n_steps": every_n_steps, "num_envs": 1,
             "workers": 1, "max_steps": 12, "video": True}  # fmt: skip
     return "--trainer.callbacks=" + json.dumps(
-        [{"class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation", "init_args": init}]
+        [{"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation", "init_args": init}]
     )
 
 

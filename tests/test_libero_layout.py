@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from prise.cli.data import main as prise_data
 from prise.data.datamodule import DemoDataModule
 from prise.data.demo_file import inspect_demo_file
 from prise.data.demo_reader import DemoReader
-from prise.data_cli import main as prise_data
 
 from .conftest import LIBERO_FILE, LIBERO_LANG, libero_frame_pattern, write_libero_file
 

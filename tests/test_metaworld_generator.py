@@ -8,12 +8,12 @@ import h5py
 import numpy as np
 import pytest
 
-from prise import metaworld_demos as metaworld_generator
+from prise.cli.data import main as prise_data
 from prise.data.demo_file import inspect_demo_file
 from prise.data.demo_reader import DemoReader
-from prise.data_cli import main as prise_data
 from prise.envs.metaworld import MetaWorldEnv
-from prise.metaworld_demos import GenerationConfig, generate
+from prise.sources import metaworld as metaworld_generator
+from prise.sources.metaworld import GenerationConfig, generate
 
 from .conftest import STATE_TASKS
 
@@ -112,7 +112,7 @@ def test_interrupted_generation_leaves_no_file(tmp_path: Path, monkeypatch: pyte
 def test_failed_episodes_are_dropped_and_reported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     # Three steps are never enough to succeed: every episode fails and the task reports it.
     code = prise_data(
-        ["metaworld", "--tasks", "reach", "--demos", "1", "--max-steps", "3", "--out", str(tmp_path)]
+        ["metaworld", "--tasks", "reach", "--demos", "1", "--max_steps", "3", "--out", str(tmp_path)]
     )
     assert code == 1
     err = capsys.readouterr().err

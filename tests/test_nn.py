@@ -5,13 +5,13 @@ from __future__ import annotations
 import pytest
 import torch
 
-from prise.nn.action_encoder import ActionEncoder
-from prise.nn.decoders import DeterministicDecoder, GMMDecoder
+from prise.actions.prise.action_encoder import ActionEncoder
+from prise.actions.prise.decoders import DeterministicDecoder, GMMDecoder
+from prise.actions.prise.latent_dynamics import BYOLHeads, LatentDynamics
+from prise.actions.prise.network import NetworkSpec, PriseModel
+from prise.actions.prise.quantizer import VectorQuantizer, codes_used, perplexity
 from prise.nn.drq_encoder import DrQEncoder
-from prise.nn.latent_dynamics import BYOLHeads, LatentDynamics
 from prise.nn.observation_encoder import ObservationEncoder
-from prise.nn.prise_model import NetworkSpec, PriseModel
-from prise.nn.quantizer import VectorQuantizer, codes_used, perplexity
 from prise.nn.resnet_film import ResNetFiLMEncoder
 from prise.nn.temporal_transformer import TemporalTransformer, block_causal_mask
 

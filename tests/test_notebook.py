@@ -10,9 +10,9 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from prise.lit.skill_policy import SkillPolicy
-from prise.report import report
-from prise.tokenizer import SkillTokenizer
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.report.tables import report
 
 from .test_skill_policy import _ckpt, _fit_with_rollouts
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE, SkillTokenization
+from prise.actions.prise.network import NetworkSpec
+from prise.actions.prise.pretraining import VOCAB_KEY, PrisePretraining
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
-from prise.lit.pretraining import VOCAB_KEY, PrisePretraining
-from prise.nn.prise_model import NetworkSpec
-from prise.tokenizer import SkillTokenizer
+from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE, SkillTokenization
 
 from .conftest import PRETRAIN_TASKS
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from prise.report import main, report
+from prise.cli.report import main
+from prise.report.tables import report
 
 
 def _results(

@@ -1,4 +1,4 @@
-"""`prise.report_stats`: rliable's aggregates (mean, IQM, probability of improvement) with
+"""`prise.report.statistics`: rliable's aggregates (mean, IQM, probability of improvement) with
 stratified bootstrap intervals, and the report's statistics section, protocol check and figures."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import pytest
 from PIL import Image
 from rliable import library, metrics
 
-from prise.report import main, report
-from prise.report_stats import (
+from prise.cli.report import main
+from prise.report.statistics import (
     Interval,
     ScoreGrid,
     aggregates,
@@ -18,6 +18,7 @@ from prise.report_stats import (
     iqm,
     stratified_resample,
 )
+from prise.report.tables import report
 from tests.test_report import _results
 
 RNG = np.random.default_rng(3)

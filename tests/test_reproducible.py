@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from prise.tracking.run_naming import STAGE1_CKPT
+from prise.training.tracking.run_naming import STAGE1_CKPT
 
 from .conftest import STATE_TASKS
 
@@ -32,7 +32,7 @@ def _pipeline(data: Path, root: Path) -> tuple[dict, dict]:
           f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
           "--model.init_args.network.decoder_hidden=32"], root)  # fmt: skip
     (stage1,) = (root / "runs" / "metaworld_pretrain_state").glob(f"*/checkpoints/{STAGE1_CKPT}")
-    rollouts = {"class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
+    rollouts = {"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
                 "init_args": {"episodes_per_task": 4, "every_n_steps": 10, "num_envs": 2, "max_steps": 60,
                               "video": False}}  # fmt: skip
     _fit(["--config", str(CONFIGS / "fewshot_state.yaml"), "--trainer.max_steps=20", "--checkpoint.every_n_train_steps=10",

@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from prise.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
-from prise.tokenizer import SkillTokenizer
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 
 from .conftest import STATE_TASKS
 

@@ -12,17 +12,17 @@ import lightning.pytorch as pl
 import pytest
 import torch
 
-from prise.cli import cli_main
+from prise.cli.eval import main as eval_main
+from prise.cli.fit import cli_main
 from prise.data.datamodule import DemoDataModule
 from prise.eval.results import ResultsFile
-from prise.eval_cli import load_policy
-from prise.eval_cli import main as eval_main
-from prise.lit.bc_policy import BCPolicy
-from prise.lit.skill_policy import SkillPolicy
+from prise.policies.bc.policy import BCPolicy
+from prise.policies.loading import load_policy
+from prise.policies.prise.skill_policy import SkillPolicy
 
 ROOT = Path(__file__).parents[1]
 # evaluated only at the end of fit: after last.ckpt was saved, so only results.json holds it
-ROLLOUTS = {"class_path": "prise.callbacks.rollout_evaluation.RolloutEvaluation",
+ROLLOUTS = {"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
             "init_args": {"episodes_per_task": 2, "every_n_epochs": 0, "num_envs": 2, "workers": 0,
                           "max_steps": 30, "video": False}}  # fmt: skip
 
@@ -102,6 +102,15 @@ def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, 
         return m.eval().act_from_latent(m.latent_from_tokens(m.step_tokens(obs, emb)))
 
     assert torch.equal(act(loaded), act(bc))
+
+    # A checkpoint of the earlier package layout (prise.lit.*), as LightningCLI wrote it, still loads.
+    checkpoint = torch.load(bc_ckpt, weights_only=True)
+    checkpoint["prise_module"] = "prise.lit.bc_policy.BCPolicy"
+    checkpoint["hyper_parameters"] |= {"_class_path": "prise.lit.bc_policy.BCPolicy",
+                                       "_instantiator": "lightning.pytorch.cli.instantiate_module"}  # fmt: skip
+    torch.save(checkpoint, old := tmp_path / "bc-old-layout.ckpt")
+    loaded_old, _ = load_policy(old)
+    assert isinstance(loaded_old, BCPolicy) and torch.equal(act(loaded_old), act(bc))
 
 
 def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

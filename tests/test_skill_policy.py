@@ -12,11 +12,11 @@ import torch
 from lightning.pytorch.loggers import CSVLogger
 from PIL import Image
 
-from prise.callbacks.rollout_evaluation import RolloutEvaluation
+from prise.actions.prise.network import NetworkSpec
 from prise.data.datamodule import DemoDataModule
-from prise.lit.bc_policy import BCPolicy
-from prise.lit.skill_policy import SkillPolicy
-from prise.nn.prise_model import NetworkSpec
+from prise.policies.bc.policy import BCPolicy
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 
 FEWSHOT_TASK = "reach-v3"
 

@@ -8,9 +8,11 @@ from pathlib import Path
 
 import pytest
 
-import prise.study_ablation_runs as ablation_runs
-from prise.study import SCALES, Study, main
-from prise.tracking.run_naming import STAGE1_CKPT
+import prise.study.ablation_runs as ablation_runs
+from prise.cli.study import main
+from prise.study.ablation_runs import ablate
+from prise.study.study import SCALES, Study
+from prise.training.tracking.run_naming import STAGE1_CKPT
 
 
 @pytest.fixture()
@@ -34,7 +36,7 @@ def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-un
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
 
     def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
-        Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"]).ablate(name, values)
+        ablate(Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"]), name, values)
         return calls
 
     return run
@@ -100,7 +102,7 @@ def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:  # typ
 
 
 def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
-    from prise.study_ablations import ablation_table
+    from prise.experiments.ablations import ablation_table
     from tests.test_report import _results
 
     rows: dict[str, list[Path]] = {}
@@ -151,7 +153,7 @@ def test_a_bad_bc_encoder_value_is_named(capsys: pytest.CaptureFixture[str]) -> 
 def test_several_ablations_run_one_after_the_other(monkeypatch: pytest.MonkeyPatch,
                                                    capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
     ran: list[tuple[str, object]] = []
-    monkeypatch.setattr(Study, "ablate", lambda self, name, values: ran.append((name, values)))
+    monkeypatch.setattr("prise.cli.study.ablate", lambda study, name, values: ran.append((name, values)))
     assert main(["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1"]) == 0
     assert ran == [("vocab_size", None), ("horizon", None)]
     assert main(["cpu", "--ablation", "vocab_size", "horizon", "--values", "100"]) == 1
@@ -160,7 +162,7 @@ def test_several_ablations_run_one_after_the_other(monkeypatch: pytest.MonkeyPat
 
 
 def test_the_plan_counts_the_main_runs_an_ablation_needs(tmp_path: Path) -> None:
-    from prise.study_ablation_runs import ablation_plan
+    from prise.study.ablation_runs import ablation_plan
 
     study = Study(
         dataclasses.replace(SCALES["cpu"], root=str(tmp_path)), seeds=[0, 1], tasks=["hand-insert-v3"]

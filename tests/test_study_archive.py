@@ -10,11 +10,12 @@ from pathlib import Path
 
 import pytest
 
-import prise.study_ablation_runs as ablation_runs
-from prise.study import SCALES, Study, _finished
-from prise.study_archive import restore_results, save_results
-from prise.study_settings import SETTINGS_FILE
-from prise.tracking.run_naming import STAGE1_CKPT
+import prise.study.ablation_runs as ablation_runs
+from prise.study.ablation_runs import ablate
+from prise.study.archive import restore_results, save_results
+from prise.study.settings import SETTINGS_FILE
+from prise.study.study import SCALES, Study, _finished
+from prise.training.tracking.run_naming import STAGE1_CKPT
 from tests.test_report import _results
 
 RUN = "fewshot/prise-metaworld-hand-insert-s0"
@@ -137,7 +138,7 @@ def test_a_stage_one_whose_few_shot_runs_are_restored_is_not_trained_again(
     for base in ("study", "study/ablations/num_codes-20"):
         _results(tmp_path / base / RUN, "prise", 0, [{"hand-insert-v3": 0.4}])
     study = Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"])
-    study.ablate("num_codes", ["10", "20"])
+    ablate(study, "num_codes", ["10", "20"])
     assert sorted(c for c in fake_fit.calls if c[0] == "pretrain") == [
         ("pretrain", "num_codes-20", "pretrain-metaworld-mt45-s1"),
         ("pretrain", "study", "pretrain-metaworld-mt45-s1"),
@@ -153,7 +154,7 @@ def test_a_stage_one_whose_few_shot_runs_are_restored_is_not_trained_again(
 def test_the_cli_archives_as_it_goes_and_a_fresh_root_trains_nothing_again(
     monkeypatch: pytest.MonkeyPatch, fake_fit: FakeFit, tmp_path: Path
 ) -> None:
-    from prise.study_cli import main
+    from prise.cli.study import main
 
     archive = tmp_path / "results"
     args = ["cpu", "--ablation", "dynamics", "--seeds", "0", "--tasks", "hand-insert-v3"]

@@ -8,9 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from prise.cli.study import main
 from prise.core.suites import HELDOUT5
-from prise.study import SCALES, Study, main
-from prise.study_choice import CHOICES, choice_finished, choice_table
+from prise.experiments.choices import CHOICES, choice_finished, choice_table
+from prise.study.study import SCALES, Study
 
 
 def _write_metrics(folder: Path, rows: list[tuple[int, float | None]]) -> Path:

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import pytest
 
-import prise.study as study_module
-from prise.study import SCALES, Study
-from prise.study_lock import RunBusy, RunLock, lock_path, study_processes
+import prise.study.study as study_module
+from prise.study.ablation_runs import ablate
+from prise.study.lock import RunBusy, RunLock, lock_path, study_processes
+from prise.study.study import SCALES, Study
 
 
 def _dead_pid() -> int:
@@ -73,7 +74,7 @@ def test_the_study_processes_are_counted_by_their_locks(tmp_path: Path) -> None:
 def _study_process(scale, events: Path, ablation: str | None) -> None:  # type: ignore[no-untyped-def]
     """One `prise-study` process (the method table, or ``ablation`` at its non-default value)
     whose `prise fit` commands are recorded and take 0.3 s."""
-    import prise.study_ablation_runs as ablation_runs
+    import prise.study.ablation_runs as ablation_runs
 
     def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
         assert log is not None
@@ -102,7 +103,7 @@ def _study_process(scale, events: Path, ablation: str | None) -> None:  # type: 
     study.poll_s = 0.05
     study._demos_done = lambda: True  # type: ignore[method-assign]
     if ablation:
-        study.ablate(ablation, ["5"])
+        ablate(study, ablation, ["5"])
     else:
         study.run()
 
@@ -125,7 +126,7 @@ def test_two_study_processes_share_the_runs_once_each(tmp_path: Path, ablation: 
     starts = [name for kind, name, _ in rows if kind == "start"]
     study = Study(scale, seeds=[0, 1])
     if ablation:
-        from prise.study_ablation_runs import ablation_plan
+        from prise.study.ablation_runs import ablation_plan
 
         planned = [r.name for r in ablation_plan(study, ablation, ["5"])]
         assert all(n.startswith("ablations/horizon-5/") for n in planned) and len(planned) == 6
@@ -151,7 +152,7 @@ def test_two_study_processes_share_the_runs_once_each(tmp_path: Path, ablation: 
 
 
 def test_a_process_left_with_only_held_steps_leaves_them_to_their_holders() -> None:
-    from prise.study_lock import share_work
+    from prise.study.lock import share_work
 
     done: list[int] = []
 
@@ -175,8 +176,8 @@ def test_a_process_left_with_only_held_steps_leaves_them_to_their_holders() -> N
 
 
 def test_status_reads_each_runs_state_from_disk(tmp_path: Path) -> None:
-    from prise.study_progress import PlannedRun
-    from prise.study_status import status_table
+    from prise.study.progress import PlannedRun
+    from prise.study.status import status_table
 
     base = tmp_path / "fewshot"
     (base / "stopped-s0" / "checkpoints").mkdir(parents=True)
@@ -192,8 +193,8 @@ def test_status_reads_each_runs_state_from_disk(tmp_path: Path) -> None:
 
 
 def test_status_adds_up_each_phases_wall_time(tmp_path: Path) -> None:
-    from prise.study_progress import PlannedRun
-    from prise.study_status import phase_times
+    from prise.study.progress import PlannedRun
+    from prise.study.status import phase_times
 
     (tmp_path / "timings.json").write_text(json.dumps({"prise": [60.0, 120.0]}))
     plan = [PlannedRun("pretrain", "pretrain/p-s0", done=True), PlannedRun("pretrain", "pretrain/p-s1"),
@@ -209,8 +210,8 @@ def test_status_adds_up_each_phases_wall_time(tmp_path: Path) -> None:
 def test_status_of_some_seeds_counts_only_their_runs_times(tmp_path: Path) -> None:
     """Times are kept per run, so a plan of seed 0 alone does not add up seed 1's runs; times of
     the earlier format (no run named) count for the plan's finished runs without a time."""
-    from prise.study_progress import PlannedRun, StudyProgress
-    from prise.study_status import phase_times
+    from prise.study.progress import PlannedRun, StudyProgress
+    from prise.study.status import phase_times
 
     (tmp_path / "timings.json").write_text(json.dumps({"act": {"fewshot/act-s0": 100.0, "fewshot/act-s1": 300.0},
                                                        "prise": [50.0, 70.0, 90.0]}))  # fmt: skip

@@ -1,5 +1,5 @@
 """`prise-study`'s expected wall time before it starts and its progress line per finished run
-(`prise.study_progress`), with the study's commands recorded instead of run."""
+(`prise.study.progress`), with the study's commands recorded instead of run."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-import prise.study as study_module
-from prise.study import SCALES, Study
-from prise.study_progress import PlannedRun, StudyProgress, duration
+import prise.study.study as study_module
+from prise.study.progress import PlannedRun, StudyProgress, duration
+from prise.study.study import SCALES, Study
 
 
 def test_durations_read_as_people_write_them() -> None:
@@ -60,7 +60,7 @@ def test_the_study_prints_its_expected_time_and_a_line_per_run(
 
     def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]
         ran.append(cmd)
-        return 5.0 if "prise.data_cli" in cmd else 100.0
+        return 5.0 if "prise.cli.data" in cmd else 100.0
 
     real_finished = study_module._finished
     monkeypatch.setattr(study_module, "_run", fake_run)

@@ -1,4 +1,4 @@
-"""A resumed study never reuses a finished run whose settings changed (`prise.study_settings`)."""
+"""A resumed study never reuses a finished run whose settings changed (`prise.study.settings`)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-import prise.study as study_module
-from prise.study import SCALES, Study
-from prise.study_settings import SETTINGS_FILE, run_settings
-from prise.tracking.run_naming import RunName
+import prise.study.study as study_module
+from prise.study.settings import SETTINGS_FILE, run_settings
+from prise.study.study import SCALES, Study
+from prise.training.tracking.run_naming import RunName
 
 ACT = "configs/metaworld/act_state.yaml"
 
@@ -49,3 +49,21 @@ def test_a_finished_run_with_other_settings_is_not_reused(
     assert "model.init_args.chunk_size: 3 -> 10" in str(err.value) and len(ran) == 1
     (folder / SETTINGS_FILE).unlink()  # a run from before the records: reused as it was
     assert study.fit("fewshot", ACT, run, ["--model.init_args.chunk_size=10"]) == folder and len(ran) == 1
+
+
+def test_a_record_of_the_earlier_package_layout_is_the_same_setting(tmp_path: Path) -> None:
+    """The archive's records name prise.lit.* and prise.callbacks.*: still the same settings."""
+    import json
+
+    from prise.study.settings import settings_changes, write_settings
+
+    now = run_settings(ACT, [])
+    then = json.loads(json.dumps(now).replace("prise.policies.act.policy", "prise.lit.act_policy")
+                      .replace("prise.training.callbacks.", "prise.callbacks."))  # fmt: skip
+    assert then != now and "prise.lit.act_policy.ActPolicy" in json.dumps(then)
+    write_settings(tmp_path, then)
+    assert settings_changes(tmp_path, now) == []
+    write_settings(tmp_path, then | {"model.class_path": "prise.lit.bc_policy.BCPolicy"})
+    assert settings_changes(tmp_path, now) == [
+        "model.class_path: prise.policies.bc.policy.BCPolicy -> prise.policies.act.policy.ActPolicy"
+    ]

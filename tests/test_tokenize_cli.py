@@ -8,14 +8,14 @@ import lightning.pytorch as pl
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 
-from prise.callbacks.skill_tokenization import SkillTokenization
+from prise.actions.prise.network import NetworkSpec
+from prise.actions.prise.pretraining import VOCAB_KEY, PrisePretraining
+from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.cli.tokenize import main as tokenize_main
 from prise.data.datamodule import DemoDataModule
-from prise.lit.pretraining import VOCAB_KEY, PrisePretraining
-from prise.lit.skill_policy import SkillPolicy
-from prise.nn.prise_model import NetworkSpec
-from prise.tokenize_cli import main as tokenize_main
-from prise.tokenizer import SkillTokenizer
-from prise.tracking.run_naming import STAGE1_CKPT
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.training.callbacks.skill_tokenization import SkillTokenization
+from prise.training.tracking.run_naming import STAGE1_CKPT
 
 from .conftest import STATE_TASKS
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from prise import study
 from prise.eval.results import Evaluation, ResultsFile, TaskResult
-from prise.tracking.run_naming import RunName, run_folder, suite_of, task_set_label
-from prise.tracking.wandb_logger import WandbRunLogger, resolve_mode
+from prise.study import study
+from prise.training.tracking.run_naming import RunName, run_folder, suite_of, task_set_label
+from prise.training.tracking.wandb_logger import WandbRunLogger, resolve_mode
 
 
 def test_run_names_say_method_suite_tasks_and_seed() -> None:

@@ -3,6 +3,6 @@ trainer.logger:
   - class_path: lightning.pytorch.loggers.CSVLogger
     init_args:
       save_dir: runs
-  - class_path: prise.tracking.wandb_logger.WandbRunLogger
+  - class_path: prise.training.tracking.wandb_logger.WandbRunLogger
     init_args:
       project: prise

@@ -22,7 +22,7 @@ trainer.max_epochs: null
 trainer.max_steps: 30000
 checkpoint.every_n_train_steps: 3000
 trainer.callbacks:
-  - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
+  - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
     init_args: {episodes_per_task: 40, every_n_steps: 3000, num_envs: 8, video: true}
 model.init_args.mode: fewshot
 data.init_args.tasks: [LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket]

@@ -5,7 +5,7 @@
 config: libero90_multitask.yaml
 experiment: libero90_act
 model:
-  class_path: prise.lit.act_policy.ActPolicy
+  class_path: prise.policies.act.policy.ActPolicy
   init_args:
     pretrained: null
     network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}

@@ -6,7 +6,7 @@
 config: libero90_multitask.yaml
 experiment: libero90_bc
 model:
-  class_path: prise.lit.bc_policy.BCPolicy
+  class_path: prise.policies.bc.policy.BCPolicy
   init_args:
     pretrained: null
     network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, decoder: gmm, decoder_hidden: 1024, gmm_modes: 5}

@@ -8,10 +8,10 @@ experiment: libero90_multitask
 trainer.max_epochs: 50
 trainer.log_every_n_steps: 50
 trainer.callbacks:
-  - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
+  - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
     init_args: {episodes_per_task: 20, every_n_epochs: 0, num_envs: 8, video: true}
 model:
-  class_path: prise.lit.skill_policy.SkillPolicy
+  class_path: prise.policies.prise.skill_policy.SkillPolicy
   init_args:
     pretrained: runs/libero90_pretrain/pretrain-libero-libero_90-s0/checkpoints/prise_stage1.ckpt
     mode: multitask

@@ -4,7 +4,7 @@
 config: fewshot.yaml
 experiment: metaworld_act
 model:
-  class_path: prise.lit.act_policy.ActPolicy
+  class_path: prise.policies.act.policy.ActPolicy
   init_args:
     pretrained: null
     network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}

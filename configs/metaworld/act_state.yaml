@@ -12,7 +12,7 @@
 config: fewshot_state.yaml
 experiment: metaworld_act_state
 model:
-  class_path: prise.lit.act_policy.ActPolicy
+  class_path: prise.policies.act.policy.ActPolicy
   init_args:
     pretrained: null
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0}

@@ -5,7 +5,7 @@
 config: fewshot.yaml
 experiment: metaworld_bc
 model:
-  class_path: prise.lit.bc_policy.BCPolicy
+  class_path: prise.policies.bc.policy.BCPolicy
   init_args:
     pretrained: null
     network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, decoder: deterministic, decoder_hidden: 1024}

@@ -5,7 +5,7 @@
 config: fewshot_state.yaml
 experiment: metaworld_bc_state
 model:
-  class_path: prise.lit.bc_policy.BCPolicy
+  class_path: prise.policies.bc.policy.BCPolicy
   init_args:
     pretrained: null
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, decoder: deterministic, decoder_hidden: 128}

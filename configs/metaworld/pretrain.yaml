@@ -11,11 +11,11 @@ trainer.check_val_every_n_epoch: null
 trainer.limit_val_batches: 50
 checkpoint.every_n_train_steps: 10000
 trainer.callbacks:
-  - class_path: prise.callbacks.code_usage_plot.CodeUsagePlot
-  - class_path: prise.callbacks.skill_tokenization.SkillTokenization
+  - class_path: prise.training.callbacks.code_usage_plot.CodeUsagePlot
+  - class_path: prise.training.callbacks.skill_tokenization.SkillTokenization
     init_args: {vocab_size: 200, min_frequency: 5, max_token_length: 20}
 model:
-  class_path: prise.lit.pretraining.PrisePretraining
+  class_path: prise.actions.prise.pretraining.PrisePretraining
   init_args:
     network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: deterministic, decoder_hidden: 1024}
     beta: 1.0

@@ -7,11 +7,11 @@ trainer.max_epochs: 3  # ~3,750 steps; a step budget (not max_time) keeps runs r
 trainer.log_every_n_steps: 25
 trainer.limit_val_batches: 20
 trainer.callbacks:
-  - class_path: prise.callbacks.code_usage_plot.CodeUsagePlot
-  - class_path: prise.callbacks.skill_tokenization.SkillTokenization
+  - class_path: prise.training.callbacks.code_usage_plot.CodeUsagePlot
+  - class_path: prise.training.callbacks.skill_tokenization.SkillTokenization
     init_args: {vocab_size: 200, min_frequency: 5, max_token_length: 20}
 model:
-  class_path: prise.lit.pretraining.PrisePretraining
+  class_path: prise.actions.prise.pretraining.PrisePretraining
   init_args:
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, num_codes: 10, code_dim: 32, decoder: deterministic, decoder_hidden: 128}
     beta: 1.0

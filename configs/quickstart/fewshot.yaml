@@ -7,10 +7,10 @@ experiment: quickstart_fewshot
 trainer.max_epochs: 30
 checkpoint.every_n_epochs: 15
 trainer.callbacks:
-  - class_path: prise.callbacks.rollout_evaluation.RolloutEvaluation
+  - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
     init_args: {episodes_per_task: 10, every_n_epochs: 15, num_envs: 10, video: true}
 model:
-  class_path: prise.lit.skill_policy.SkillPolicy
+  class_path: prise.policies.prise.skill_policy.SkillPolicy
   init_args:
     pretrained: runs/quickstart_pretrain/pretrain-metaworld-10tasks-s0/checkpoints/prise_stage1.ckpt
     mode: fewshot

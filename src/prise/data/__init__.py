@@ -1,1 +1,1 @@
-"""Demonstration data: LIBERO-layout HDF5 files, windows, the datamodule and the MetaWorld generator."""
+"""Demonstration data: LIBERO-layout HDF5 files (the only HDF5 code), windows and the datamodule."""

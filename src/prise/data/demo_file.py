@@ -24,7 +24,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from prise.atomic_write import temp_path_for
+from prise.core.atomic_write import temp_path_for
 from prise.core.image_convention import LIBERO_DEFAULT, UPRIGHT
 from prise.core.suites import task_name_of
 

@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from prise.atomic_write import write_text_atomic
+from prise.core.atomic_write import write_text_atomic
 
 log = logging.getLogger(__name__)
 

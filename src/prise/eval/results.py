@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from prise.atomic_write import write_text_atomic
+from prise.core.atomic_write import write_text_atomic
 
 RESULTS_FILE = "results.json"
 SCHEMA_VERSION = 1

@@ -1,1 +1,0 @@
-"""Lightning callbacks: stage-II tokenization, rollout evaluation, plots."""

@@ -1,0 +1,90 @@
+"""`prise eval --ckpt_path X`: evaluate any checkpoint by rollouts, from the checkpoint alone.
+
+The checkpoint rebuilds its module (network spec, weights, vocabulary) and names its tasks and
+environments, so no config and no demo file is needed. The result goes to a new file beside the
+run's ``eval/results.json`` (never over it) and is printed as a table.
+
+    prise eval --ckpt_path runs/metaworld_fewshot_state/prise-metaworld-hand-insert-s0/checkpoints/last.ckpt \\
+        --episodes 40 --workers 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from prise.core.atomic_write import free_path
+from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
+from prise.eval.rollouts import TaskEnvs, evaluate
+from prise.policies.loading import load_policy
+
+
+def table(result: Evaluation) -> str:
+    """The evaluation as a markdown table (never wrapped or truncated)."""
+    lines = ["| task | success % | episodes | mean length |", "|---|---|---|---|"]
+    for task, r in result.tasks.items():
+        lines.append(f"| {task} | {100 * r.success_rate:.1f} | {r.episodes} | {r.mean_length:.1f} |")
+    lines.append(f"| **mean** | **{100 * result.mean_success:.1f}** | | |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="prise eval", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--ckpt_path", required=True, help="a checkpoint written by `prise fit`")
+    parser.add_argument("--episodes", type=int, default=10, help="episodes per task (default: 10)")
+    parser.add_argument("--workers", type=int, default=None, help="env worker processes (default: cores - 1)")
+    parser.add_argument(
+        "--num_envs", type=int, default=10, help="environments stepped together (default: 10)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1000, help="evaluation seed (default: 1000, as in training)"
+    )
+    parser.add_argument("--tasks", nargs="+", help="tasks to evaluate (default: the checkpoint's)")
+    parser.add_argument("--max_steps", type=int, help="episode step limit (default: the environment's)")
+    parser.add_argument("--max_open_loop", type=int, help="skill policies: codes played before re-planning")
+    parser.add_argument("--device", default="cpu", help="where the policy runs (default: cpu)")
+    parser.add_argument("--out", type=Path, help="results file (default: beside the run's eval/results.json)")
+    args = parser.parse_args(argv)
+    try:
+        policy, checkpoint = load_policy(args.ckpt_path, args.device)
+        known = {t.name: t for t in policy.eval_tasks}
+        names = args.tasks or list(known)
+        missing = [t for t in names if t not in known]
+        if missing or not names:
+            raise ValueError(f"tasks {missing or names} are not in the checkpoint; it has {list(known)}")
+        envs = TaskEnvs(args.workers)
+        try:
+            rollouts = evaluate(policy, [known[t] for t in names], list(range(args.episodes)), args.seed, envs,
+                                args.num_envs, args.max_steps, args.max_open_loop)  # fmt: skip
+        finally:
+            envs.close()
+    except (FileNotFoundError, ValueError, NotImplementedError) as err:
+        print(f"prise eval: error: {err}", file=sys.stderr)
+        return 1
+    step = int(checkpoint.get("global_step", 0))
+    result = Evaluation(
+        int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}, "eval"
+    )
+    ckpt = Path(args.ckpt_path).resolve()
+    run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
+    out = args.out or free_path(run / "eval" / f"eval-step{step}-{args.episodes}ep-seed{args.seed}.json")
+    if out.exists():
+        print(f"prise eval: error: {out} exists; choose another --out", file=sys.stderr)
+        return 1
+    seed, finished = -1, False  # the training seed and state, as the run's own results say
+    try:
+        trained = ResultsFile.read(run / "eval" / RESULTS_FILE)
+        seed, finished = trained.seed, trained.finished
+    except ResultsError:
+        pass
+    ResultsFile(policy.method_name, seed, args.episodes, args.seed, finished, [result]).write(out)
+    print(table(result))
+    print(f"\nwritten: {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""`prise-report RUN_DIRS...`: the paper's table from runs' ``eval/results.json`` files.
+
+Rows are methods, columns tasks and their mean; each cell is the success rate in percent, mean
+± std over seeds, under the two protocols side by side: the *best* evaluated checkpoint (the
+paper's figure) / the *final* one. The best checkpoint of a run is its evaluation with the
+highest mean success; its per-task rates are read there.
+
+Then the statistics (`prise.report.statistics`, rliable): mean and IQM over seeds x tasks with 95%
+stratified bootstrap intervals, and the probability that PRISE improves on its alternatives.
+Figures go beside the markdown: bars, interval estimates and success per task. Every run of one
+report must have run the same protocol (episodes, evaluation seed, evaluated checkpoints).
+
+    prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
+from prise.report.statistics import BOOTSTRAP_REPS
+from prise.report.tables import PAPER, report
+
+
+@stops_quietly_on_closed_pipe
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="prise-report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("runs", nargs="+", help="run folders, folders of runs, or results.json files")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="write the table here (markdown) and its figures beside it (.png); a report written "
+        "before is remade, any other existing file is refused",
+    )
+    parser.add_argument("--paper", choices=sorted(PAPER), help="add the paper's figure for each method")
+    parser.add_argument(
+        "--reps", type=int, default=BOOTSTRAP_REPS,
+        help=f"bootstrap replications of the confidence intervals (default: {BOOTSTRAP_REPS}, rliable's)",
+    )  # fmt: skip
+    args = parser.parse_args(argv)
+    if args.reps < 100:
+        parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")
+    try:
+        print(report(args.runs, args.out, args.paper, args.reps))
+    except (FileNotFoundError, ValueError) as err:
+        print(f"prise-report: error: {err}", file=sys.stderr)
+        return 1
+    if args.out is not None:
+        print(f"\nwritten: {args.out} and its figures beside it ({args.out.stem}*.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,2 @@
+"""The studies as data: MetaWorld scales and methods, the paper's ablations, the tuned choices and
+both LIBERO protocols. `prise.study` runs them."""

@@ -1,0 +1,160 @@
+"""The paper's ablations (Zheng et al., 2024, Sec. 5.4), one study flag each: what a value changes
+in stage I, in stage II and in the few-shot runs of PRISE (or, for ACT's chunk size, of ACT; for
+``bc_encoder``, a diagnostic of ours, of BC pretrained).
+
+    prise-study cpu --ablation vocab_size --values 100 200 300 --seeds 0 1
+
+A value that changes nothing in stage I reuses the study's own pretraining of that seed; a
+vocabulary size re-runs only stage II on it (`prise tokenize`), never stage I.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from prise.report.runs import find_results, load_run
+from prise.report.statistics import BOOTSTRAP_REPS, PROTOCOLS, ScoreGrid, aggregates
+from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, summarize
+
+Overrides = Callable[[str], list[str]]
+
+
+def _none(value: str) -> list[str]:
+    return []
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """One ablated setting.
+
+    Attributes:
+        name: the flag (``--ablation NAME``).
+        values: the paper's values (default of ``--values``).
+        default: the value the main study uses (its runs are reused for it).
+        pretrain: stage-I overrides for a value (empty: the main pretraining is reused).
+        fewshot: few-shot overrides for a value.
+        vocab_size: the value is a vocabulary size, built with `prise tokenize`.
+        about: one line for ``--help`` and the report.
+        method: the method whose few-shot runs the value changes (its `Method.name`).
+        run_method: the ``method_name`` a value's runs get, when the value renames the method
+            (a frozen BC encoder is ``bc_pretrained_frozen``); ``None``: ``method``.
+    """
+
+    name: str
+    values: tuple[str, ...]
+    default: str
+    pretrain: Overrides = _none
+    fewshot: Overrides = _none
+    vocab_size: bool = False
+    about: str = ""
+    method: str = "prise"
+    run_method: Callable[[str], str] | None = None
+
+
+def _bool(value: str) -> str:
+    if value.lower() not in ("true", "false", "on", "off"):
+        raise ValueError(f"expected on/off (or true/false), got {value!r}")
+    return "true" if value.lower() in ("true", "on") else "false"
+
+
+def _frozen(value: str) -> str:
+    if value not in ("finetuned", "frozen"):
+        raise ValueError("expected finetuned or frozen")
+    return "true" if value == "frozen" else "false"
+
+
+ABLATIONS: dict[str, Ablation] = {
+    a.name: a
+    for a in (
+        Ablation("vocab_size", ("100", "200", "300"), "200", vocab_size=True,
+                 about="|V|, the BPE vocabulary size (stage II only, via prise tokenize)"),
+        Ablation("num_codes", ("10", "20", "40"), "10",
+                 pretrain=lambda v: [f"--model.init_args.network.num_codes={int(v)}"],
+                 about="C, the codebook size of stage I"),
+        Ablation("dynamics", ("on", "off"), "on",
+                 pretrain=lambda v: [f"--model.init_args.dynamics={_bool(v)}"],
+                 about="stage I with or without the forward-dynamics loss loss_dyn (compare zeta)"),
+        Ablation("demos", ("25", "50", "100"), "100",
+                 pretrain=lambda v: [f"--data.init_args.max_demos_per_task={int(v)}"],
+                 about="N, pretraining demos per task"),
+        Ablation("horizon", ("1", "3", "5"), "3",
+                 pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
+                 fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
+                 about="K, the dynamics steps of stage I and the decoder horizon of stage III"),
+        Ablation("bc_encoder", ("finetuned", "frozen"), "finetuned", method="bc_pretrained",
+                 run_method=lambda v: "bc_pretrained_frozen" if _frozen(v) == "true" else "bc_pretrained",
+                 fewshot=lambda v: [f"--model.init_args.freeze_encoder={_frozen(v)}"],
+                 about="BC pretrained's stage-I encoder fine-tuned (the table's) or frozen as PRISE's is; "
+                 "a diagnostic: does PRISE lose to BC pretrained by its frozen encoder or by its codes?"),
+        Ablation("act_chunk", ("3", "5", "8", "10", "15"), "10", method="act",
+                 fewshot=lambda v: [f"--model.init_args.chunk_size={int(v)}", f"--data.init_args.future={int(v) - 1}"],
+                 about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})"),
+    )
+}  # fmt: skip
+
+
+def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
+    """The values as the study uses them, or a clear error naming the bad one."""
+    out = []
+    for v in values:
+        try:
+            ablation.pretrain(v), ablation.fewshot(v)
+            counted = ablation.vocab_size or ablation.name in ("num_codes", "demos", "horizon", "act_chunk")
+            if counted and int(v) < 1:
+                raise ValueError
+        except ValueError as err:
+            raise ValueError(
+                f"--values {v!r} is not a valid {ablation.name} ({ablation.about}){': ' + str(err) if str(err) else ''}"
+            ) from err
+        out.append(v)
+    return out
+
+
+def ablation_table(
+    name: str,
+    about: str,
+    rows: dict[str, list[Path]],
+    method: str = "prise",
+    zetas: dict[str, list[float]] | None = None,
+    reps: int = BOOTSTRAP_REPS,
+) -> str:
+    """One row per value: mean success over tasks (mean ± std over seeds), the IQM over seeds x
+    tasks with its 95% stratified bootstrap interval (`prise.report.statistics`), best and final, and
+    with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds); then, for
+    up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds)."""
+    head = [name, "mean success % (best / final)", "IQM best [95% CI]", "IQM final [95% CI]",
+            *(["zeta (stage I)"] if zetas is not None else []), "seeds", "runs"]  # fmt: skip
+    lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
+    for value, folders in rows.items():
+        runs = [load_run(f) for f in find_results(folders)]
+        # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
+        method = method if not runs or any(r.method == method for r in runs) else runs[0].method
+        _, _, stats = summarize(runs)
+        per_task[value] = stats.get(method, {})
+        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in PROTOCOLS) if runs else "-"
+        grid = ScoreGrid.of(runs, [method])
+        agg = aggregates(grid, reps) if grid.methods else {}
+        iqm = [agg[p][method]["iqm"].percent() if agg else "-" for p in PROTOCOLS]
+        zeta = [f"{np.mean(zetas[value]):.3f}" if zetas.get(value) else "-"] if zetas is not None else []
+        lines.append(
+            f"| {value} | {cell} | "
+            + " | ".join([*iqm, *zeta])
+            + f" | {len({r.seed for r in runs})} | {len(runs)} |"
+        )
+    tasks = sorted({t for by_task in per_task.values() for t in by_task if t != "mean"})
+    if tasks and len(tasks) <= MAX_TASK_COLUMNS:
+        lines += ["", "| " + " | ".join([name, *(t.removesuffix("-v3") for t in tasks)]) + " |",
+                  "|" + "---|" * (len(tasks) + 1)]  # fmt: skip
+        for value, by_task in per_task.items():
+            cells = [
+                " / ".join(seed_cell(by_task[t][p]) if t in by_task else "-" for p in PROTOCOLS)
+                for t in tasks
+            ]
+            lines.append(f"| {value} | " + " | ".join(cells) + " |")
+        lines += ["", "Per task: success %, best / final evaluated checkpoint, mean ± std over seeds."]
+    return "\n".join(lines)

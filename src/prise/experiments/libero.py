@@ -1,0 +1,46 @@
+"""The LIBERO study as data: both protocols of the paper (LIBERO-90 multitask; LIBERO-LONG 5-shot on
+its first 8 tasks), their configs, methods and suites. `prise.study.libero.LiberoStudy` runs it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+from prise.core.suites import LIBERO10_FEWSHOT8
+from prise.experiments.scales import Method, Scale, fewshot_methods
+
+DOWNLOAD_HINT = (
+    "download LIBERO-90 and LIBERO-10 with LIBERO's `python benchmark_scripts/download_libero_datasets.py "
+    "--datasets libero_100` (README.md, 'LIBERO: use the real files') and pass their parent folder as --data"
+)
+
+
+def _libero_methods(kind: str) -> list[Method]:
+    c = "configs/libero"
+    if kind == "multitask":
+        return [Method("bc_scratch", f"{c}/libero90_bc.yaml", False), Method("act", f"{c}/libero90_act.yaml", False),
+                Method("prise", f"{c}/libero90_multitask.yaml", True)]  # fmt: skip
+    return fewshot_methods(f"{c}/libero10_bc.yaml", f"{c}/libero10_act.yaml", f"{c}/libero10_fewshot.yaml")
+
+
+@dataclass
+class LiberoScale(Scale):
+    """A `Scale` for LIBERO: no demos to generate, a multitask protocol beside the few-shot one.
+
+    Attributes:
+        multitask_methods: the LIBERO-90 multitask methods.
+        multitask_tasks: the multitask suite (its runs train and evaluate on all of it).
+        extra: overrides given to every run of an experiment (``pretrain``, ``multitask``,
+            ``fewshot``): a test's tiny sizes, a cluster's settings.
+    """
+
+    multitask_methods: Sequence[Method] = field(default_factory=lambda: _libero_methods("multitask"))
+    multitask_tasks: Sequence[str] = ("libero_90",)
+    extra: Mapping[str, Sequence[str]] = field(default_factory=dict)
+
+
+LIBERO = LiberoScale(
+    root="runs/libero", data_dir="data/libero", obs="pixels", pretrain_tasks=("libero_90",),
+    pretrain_demos=50, fewshot_tasks=LIBERO10_FEWSHOT8, pretrain_config="configs/libero/libero90_pretrain.yaml",
+    methods=_libero_methods("fewshot"), paper="libero10", benchmark="libero",
+)  # fmt: skip

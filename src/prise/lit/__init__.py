@@ -1,1 +1,0 @@
-"""LightningModules: stage-I pretraining, skill-token policies, baselines."""

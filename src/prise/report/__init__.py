@@ -1,0 +1,1 @@
+"""Results files -> the paper's tables, rliable's statistics and the figures (`prise-report`)."""

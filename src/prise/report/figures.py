@@ -1,0 +1,117 @@
+"""The report's figures, PNGs beside its markdown: the mean per method (bars), the interval
+estimates (rliable's plot: mean and IQM with 95% CIs, best and final checkpoint) and success per
+task (bars per method, std over seeds)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from prise.core.atomic_write import temp_path_for
+from prise.report.statistics import PROTOCOLS, Interval, ScoreGrid
+
+COLORS = {"best": "#4C72B0", "final": "#DD8452"}
+
+
+def save_figure(fig: Any, path: Path) -> Path:
+    """Write atomically (a reader never sees half a PNG)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path_for(path)
+    fig.savefig(tmp, dpi=110, format="png")
+    tmp.replace(path)
+    return path
+
+
+def new_figure(figsize: tuple[float, float]) -> Any:
+    """A figure outside pyplot: no backend switched, nothing left open in a notebook's session."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def bar_chart(
+    methods: list[str], means: Callable[[str, str], np.ndarray], labels: dict[str, str], path: Path
+) -> Path:
+    """Mean success per method, best and final checkpoint side by side, std over seeds as error
+    bars; ``means(method, protocol)`` gives the per-seed means over tasks (0-1)."""
+    x = np.arange(len(methods))
+    fig = new_figure((1.6 * len(methods) + 2, 3.5))
+    ax = fig.subplots()
+    for k, proto in enumerate(PROTOCOLS):
+        vals = [100 * np.asarray(means(m, proto)) for m in methods]
+        ax.bar(x + (k - 0.5) * 0.38, [v.mean() for v in vals], 0.38, yerr=[v.std() for v in vals],
+               capsize=3, color=COLORS[proto], label=f"{proto} checkpoint")  # fmt: skip
+    ax.set_xticks(x, [labels.get(m, m) for m in methods])
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def interval_plot(
+    agg: dict[str, dict[str, dict[str, Interval]]],
+    labels: dict[str, str],
+    path: Path,
+    paper: dict[str, float] | None = None,
+) -> Path:
+    """rliable's interval-estimate figure: one panel per aggregate (mean, IQM), a row per method,
+    its 95% CI as a bar and the point estimate as a tick, best and final checkpoint; the paper's
+    figure (a mean) as a black cross in the mean panel."""
+    methods = list(agg["best"])
+    fig = new_figure((9, 0.55 * len(methods) + 1.4))
+    axes = fig.subplots(1, 2, sharey=True)
+    y = np.arange(len(methods))[::-1]
+    for ax, name in zip(axes, ("mean", "iqm"), strict=True):
+        for k, proto in enumerate(PROTOCOLS):
+            offset = 0.15 - 0.3 * k
+            for yi, m in zip(y, methods, strict=True):
+                iv = agg[proto][m][name]
+                ax.barh(yi + offset, 100 * (iv.high - iv.low), left=100 * iv.low, height=0.26,
+                        color=COLORS[proto], alpha=0.75, label=f"{proto} checkpoint" if yi == y[0] else None)  # fmt: skip
+                ax.plot([100 * iv.point] * 2, [yi + offset - 0.13, yi + offset + 0.13], color="k", lw=1.5)
+        if name == "mean" and paper:
+            marked = [(yi, paper[m]) for yi, m in zip(y, methods, strict=True) if m in paper]
+            if marked:
+                ax.scatter([v for _, v in marked], [yi for yi, _ in marked], marker="x", color="k",
+                           zorder=3, label="paper")  # fmt: skip
+        ax.set_title({"mean": "mean", "iqm": "IQM"}[name])
+        ax.set_xlabel("success rate (%)")
+        ax.set_xlim(0, 100)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, [labels.get(m, m) for m in methods])
+    # below the panels: inside, it covers the bottom method's interval or the paper's cross
+    handles, names = axes[0].get_legend_handles_labels()
+    fig.legend(handles, names, fontsize=7, loc="lower center", ncol=len(names), frameon=False)
+    fig.suptitle("95% stratified bootstrap confidence intervals (rliable)", fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return save_figure(fig, path)
+
+
+def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
+    """Success per task, one bar per method (mean over seeds, std as error bars), a panel per
+    checkpoint protocol."""
+    from matplotlib import colormaps
+
+    methods, tasks = grid.methods, grid.tasks
+    fig = new_figure((1.5 * len(tasks) + 3, 6))
+    axes = fig.subplots(2, 1, sharex=True)
+    width = 0.8 / max(len(methods), 1)
+    x = np.arange(len(tasks))
+    cmap = colormaps["tab10"]
+    for ax, proto in zip(axes, PROTOCOLS, strict=True):
+        for i, m in enumerate(methods):
+            s = 100 * grid.scores[proto][m]
+            ax.bar(x - 0.4 + (i + 0.5) * width, s.mean(0), width, yerr=s.std(0), capsize=2,
+                   color=cmap(i % 10), label=labels.get(m, m))  # fmt: skip
+        ax.set_ylabel(f"success % ({proto})")
+        ax.set_ylim(0, 100)
+        ax.grid(axis="y", alpha=0.3)
+    axes[-1].set_xticks(x, [t.removesuffix("-v3") for t in tasks])
+    handles, names = axes[0].get_legend_handles_labels()  # above the panels, clear of the bars
+    fig.legend(handles, names, fontsize=7, loc="upper center", ncol=len(names), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return save_figure(fig, path)

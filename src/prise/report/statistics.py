@@ -1,0 +1,202 @@
+"""A study's aggregate statistics with rliable (Agarwal et al., "Deep Reinforcement Learning at
+the Edge of the Statistical Precipice", NeurIPS 2021), the field's standard for few-seed results.
+
+For each method and protocol (best-of-checkpoints, final checkpoint) the scores are a matrix of
+seeds x tasks (success rates). From it:
+
+- **mean** and **IQM** (interquartile mean: the mean of the middle 50% of all seed x task scores,
+  robust to one lucky or broken run) with 95% *stratified bootstrap* percentile intervals
+  (seeds resampled with replacement within each task, as `rliable.library.get_interval_estimates`);
+- **probability of improvement** P(X > Y): for each task the Mann-Whitney probability that a run
+  of X beats a run of Y, averaged over tasks, with its bootstrap interval.
+
+Only finished runs count, each method over the tasks every method ran and the seeds that ran all
+of them. The bootstrap's random state is fixed, so a second report prints the same intervals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.stats import trim_mean
+
+if TYPE_CHECKING:
+    from prise.report.runs import RunResult
+
+PROTOCOLS = ("best", "final")
+# The comparisons the paper's claim rests on (PRISE against its strongest alternatives).
+IMPROVEMENT_PAIRS = (("prise", "prise_nobpe"), ("prise", "act_pretrained"), ("prise", "bc_pretrained"))
+BOOTSTRAP_REPS = 50_000  # rliable's default
+BOOTSTRAP_SEED = 0
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A point estimate and its 95% confidence interval (same units)."""
+
+    point: float
+    low: float
+    high: float
+
+    def percent(self) -> str:
+        return f"{100 * self.point:.1f} [{100 * self.low:.1f}, {100 * self.high:.1f}]"
+
+    def probability(self) -> str:
+        return f"{self.point:.2f} [{self.low:.2f}, {self.high:.2f}]"
+
+
+@dataclass
+class ScoreGrid:
+    """Per protocol and method, the seeds x tasks matrix of success rates of finished runs."""
+
+    tasks: list[str]
+    seeds: dict[str, list[int]]
+    scores: dict[str, dict[str, np.ndarray]]  # protocol -> method -> (seeds, tasks)
+
+    @staticmethod
+    def of(runs: Sequence[RunResult], methods: Sequence[str]) -> ScoreGrid:
+        finished = [r for r in runs if r.finished]
+        by_method = {m: [r for r in finished if r.method == m] for m in methods}
+        ran = [{t for r in rs for t in r.best} for rs in by_method.values() if rs]
+        tasks = sorted(set.intersection(*ran)) if ran else []
+        seeds: dict[str, list[int]] = {}
+        scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in PROTOCOLS}
+        for m, rs in by_method.items():
+            cell = {(r.seed, t): r for r in rs for t in r.best}  # one run per (method, seed, task)
+            complete = sorted({r.seed for r in rs if all((r.seed, t) in cell for t in tasks)})
+            if not complete or not tasks:
+                continue
+            seeds[m] = complete
+            for p in PROTOCOLS:
+                scores[p][m] = np.array([[getattr(cell[(s, t)], p)[t] for t in tasks] for s in complete])
+        return ScoreGrid(tasks, seeds, scores)
+
+    @property
+    def methods(self) -> list[str]:
+        return list(self.seeds)
+
+
+def stratified_resample(scores: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """``reps`` stratified bootstrap samples of a seeds x tasks matrix, ``(reps, seeds, tasks)``:
+    each task's column resampled with replacement over its seeds, as `rliable.library.StratifiedBootstrap`."""
+    n, tasks = scores.shape
+    rows = rng.integers(0, n, size=(reps, n, tasks))
+    return scores[rows, np.arange(tasks)]
+
+
+def iqm(samples: np.ndarray) -> np.ndarray:
+    """Interquartile mean over all but the first axis (`rliable.metrics.aggregate_iqm`: scipy's
+    25% trimmed mean of the flattened scores)."""
+    return trim_mean(samples.reshape(len(samples), -1), 0.25, axis=1)
+
+
+def improvement_probability(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y) / 2 per task, averaged over tasks, for ``(reps, runs, tasks)`` samples
+    (`rliable.metrics.probability_of_improvement`: the Mann-Whitney U statistic over n_x n_y)."""
+    diff = x[:, :, None, :] - y[:, None, :, :]  # (reps, n_x, n_y, tasks)
+    return ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(1, 2)).mean(axis=-1)
+
+
+def _interval(point: float, samples: np.ndarray) -> Interval:
+    low, high = np.percentile(samples, [2.5, 97.5])  # rliable's default: the percentile interval
+    return Interval(float(point), float(low), float(high))
+
+
+# rliable's own `get_interval_estimates` calls its metric once per replication: 45 ms for the
+# probability of improvement here (scipy's mannwhitneyu), 37 min for 50,000 reps of one pair.
+# The same resampling and definitions, vectorized, take well under a second; tests check the
+# point estimates against rliable's metrics and the intervals against its bootstrap.
+def aggregates(
+    grid: ScoreGrid, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED
+) -> dict[str, dict[str, dict[str, Interval]]]:
+    """``[protocol][method]["mean" | "iqm"]`` with 95% stratified bootstrap intervals."""
+    from rliable import metrics
+
+    out: dict[str, dict[str, dict[str, Interval]]] = {}
+    for p in PROTOCOLS:
+        out[p] = {}
+        for m, scores in grid.scores[p].items():  # each method its own fixed stream
+            boot = stratified_resample(scores, reps, np.random.default_rng(seed))
+            out[p][m] = {
+                "mean": _interval(metrics.aggregate_mean(scores), boot.mean(axis=(1, 2))),
+                "iqm": _interval(metrics.aggregate_iqm(scores), iqm(boot)),
+            }
+    return out
+
+
+def improvements(
+    grid: ScoreGrid,
+    pairs: Sequence[tuple[str, str]] = IMPROVEMENT_PAIRS,
+    reps: int = BOOTSTRAP_REPS,
+    seed: int = BOOTSTRAP_SEED,
+) -> dict[str, dict[tuple[str, str], Interval]]:
+    """``[protocol][(x, y)]``: P(X > Y) with its 95% stratified bootstrap interval (both methods
+    resampled), for the pairs whose methods both have scores."""
+    from rliable import metrics
+
+    out: dict[str, dict[tuple[str, str], Interval]] = {}
+    for p in PROTOCOLS:
+        out[p] = {}
+        for x, y in pairs:
+            if x not in grid.scores[p] or y not in grid.scores[p]:
+                continue
+            sx, sy = grid.scores[p][x], grid.scores[p][y]
+            rng = np.random.default_rng(seed)
+            boot = improvement_probability(
+                stratified_resample(sx, reps, rng), stratified_resample(sy, reps, rng)
+            )
+            out[p][(x, y)] = _interval(metrics.probability_of_improvement(sx, sy), boot)
+    return out
+
+
+def statistics_markdown(
+    grid: ScoreGrid,
+    agg: dict[str, dict[str, dict[str, Interval]]],
+    poi: dict[str, dict[tuple[str, str], Interval]],
+    labels: dict[str, str],
+    paper: dict[str, float] | None = None,
+    reps: int = BOOTSTRAP_REPS,
+) -> str:
+    """The aggregate table (`aggregates`: mean and IQM with intervals, best and final) and the
+    improvement probabilities (`improvements`), as markdown; empty when no method has a finished
+    run on every task."""
+    if not grid.methods:
+        return ""
+    head = ["method", "mean (best)", "IQM (best)", "mean (final)", "IQM (final)", "seeds",
+            *(["paper"] if paper is not None else [])]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in grid.methods:
+        cells = [agg[p][m][k].percent() for p in PROTOCOLS for k in ("mean", "iqm")]
+        figure = [f"{paper[m]:.1f}" if m in paper else "-"] if paper is not None else []
+        lines.append(
+            f"| {labels.get(m, m)} | " + " | ".join([*cells, str(len(grid.seeds[m])), *figure]) + " |"
+        )
+    few = [m for m in grid.methods if len(grid.seeds[m]) < 2]
+    notes = [
+        f"Success %, point estimate [95% stratified bootstrap CI] over seeds x {len(grid.tasks)} tasks "
+        f"({', '.join(t.removesuffix('-v3') for t in grid.tasks)}), finished runs only; rliable's definitions, {reps} bootstrap replications."
+    ]
+    if few:
+        notes.append(
+            "With one seed the bootstrap has nothing to resample: the intervals of "
+            + ", ".join(labels.get(m, m) for m in few)
+            + " are a point."
+        )
+    text = "\n".join(lines) + "\n\n" + " ".join(notes)
+    if any(poi[p] for p in PROTOCOLS):
+        pairs = [pair for pair in IMPROVEMENT_PAIRS if pair in poi["best"]]
+        text += "\n\n| P(X > Y) | best checkpoint | final checkpoint |\n|---|---|---|\n"
+        text += "\n".join(
+            f"| {labels.get(x, x)} > {labels.get(y, y)} | "
+            + " | ".join(poi[p][(x, y)].probability() for p in PROTOCOLS)
+            + " |"
+            for x, y in pairs
+        )
+        text += (
+            "\n\nProbability of improvement: per task, the chance a run of X scores higher than a run of Y "
+            "(ties count half), averaged over tasks; 0.5 is no difference, [95% CI]."
+        )
+    return text

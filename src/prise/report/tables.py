@@ -1,0 +1,205 @@
+"""The report of a study: the per-task table (best / final checkpoint, mean ± std over seeds),
+rliable's statistics and the figures, from runs' ``eval/results.json`` files. `prise-report`
+(`prise.cli.report`) is its command line; its help says what each part means."""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from prise.core.atomic_write import write_text_atomic
+from prise.eval.results import RESULTS_FILE
+from prise.report.figures import bar_chart, interval_plot, per_task_plot
+from prise.report.runs import RunResult, find_results, load_run
+from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
+
+METHOD_LABELS = {
+    "bc_scratch": "BC scratch",
+    "bc_pretrained": "BC pretrained",
+    "bc_pretrained_frozen": "BC pretrained (frozen)",
+    "act": "ACT",
+    "act_pretrained": "ACT pretrained",
+    "prise_nobpe": "PRISE w/o BPE",
+    "prise": "PRISE",
+}
+METHOD_ORDER = list(METHOD_LABELS)
+# The paper's figures (Zheng et al., 2024; success %, 4 seeds, best of 10 checkpoints), by benchmark.
+PAPER: dict[str, dict[str, float]] = {
+    "metaworld": {"bc_scratch": 17.3, "bc_pretrained": 57.9, "act": 55.0, "act_pretrained": 59.3,
+                  "prise_nobpe": 60.1, "prise": 66.8},
+    "libero90": {"bc_scratch": 16.7, "act": 47.7, "prise": 54.2},
+    "libero10": {"bc_scratch": 40.4, "bc_pretrained": 39.0, "act": 41.5, "act_pretrained": 42.0,
+                 "prise_nobpe": 43.5, "prise": 52.7},
+}  # fmt: skip
+
+
+def seed_cell(values: Sequence[float]) -> str:
+    if not values:
+        return "-"
+    v = 100 * np.asarray(values)
+    return f"{v.mean():.1f} ± {v.std():.1f}" if len(v) > 1 else f"{v.mean():.1f}"
+
+
+def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
+    """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``."""
+    tasks = sorted({t for r in runs for t in r.best})
+    methods = sorted({r.method for r in runs}, key=lambda m: (METHOD_ORDER + [m]).index(m))
+    stats: dict = {m: defaultdict(lambda: {"best": [], "final": []}) for m in methods}
+    per_seed: dict = defaultdict(lambda: defaultdict(dict))  # (method, seed) -> protocol -> task -> v
+    for r in runs:
+        for proto in ("best", "final"):
+            for t, v in getattr(r, proto).items():
+                stats[r.method][t][proto].append(v)
+                per_seed[(r.method, r.seed)][proto][t] = v
+    for (method, _), protos in per_seed.items():
+        for proto, by_task in protos.items():
+            stats[method]["mean"][proto].append(float(np.mean(list(by_task.values()))))
+    return methods, tasks, stats
+
+
+MAX_TASK_COLUMNS = 10  # more tasks (LIBERO-90's 90) get the mean only; results.json keeps each
+LONG_TASK_NAME = 24  # longer names (LIBERO's) become t1, t2, ... with a legend under the table
+
+
+def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
+    """The method x task table, ``best / final`` in each cell, and the paper's figure for each
+    method when ``paper`` names a benchmark of `PAPER`."""
+    methods, tasks, stats = summarize(runs)
+    seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
+    legend = ""
+    if len(tasks) > MAX_TASK_COLUMNS:
+        legend = f"\n\nMean over {len(tasks)} tasks; each task's rate is in the runs' eval/results.json."
+        tasks = []
+    labels = [t.removesuffix("-v3") for t in tasks]
+    if any(len(label) > LONG_TASK_NAME for label in labels):
+        legend = "\n\n" + "; ".join(f"t{i + 1}: {t}" for i, t in enumerate(tasks)) + "."
+        labels = [f"t{i + 1}" for i in range(len(tasks))]
+    head = ["method", *labels, "mean", "seeds", *(["paper"] if paper else [])]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for m in methods:
+        cells = [
+            f"{seed_cell(stats[m][t]['best'])} / {seed_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]
+        ]
+        cells[-1] = f"**{cells[-1]}**"
+        ran = {t for r in runs if r.method == m for t in r.best}
+        if tasks and len(ran) < len(tasks):  # a mean over fewer tasks is not comparable: say so
+            cells[-1] += f" ({len(ran)} of {len(tasks)} tasks)"
+        figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
+        lines.append(
+            f"| {METHOD_LABELS.get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
+        )
+    return "\n".join(lines) + legend
+
+
+def check_protocol(runs: Sequence[RunResult]) -> None:
+    """Every run of one report ran the same protocol (episodes per evaluation, evaluation seed,
+    and, for finished runs, number of evaluated checkpoints), and each method, seed and task has
+    one run: otherwise a `ValueError` names the file that differs."""
+    for what, key, among in (
+        ("episodes per task and evaluation", lambda r: r.episodes_per_task, runs),
+        ("evaluation seed", lambda r: r.eval_seed, runs),
+        ("evaluated checkpoints", lambda r: r.evaluations, [r for r in runs if r.finished]),
+    ):
+        values = Counter(key(r) for r in among)
+        if len(values) > 1:
+            usual = values.most_common(1)[0][0]
+            odd = next(r for r in among if key(r) != usual)
+            raise ValueError(
+                f"{odd.path}: {what} {key(odd)}, but {values[usual]} other runs here have {usual}; "
+                "a table compares one protocol: report these folders separately"
+            )
+    seen: dict[tuple[str, int, str], Path] = {}
+    for r in runs:
+        for t in r.best:
+            first = seen.setdefault((r.method, r.seed, t), r.path)
+            if first != r.path:
+                raise ValueError(
+                    f"{r.path}: a second result of {r.method}, seed {r.seed}, {t} (first: {first})"
+                )
+
+
+def _figure_paths(out: Path) -> list[Path]:
+    """The figures `report` writes beside ``out``."""
+    return [
+        out.with_suffix(".png"),
+        out.with_name(f"{out.stem}_intervals.png"),
+        out.with_name(f"{out.stem}_tasks.png"),
+    ]
+
+
+def _image_link(figure: Path) -> str:
+    """A figure's markdown link in the report beside it (also how `check_out_is_ours` knows a report)."""
+    return f"![{figure.stem}]({figure.name})"
+
+
+def check_out_is_ours(out: Path) -> None:
+    """Refuse an ``out`` that would overwrite something `report` did not write: an existing file
+    that is not a report (a report links its bar chart, ``![<stem>](<stem>.png)``), or, where there
+    is no report yet, an existing file of a figure's name. A report of ours is remade in place."""
+    if out.is_dir():
+        raise ValueError(
+            f"--out {out}: is a folder; give the markdown file to write, e.g. {out / 'report.md'}"
+        )
+    if out.exists():
+        try:
+            ours = _image_link(_figure_paths(out)[0]) in out.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            ours = False
+        if not ours:
+            raise ValueError(
+                f"--out {out}: exists and is not a prise-report report; refusing to overwrite it "
+                "(choose another --out, or move it away)"
+            )
+        return
+    taken = [str(f) for f in _figure_paths(out) if f.exists()]
+    if taken:
+        raise ValueError(
+            f"--out {out}: its figures would overwrite {', '.join(taken)}, which no report links; "
+            "choose another --out, or move them away"
+        )
+
+
+def report(
+    paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None, reps: int = BOOTSTRAP_REPS
+) -> str:
+    """The markdown report of every results file under ``paths``: the per-task table, then
+    rliable's aggregates (`prise.report.statistics`) when a method has finished runs on every task.
+    With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
+    ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
+    if out is not None:
+        check_out_is_ours(out)
+    files = find_results(paths)
+    if not files:
+        raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
+    runs = [load_run(f) for f in files]
+    check_protocol(runs)
+    text = markdown_table(runs, paper)
+    unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
+    if unfinished:
+        text += "\n\nStill running or stopped early (their last evaluation is used): " + ", ".join(unfinished)
+    episodes = sorted({r.episodes_per_task for r in runs}, key=str)
+    checkpoints = sorted({r.evaluations for r in runs if r.finished})
+    text += (
+        f"\n\nSuccess %, best / final evaluated checkpoint, mean ± std over seeds; "
+        f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}; "
+        f"evaluated checkpoints per finished run: {', '.join(map(str, checkpoints)) or '-'}."
+    )
+    methods, _, stats = summarize(runs)
+    grid = ScoreGrid.of(runs, methods)
+    figure = PAPER[paper] if paper else None
+    agg = aggregates(grid, reps) if grid.methods else {}
+    statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), METHOD_LABELS, figure, reps)
+    if statistics:
+        text += "\n\n" + statistics
+    if out is not None:
+        bars, intervals, tasks = _figure_paths(out)
+        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], METHOD_LABELS, bars)]
+        if statistics:
+            figures.append(interval_plot(agg, METHOD_LABELS, intervals, figure))
+            figures.append(per_task_plot(grid, METHOD_LABELS, tasks))
+        images = "\n".join(map(_image_link, figures))
+        write_text_atomic(out, text + f"\n\n{images}\n")
+    return text

@@ -1,0 +1,1 @@
+"""Where demonstrations come from: the scripted MetaWorld generator (into the LIBERO HDF5 layout)."""

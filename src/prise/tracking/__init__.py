@@ -1,1 +1,0 @@
-"""Experiment tracking: wandb runs that work offline, and run names that say what ran."""

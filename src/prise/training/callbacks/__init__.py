@@ -1,0 +1,1 @@
+"""Lightning callbacks: stage II (`SkillTokenization`), `RolloutEvaluation` and the plots."""

@@ -1,0 +1,245 @@
+"""`RolloutEvaluation`: success rates by rolling policies out in the environments the demos came from.
+
+Every ``every_n_epochs`` training epochs, at the end of fit, and in ``prise validate``, it plays
+``episodes_per_task`` episodes per task (`prise.eval.evaluate`), split across DDP ranks, gathers
+them, logs per-task and mean success and episode length, saves one video per task, and appends
+the evaluation to ``<run dir>/eval/results.json`` (`prise.eval.results.ResultsFile`). The tasks
+and their environments come from the module itself (its checkpoint carries them), so a
+checkpoint evaluates the same with or without its demo files.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import numpy as np
+import torch
+import torch.distributed as dist
+from lightning.pytorch.loggers import WandbLogger
+
+from prise.core.atomic_write import free_path
+from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
+from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
+from prise.eval.videos import save_gif
+from prise.training.callbacks.plots import line_plot, log_image
+from prise.training.callbacks.run_folder import run_dir
+
+
+class RolloutEvaluation(pl.Callback):
+    """Evaluate a policy by rollouts, the paper's way (success rate per task, mean over tasks).
+
+    Args:
+        episodes_per_task: episodes per task and evaluation (split across DDP ranks).
+        every_n_epochs: evaluate after every this many training epochs (0: only at the end).
+        every_n_steps: evaluate after every this many optimizer steps instead (0: off; the paper's
+            few-shot protocol: every 3,000 of 30,000 steps).
+        tasks: task names to evaluate (default: every task the module was trained on).
+        num_envs: environments stepped together (the policy's batch; more amortizes its cost).
+        workers: worker processes the environments are spread over (0: all in this process;
+            default: one core left for the policy, ``cpu_count - 1``, at least 1).
+        max_steps: episode step limit (default: the environment's own: 500 for MetaWorld, 600 for
+            LIBERO as in the authors' evaluation; LIBERO's can be raised, MetaWorld's cannot).
+        seed: seed of the evaluation goal variations (independent of the training seed).
+        video: save one episode per task as a GIF (and log it to wandb when active).
+        video_every_n_evals: record every this many evaluations (1: all). On CPU machines a video
+            costs about as much as the evaluation's other 40 episodes (software rendering).
+        max_open_loop: skill policies play at most this many codes of a token before re-planning.
+        method: the name written to results.json (default: the module's ``method_name``).
+    """
+
+    def __init__(
+        self,
+        episodes_per_task: int = 10,
+        every_n_epochs: int = 1,
+        every_n_steps: int = 0,
+        tasks: list[str] | None = None,
+        num_envs: int = 10,
+        workers: int | None = None,
+        max_steps: int | None = None,
+        seed: int = 1000,
+        video: bool = True,
+        video_every_n_evals: int = 1,
+        max_open_loop: int | None = None,
+        method: str | None = None,
+    ) -> None:
+        if every_n_steps < 0 or every_n_epochs < 0:
+            raise ValueError(
+                f"every_n_epochs and every_n_steps must be >= 0, got {every_n_epochs}, {every_n_steps}"
+            )
+        self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
+        self.every_n_steps = every_n_steps
+        self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
+        self.video, self.max_open_loop, self.method = video, max_open_loop, method
+        self.video_every_n_evals = max(1, video_every_n_evals)
+        self.envs = TaskEnvs(workers)
+        self.last_evaluated_step: int | None = None
+        self.history: list[Evaluation] = []
+        self.finished = False
+        self._seconds = 0.0  # wall time of the last evaluation's rollouts (logged as eval/seconds)
+        self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
+
+    # --- scheduling -----------------------------------------------------------------------------
+    def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        by_epoch = self.every_n_epochs and not self.every_n_steps
+        if by_epoch and (trainer.current_epoch + 1) % self.every_n_epochs == 0:
+            self.evaluate(trainer, pl_module)
+
+    def on_train_batch_end(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, outputs: Any, batch: Any, batch_idx: int
+    ) -> None:
+        step = trainer.global_step
+        if self.every_n_steps and step % self.every_n_steps == 0 and self.last_evaluated_step != step:
+            self.evaluate(trainer, pl_module)
+
+    def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self.finished = True  # results.json says so: `prise-report` and the study rely on it
+        if self.last_evaluated_step != trainer.global_step:
+            self.evaluate(trainer, pl_module)
+        elif trainer.is_global_zero and self.history and not trainer.fast_dev_run:
+            self._write_results(trainer)
+
+    def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if trainer.state.fn == "validate":
+            self.evaluate(trainer, pl_module)
+
+    def teardown(self, trainer: pl.Trainer, pl_module: pl.LightningModule, stage: str) -> None:
+        self.envs.close()
+
+    def on_exception(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, exception: BaseException
+    ) -> None:
+        self.envs.close()
+
+    def on_load_checkpoint(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, checkpoint: dict[str, Any]
+    ) -> None:
+        if trainer.state.fn != "fit":
+            self._loaded = (int(checkpoint.get("epoch", 0)), int(checkpoint.get("global_step", 0)))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "history": [e.to_dict() for e in self.history],
+            "last_evaluated_step": self.last_evaluated_step,
+            "finished": self.finished,
+        }
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.history = [Evaluation.from_dict(e) for e in state_dict.get("history", [])]
+        self.last_evaluated_step = state_dict.get("last_evaluated_step")
+        self.finished = bool(state_dict.get("finished", False))
+
+    # --- one evaluation -----------------------------------------------------------------------------
+    @torch.no_grad()
+    def evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
+        """Roll out every task (this rank's share of the episodes), gather, log, write (rank 0)."""
+        known = {t.name: t for t in pl_module.eval_tasks}
+        names = self.tasks or list(known)
+        unknown = [t for t in names if t not in known]
+        if unknown or not names:
+            raise ValueError(
+                f"RolloutEvaluation tasks {unknown or names} are not among the module's tasks {list(known)}"
+            )
+        rank, world = trainer.global_rank, trainer.world_size
+        was_training = pl_module.training
+        start = time.perf_counter()
+        pl_module.eval()
+        try:
+            # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
+            with trainer.precision_plugin.forward_context():
+                rollouts = evaluate(
+                    pl_module, [known[t] for t in names], list(range(self.episodes_per_task))[rank::world],
+                    self.seed, self.envs, self.num_envs, self.max_steps, self.max_open_loop,
+                    video=self.video and rank == 0 and (len(self.history) + 1) % self.video_every_n_evals == 0,
+                )  # fmt: skip
+        except BaseException:
+            self.envs.close()
+            raise
+        finally:
+            pl_module.train(was_training)
+        self._seconds = time.perf_counter() - start
+        rows = _gather(rollouts.episodes, world)
+        epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
+        source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
+        result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
+        self.last_evaluated_step = trainer.global_step
+        self.history.append(result)
+        if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
+            self._write(trainer, result, rollouts.videos)
+        return result
+
+    def _write(self, trainer: pl.Trainer, result: Evaluation, videos: dict[str, list[np.ndarray]]) -> None:
+        out = run_dir(trainer) / "eval"
+        for task, frames in videos.items():
+            path = save_gif(out / "videos" / f"{task}_step{result.step}.gif", frames)
+            for logger in trainer.loggers:
+                if isinstance(logger, WandbLogger):
+                    import wandb
+
+                    logger.experiment.log(
+                        {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=result.step
+                    )
+        self._write_results(trainer)
+        metrics = {"eval/mean_success": result.mean_success, "eval/seconds": self._seconds}
+        for task, r in result.tasks.items():
+            metrics[f"eval/success/{task}"] = r.success_rate
+            metrics[f"eval/length/{task}"] = r.mean_length
+        for logger in trainer.loggers:
+            logger.log_metrics(metrics, step=result.step)
+        self._plot(trainer, out)
+
+    def _write_results(self, trainer: pl.Trainer) -> None:
+        """Write results.json, never losing an evaluation already in it: fit's own evaluations come
+        from this callback's history (restored on resume), any others (a `validate`) are kept; a
+        `validate` adds its evaluation to what the file holds."""
+        module = trainer.lightning_module
+        path = run_dir(trainer) / "eval" / RESULTS_FILE
+        try:
+            before: ResultsFile | None = ResultsFile.read(path) if path.is_file() else None
+        except ResultsError:
+            before = None  # unreadable: it is kept beside, not overwritten
+            path.replace(free_path(path.with_name(f"{path.stem}.unreadable{path.suffix}")))
+        if trainer.state.fn == "fit":
+            kept = [e for e in before.evaluations if e.source != "fit"] if before else []
+            evaluations = kept + list(self.history)
+        else:
+            evaluations = [*before.evaluations, self.history[-1]] if before else list(self.history)
+        # a later `validate` (from a checkpoint saved before the end) must not unmark a finished run
+        finished_before = bool(before and before.finished)
+        ResultsFile(
+            method=self.method or getattr(module, "method_name", type(module).__name__),
+            seed=int(os.environ.get("PL_GLOBAL_SEED", -1)),
+            episodes_per_task=self.episodes_per_task,
+            eval_seed=self.seed,
+            finished=self.finished or finished_before,
+            evaluations=evaluations,
+        ).write(path)
+
+    def _plot(self, trainer: pl.Trainer, out: Path) -> None:
+        """Success rate over training, mean and per task: ``plots/success_rate.png``, and to wandb."""
+        steps = [h.step for h in self.history]
+        series = {"mean": (steps, [h.mean_success for h in self.history])}
+        for task in self.history[-1].tasks:
+            series[task] = (
+                steps,
+                [h.tasks[task].success_rate if task in h.tasks else np.nan for h in self.history],
+            )
+        path = line_plot(out.parent / "plots" / "success_rate.png", series, "Rollout success rate",
+                         "training step", "success rate")  # fmt: skip
+        log_image(trainer, "plots/success_rate", path)
+
+
+def _gather(local: dict[str, list[EpisodeRow]], world: int) -> dict[str, list[EpisodeRow]]:
+    """Every rank's rows, merged and sorted by episode (every rank gets all of them)."""
+    if world == 1 or not (dist.is_available() and dist.is_initialized()):
+        return local
+    parts: list[Any] = [None] * world
+    dist.all_gather_object(parts, local)
+    merged: dict[str, list[EpisodeRow]] = {}
+    for part in parts:
+        for task, rows in part.items():
+            merged.setdefault(task, []).extend(rows)
+    return {t: sorted(rows) for t, rows in merged.items()}

@@ -1,0 +1,1 @@
+"""Run names and folders, the appending CSV logger and offline-first wandb."""
