@@ -45,7 +45,7 @@ import torch
 
 from prise.actions.prise.network import NetworkSpec
 from prise.actions.prise.pretraining import PrisePretraining
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.envs.env_pool import EnvPool, StepRequest
 from prise.envs.episode_runner import Episode, run_episodes
 from prise.envs.factory import ObservationSelector

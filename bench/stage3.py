@@ -31,7 +31,7 @@ import torch
 
 from prise.actions.prise.network import NetworkSpec
 from prise.actions.prise.pretraining import build_prise_model
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.policies.prise.token_decoder_loss import per_token_decoder_loss
@@ -45,8 +45,9 @@ class PerTokenSkillPolicy(SkillPolicy):
     """The implementation before the shortcuts: psi evaluated once per token and step."""
 
     def ft_decoder_loss(self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:  # fmt: skip
-        codebook = self.prise.quantizer.embed(torch.arange(self.prise.quantizer.num_codes, device=z.device))
-        per_token = per_token_decoder_loss(self.prise.decoder.loss, codebook, z, actions, valid,
+        quantizer = self.actions.quantizer
+        codebook = quantizer.embed(torch.arange(quantizer.num_codes, device=z.device))
+        per_token = per_token_decoder_loss(self.actions.decoder.loss, codebook, z, actions, valid,
                                            self.codes_table, self.token_lengths, self.hparams.horizon)  # fmt: skip
         return (torch.softmax(logits.float(), -1) * per_token * self.decoder_weight).sum(-1).mean()
 
@@ -81,7 +82,10 @@ def rate(cls: type[SkillPolicy], data: Path, task: str, batch: int, steps: int, 
     dm.setup()
     record, weights = stage1_record(dm)
     policy = cls(stage1=record, mode="fewshot", cache_latents=cache, lr=3e-4)
-    policy.prise.load_state_dict(weights)
+    encoder = ("obs_encoder.", "transformer.")  # G's weights; the rest are the representation's
+    policy.encoder.load_state_dict({k: v for k, v in weights.items() if k.startswith(encoder)})
+    policy.actions.load_state_dict({k: v for k, v in weights.items()
+                                    if k.startswith(("action_encoder.", "quantizer.", "decoder."))})  # fmt: skip
     timer = StepTimer(warmup)
     trainer = pl.Trainer(
         accelerator="cpu", devices=1, max_steps=warmup + steps, logger=False, enable_checkpointing=False,

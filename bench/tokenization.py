@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 
 
 def corpus(n: int = 4500, length: int = 150, num_codes: int = 10, seed: int = 0) -> list[np.ndarray]:

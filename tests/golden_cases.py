@@ -53,7 +53,8 @@ def prise_model_case() -> dict[str, Any]:
         "state": torch.randn(7, 5, generator=g),
         "rgb": torch.randint(0, 256, (7, 16, 16, 3), generator=g, dtype=torch.uint8),
     }
-    codes = model.episode_codes(episode, torch.rand(7, 3, generator=g) * 2 - 1, torch.randn(4, generator=g))
+    actions, emb = torch.rand(7, 3, generator=g) * 2 - 1, torch.randn(4, generator=g)
+    codes = model.step_codes(model.episode_latents(episode, emb), actions)
     return {
         **{k: float(out[k].detach()) for k in ("loss_dyn", "loss_act_decode", "loss_vq")}, "codes": out["codes"].tolist(), "episode_codes": codes.tolist(),
     }  # fmt: skip
@@ -61,7 +62,7 @@ def prise_model_case() -> dict[str, Any]:
 
 def tokenizer_case() -> dict[str, Any]:
     """BPE vocabulary and both relabelings of a seeded motif corpus."""
-    from prise.actions.prise.skill_tokenizer import SkillTokenizer
+    from prise.actions.skill_tokenizer import SkillTokenizer
 
     rng = np.random.default_rng(0)
     motifs = [rng.integers(0, 10, size=rng.integers(2, 7)) for _ in range(12)]

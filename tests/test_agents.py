@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.policies.latent_agent import TokenHistory
 from prise.policies.prise.agent import SkillAgent
 
@@ -99,7 +99,7 @@ def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: i
     for t in range(6):
         z = _latent(policy, history, {"state": states[t][None].numpy()}, [0], emb, torch.device("cpu"))
     idx = torch.tensor([2, 3, 4, 5])
-    expected = policy.prise.transformer.latest(
-        policy.prise.obs_encoder({"state": states[idx][None]}, emb[None])
+    expected = policy.encoder.transformer.latest(
+        policy.encoder.obs_encoder({"state": states[idx][None]}, emb[None])
     )
     assert torch.allclose(z, expected, atol=1e-5)

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from prise.actions.prise.pretraining import VOCAB_KEY
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 
 from .conftest import STATE_TASKS

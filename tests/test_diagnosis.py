@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from prise.actions.prise.episode_codes import encode_episodes
+from prise.actions.episode_codes import encode_episodes
 from prise.cli.diagnose import main as diagnose_main
 from prise.data.datamodule import DemoDataModule
 from prise.eval.rollouts import TaskEnvs, evaluate
@@ -71,7 +71,7 @@ def test_an_oracle_pi_scores_perfectly_and_its_first_position_is_the_reconstruct
 ) -> None:  # type: ignore[no-untyped-def]
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     episodes = _dm(pretrain_data).episodes("train")
-    encoded = list(encode_episodes(policy.prise, episodes, torch.device("cpu"), "codes"))
+    encoded = list(encode_episodes(policy.encoder, policy.actions, episodes, torch.device("cpu"), "codes"))
     targets = [policy.tokenizer.relabel(codes, "greedy") for _, codes, _ in encoded]
     d = diagnose_demos(_Oracle(policy, targets), episodes)
 

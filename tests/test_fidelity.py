@@ -13,7 +13,7 @@ import torch.multiprocessing as mp
 
 from prise.actions.prise.decoders import DeterministicDecoder, GMMDecoder
 from prise.actions.prise.network import NetworkSpec, PriseModel
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
 from prise.policies.prise.demo_latents import DemoLatents
 from prise.policies.prise.skill_policy import SkillPolicy
@@ -45,7 +45,9 @@ def test_per_code_decoder_loss_equals_the_direct_computation(decoder: str) -> No
     valid = torch.ones(b, k + 1, dtype=torch.bool)
     valid[0, 2:] = valid[3, 1:] = False  # episode ends inside the window
     table, lengths = torch.randint(0, c, (v, length)), torch.randint(1, length + 1, (v,))
-    fast = per_code_decoder_loss(dec.loss_per_code, codebook, z, actions, valid, table, lengths, k)
+    fast = per_code_decoder_loss(
+        lambda z, a: dec.loss_per_code(z, codebook, a), z, actions, valid, table, lengths, k
+    )
     direct = per_token_decoder_loss(dec.loss, codebook, z, actions, valid, table, lengths, k)
     assert fast.shape == (b, v)
     assert torch.allclose(fast, direct, atol=1e-5, rtol=1e-5)
@@ -142,10 +144,28 @@ def test_a_share_encodes_only_its_episodes(stage1_run, pretrain_data: Path) -> N
     dm = _fewshot_dm(pretrain_data)
     tok = SkillTokenizer.codes_only(10)
     whole = DemoLatents.build(
-        policy.prise, [dm.episodes("train")], 1, 5, tok, "greedy", torch.device("cpu"), False
+        policy.encoder,
+        policy.actions,
+        [dm.episodes("train")],
+        1,
+        5,
+        tok,
+        "greedy",
+        torch.device("cpu"),
+        False,
     )
     half = DemoLatents.build(
-        policy.prise, [dm.episodes("train")], 1, 5, tok, "greedy", torch.device("cpu"), False, 1, 2
+        policy.encoder,
+        policy.actions,
+        [dm.episodes("train")],
+        1,
+        5,
+        tok,
+        "greedy",
+        torch.device("cpu"),
+        False,
+        1,
+        2,
     )
     assert (half.offsets >= 0).sum() == (whole.offsets >= 0).sum() // 2
     assert 0 < len(half.targets) < len(whole.targets)

@@ -179,7 +179,7 @@ def test_straight_through_reaches_the_state_encoder() -> None:
 def test_episode_codes_match_window_codes() -> None:
     model = _tiny_model().eval()
     obs, actions, emb = {"state": torch.randn(9, 5)}, torch.rand(9, 2), torch.randn(3)
-    codes = model.episode_codes(obs, actions, emb, chunk=4)
+    codes = model.step_codes(model.episode_latents(obs, emb, chunk=4), actions)
     assert codes.shape == (9,)
     for t in (0, 4, 8):  # the same step through the training-window path
         idx = torch.clamp(torch.arange(t - 2, t + 1), 0, 8)

@@ -10,7 +10,7 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.report.tables import report
 

@@ -13,7 +13,7 @@ import torch
 
 from prise.actions.prise.network import NetworkSpec
 from prise.actions.prise.pretraining import VOCAB_KEY, PrisePretraining
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.data.datamodule import DemoDataModule
 from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE, SkillTokenization
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 
 from .conftest import STATE_TASKS

@@ -40,7 +40,8 @@ def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path)
         dm = _dm(pretrain_data)
         policy.relabel_demos(dm)
         ep = dm.episodes("train")[2]
-        codes = policy.prise.episode_codes(ep["obs"], ep["actions"], ep["task_emb"]).numpy()
+        z = policy.encoder.episode_latents(ep["obs"], ep["task_emb"])
+        codes = policy.actions.step_codes(z, ep["actions"]).numpy()
         expected = policy.tokenizer.relabel(codes, "greedy") if vocabulary == "bpe" else codes
         batch = {"task_id": torch.zeros(len(codes), dtype=torch.long), "episode": torch.full((len(codes),), ep["episode"]),
                  "step": torch.arange(len(codes))}  # fmt: skip
@@ -56,9 +57,9 @@ def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> 
     assert set(out) == {"loss_ce", "loss_ft_decoder", "accuracy"}
     out["loss_ft_decoder"].backward()  # the expectation under pi alone reaches both
     assert policy.head.net[0].weight.grad.abs().sum() > 0
-    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.prise.decoder.parameters())
-    assert all(p.grad is None for p in policy.prise.obs_encoder.parameters())  # the encoder is frozen
-    assert all(not p.requires_grad for p in policy.prise.quantizer.parameters())
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.actions.decoder.parameters())
+    assert all(p.grad is None for p in policy.encoder.obs_encoder.parameters())  # the encoder is frozen
+    assert all(not p.requires_grad for p in policy.actions.quantizer.parameters())
 
 
 def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
@@ -68,7 +69,7 @@ def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: 
     policy.relabel_demos(dm)
     assert len(policy.tokenizer) == 10 and policy.token_lengths.max() == 1
     batch = next(iter(dm.train_dataloader()))
-    z = policy.prise.window_latents(batch["obs"], batch["task_emb"])
+    z = policy.encoder.window_latents(batch["obs"], batch["task_emb"])
     logits = policy.head(z[:, 0])
     base = policy.ft_decoder_loss(z, logits, batch["actions"], batch["valid"])
     later = batch["actions"].clone()
@@ -79,8 +80,9 @@ def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: 
     assert not torch.allclose(policy.ft_decoder_loss(z, logits, first, batch["valid"]), base)
     # with BPE, tokens longer than one code reach a_{t+1}
     bpe = SkillPolicy(_ckpt(stage1_run), mode="fewshot", vocabulary="bpe", horizon=3)
-    bpe.prise.load_state_dict(policy.prise.state_dict())
-    z, logits = bpe.prise.window_latents(batch["obs"], batch["task_emb"]), bpe.head(z[:, 0])
+    bpe.encoder.load_state_dict(policy.encoder.state_dict())
+    bpe.actions.load_state_dict(policy.actions.state_dict())
+    z, logits = bpe.encoder.window_latents(batch["obs"], batch["task_emb"]), bpe.head(z[:, 0])
     assert not torch.allclose(bpe.ft_decoder_loss(z, logits, later, batch["valid"]),
                               bpe.ft_decoder_loss(z, logits, batch["actions"], batch["valid"]))  # fmt: skip
 

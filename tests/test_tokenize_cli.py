@@ -10,7 +10,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 
 from prise.actions.prise.network import NetworkSpec
 from prise.actions.prise.pretraining import VOCAB_KEY, PrisePretraining
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.cli.tokenize import main as tokenize_main
 from prise.data.datamodule import DemoDataModule
 from prise.policies.prise.skill_policy import SkillPolicy

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 
 
 def _corpus(seed: int = 0, n: int = 300, length: int = 60, num_codes: int = 10) -> list[np.ndarray]:
@@ -36,7 +36,7 @@ def brute_greedy(tok: SkillTokenizer, codes: np.ndarray) -> list[int]:
 def brute_bpe_first(tok: SkillTokenizer, codes: np.ndarray) -> list[int]:
     from tokenizers import Tokenizer
 
-    from prise.actions.prise.skill_tokenizer import codes_to_text, text_to_codes
+    from prise.actions.skill_tokenizer import codes_to_text, text_to_codes
 
     bpe = Tokenizer.from_str(tok.bpe_json)
     return [

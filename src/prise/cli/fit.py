@@ -40,6 +40,7 @@ import prise.training.callbacks.code_usage_plot  # noqa: E402,F401
 import prise.training.callbacks.rollout_evaluation  # noqa: E402,F401
 import prise.training.callbacks.skill_tokenization  # noqa: E402,F401
 from prise.actions.prise.stage1_record import read_stage1  # noqa: E402
+from prise.actions.registry import UnknownRepresentationError
 from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError  # noqa: E402
@@ -172,7 +173,10 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
 
 # Mistakes a user can fix (a path, a file, a setting): one line naming the culprit, no traceback
 # (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
-EXPECTED_ERRORS = (DemoFileError, FileNotFoundError, CheckpointFileError, NonFiniteLossError, ResultsError)
+EXPECTED_ERRORS = (
+    DemoFileError, FileNotFoundError, CheckpointFileError, NonFiniteLossError, ResultsError,
+    UnknownRepresentationError,
+)  # fmt: skip
 
 
 def _expected_cause(err: BaseException) -> BaseException | None:

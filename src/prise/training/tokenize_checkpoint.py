@@ -12,7 +12,7 @@ from typing import Any
 
 import torch
 
-from prise.actions.prise.episode_codes import encode_episodes
+from prise.actions.episode_codes import encode_episodes
 from prise.actions.prise.pretraining import VOCAB_KEY, build_prise_model
 from prise.actions.prise.stage1_record import load_stage1_checkpoint, stage1_of
 from prise.core.atomic_write import free_path, temp_path_for, write_text_atomic
@@ -41,7 +41,7 @@ def tokenize(
     corpus = [
         c
         for _, c, _ in encode_episodes(
-            model, dm.episodes("train"), torch.device(device), "encoding trajectories"
+            model, model, dm.episodes("train"), torch.device(device), "encoding trajectories"
         )
     ]
     tokenizer = stage2.build(corpus, model.quantizer.num_codes)

@@ -1,10 +1,11 @@
-"""The stage-I PRISE network as one torch module: state encoder G, action encoder, quantizer F,
-latent dynamics T with BYOL heads, and the action decoder psi (Zheng et al., 2024, Sec. 4.1)."""
+"""The stage-I PRISE network as one torch module: the state encoder G (`StateEncoder`, which it
+extends), action encoder, quantizer F, latent dynamics T with BYOL heads, and the action decoder
+psi (Zheng et al., 2024, Sec. 4.1)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import torch
@@ -14,8 +15,7 @@ from prise.actions.prise.action_encoder import ActionEncoder
 from prise.actions.prise.decoders import DeterministicDecoder, GMMDecoder
 from prise.actions.prise.latent_dynamics import BYOLHeads, LatentDynamics
 from prise.actions.prise.quantizer import VectorQuantizer
-from prise.nn.observation_encoder import EncoderKind, ObservationEncoder
-from prise.nn.temporal_transformer import TemporalTransformer
+from prise.nn.state_encoder import EncoderSpec, StateEncoder, encoder_parts
 
 DecoderKind = Literal["deterministic", "gmm"]
 
@@ -26,17 +26,13 @@ def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 @dataclass(frozen=True)
-class NetworkSpec:
-    """Sizes and kinds of the PRISE network, the one place they are declared.
-
-    Stage I builds all of it; the BC and ACT baselines build its state encoder (``encoders``,
-    ``latent_dim``, ``depth``, ``heads``, ``dropout``). Defaults are the paper's (Zheng et al.,
-    2024, App. B: a 4-layer, 8-head transformer, C = 10 codes).
+class NetworkSpec(EncoderSpec):
+    """PRISE's stage-I network: the state encoder's spec (`EncoderSpec`: ``encoders``,
+    ``latent_dim``, ``depth``, ``heads``, ``dropout``) and the representation's: the quantizer and
+    the decoder psi. Defaults are the paper's (Zheng et al., 2024, App. B: C = 10 codes).
 
     Args:
-        encoders: per observation key, ``drq`` (84x84 frames), ``resnet_film`` (LIBERO 128x128
-            cameras, FiLM on the task), ``mlp`` (low-dim) or ``linear`` (one Linear layer, the
-            paper's proprio encoder); unnamed keys get a default by shape.
+        encoders: per observation key, ``drq``, ``resnet_film``, ``mlp`` or ``linear`` (see `EncoderSpec`).
         latent_dim: ``D``, width of tokens and latent states.
         depth: temporal transformer layers.
         heads: attention heads.
@@ -50,11 +46,6 @@ class NetworkSpec:
         gmm_modes: mixture components of the GMM decoder.
     """
 
-    encoders: dict[str, EncoderKind] | None = None
-    latent_dim: int = 256
-    depth: int = 4
-    heads: int = 8
-    dropout: float = 0.1
     num_codes: int = 10
     code_dim: int = 64
     vq_beta: float = 0.25
@@ -63,25 +54,8 @@ class NetworkSpec:
     decoder_hidden: int = 1024
     gmm_modes: int = 5
 
-    @staticmethod
-    def of(value: NetworkSpec | Mapping[str, Any] | None) -> NetworkSpec:
-        """A spec from itself, from its dict (as stored in checkpoints), or the defaults."""
-        if value is None:
-            return NetworkSpec()
-        if isinstance(value, NetworkSpec):
-            return value
-        fields = dict(value)
-        fields.setdefault("decoder_hidden", 256)  # checkpoints from before the field had 256
-        return NetworkSpec(**fields)
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain types only: checkpoints must load with torch's ``weights_only``."""
-        out = asdict(self)
-        out["encoders"] = dict(self.encoders) if self.encoders else None
-        return out
-
-
-PAPER_NETWORK = NetworkSpec()  # the paper's sizes, the default of every module's `network`
+PAPER_NETWORK = NetworkSpec()  # the paper's sizes, stage I's default `network`
 
 
 def make_decoder(
@@ -95,19 +69,7 @@ def make_decoder(
     raise ValueError(f"decoder must be 'deterministic' or 'gmm', got {kind!r}")
 
 
-def state_encoder(
-    obs_shapes: Mapping[str, Sequence[int]], task_emb_dim: int, history: int, spec: NetworkSpec
-) -> tuple[ObservationEncoder, TemporalTransformer]:
-    """G: per-modality encoders and the block-causal temporal transformer (``z_t`` from T steps),
-    built from the encoder fields of ``spec``."""
-    obs_encoder = ObservationEncoder(obs_shapes, task_emb_dim, spec.latent_dim, spec.encoders)
-    transformer = TemporalTransformer(
-        spec.latent_dim, history, obs_encoder.num_modalities, spec.depth, spec.heads, spec.dropout
-    )
-    return obs_encoder, transformer
-
-
-class PriseModel(nn.Module):
+class PriseModel(StateEncoder):
     """All stage-I parts, with the window-level losses and whole-episode code encoding.
 
     Args:
@@ -126,9 +88,8 @@ class PriseModel(nn.Module):
         history: int,
         spec: NetworkSpec,
     ) -> None:
-        super().__init__()
-        self.history, self.spec = history, spec
-        self.obs_encoder, self.transformer = state_encoder(obs_shapes, task_emb_dim, history, spec)
+        super().__init__(*encoder_parts(obs_shapes, task_emb_dim, history, spec), history)  # G
+        self.spec = spec
         self.action_encoder = ActionEncoder(spec.latent_dim, action_dim, spec.code_dim)
         self.quantizer = VectorQuantizer(spec.num_codes, spec.code_dim, spec.vq_beta, spec.restart_dead_codes)
         self.dynamics = LatentDynamics(spec.latent_dim, spec.code_dim)
@@ -136,22 +97,6 @@ class PriseModel(nn.Module):
         self.decoder = make_decoder(
             spec.decoder, spec.latent_dim, spec.code_dim, action_dim, spec.gmm_modes, spec.decoder_hidden
         )
-
-    # --- the state encoder G ------------------------------------------------------------------
-    def window_latents(self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        """Latents ``z_t .. z_{t+K}`` ``(B, K+1, D)`` of windows with ``T+K`` frames.
-
-        Every frame is encoded once; the transformer then runs on the ``K+1`` sliding ``T``-step
-        histories, so ``z_{t+k}`` sees exactly ``o_{t+k-T+1} .. o_{t+k}``.
-        """
-        tokens = self.obs_encoder(obs, task_emb)  # (B, T+K, M, D)
-        b, steps, m, d = tokens.shape
-        k1 = steps - self.history + 1
-        if k1 < 1:
-            raise ValueError(f"windows have {steps} frames; need at least history={self.history}")
-        windows = tokens.unfold(1, self.history, 1).permute(0, 1, 4, 2, 3)  # (B, K+1, T, M, D)
-        z = self.transformer.latest(windows.reshape(b * k1, self.history, m, d))
-        return z.reshape(b, k1, d)
 
     # --- stage-I losses ------------------------------------------------------------------------
     def pretrain_losses(self, batch: Mapping[str, Any], dynamics: bool = True) -> dict[str, torch.Tensor]:
@@ -178,31 +123,7 @@ class PriseModel(nn.Module):
             "queries": q.detach()[valid],  # for dead-code restarts
         }
 
-    # --- stage II: one code per step of whole episodes -------------------------------------------
-    @torch.no_grad()
-    def episode_latents(
-        self, obs: Mapping[str, torch.Tensor], task_emb: torch.Tensor | None, chunk: int = 512
-    ) -> torch.Tensor:
-        """``z_t`` ``(L, D)`` of every step of an episode (``obs[key]: (L, ...)``, ``task_emb: (E,)``),
-        each from its start-padded T-step history, as in training."""
-        length = next(iter(obs.values())).shape[0]
-        emb = task_emb[None] if task_emb is not None else None
-        tokens = self.obs_encoder({k: v[None] for k, v in obs.items()}, emb)[0]  # (L, M, D), each frame once
-        # each step's start-padded T-step history, as training windows pad (prise.data.windows)
-        steps = torch.arange(length, device=tokens.device)
-        hist = (steps[:, None] + torch.arange(1 - self.history, 1, device=tokens.device)[None]).clamp(min=0)
-        return torch.cat(
-            [self.transformer.latest(tokens[hist[s : s + chunk]]) for s in range(0, length, chunk)]
-        )
-
-    @torch.no_grad()
-    def episode_codes(
-        self,
-        obs: Mapping[str, torch.Tensor],
-        actions: torch.Tensor,
-        task_emb: torch.Tensor | None,
-        chunk: int = 512,
-    ) -> torch.Tensor:
-        """Codes ``(L,)`` of an episode: ``obs[key]: (L, ...)``, ``actions: (L, A)``, ``task_emb: (E,)``."""
-        z = self.episode_latents(obs, task_emb, chunk)
+    # --- stage II and III: one code per step ------------------------------------------------------
+    def step_codes(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The code of each step ``(...,)`` from its latent ``(..., D)`` and action ``(..., A)``."""
         return self.quantizer.codes_of(self.action_encoder(z, actions))

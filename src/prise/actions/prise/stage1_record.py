@@ -13,9 +13,10 @@ from typing import Any
 
 import torch
 
-from prise.actions.prise.network import NetworkSpec, PriseModel, state_encoder
+from prise.actions.prise.network import PriseModel
 from prise.actions.prise.pretraining import VOCAB_KEY, build_prise_model
 from prise.nn.observation_encoder import ObservationEncoder
+from prise.nn.state_encoder import EncoderSpec, encoder_parts
 from prise.nn.temporal_transformer import TemporalTransformer
 from prise.training.checkpoint_file import CheckpointFileError, load_checkpoint
 from prise.training.module import require_data_spec
@@ -84,7 +85,7 @@ def baseline_encoder(
     pretrained: str | None,
     stage1: dict[str, Any] | None,
     freeze: bool,
-    network: NetworkSpec,
+    network: EncoderSpec,
     data_spec: dict[str, Any] | None,
     module: str,
 ) -> tuple[dict[str, Any] | None, dict[str, Any], ObservationEncoder, TemporalTransformer]:
@@ -93,7 +94,7 @@ def baseline_encoder(
     sizes. Returns ``(stage-I record or None, data_spec, observation encoder, transformer)``."""
     if pretrained is None and stage1 is None:
         data_spec = require_data_spec(data_spec, module)
-        obs_encoder, transformer = state_encoder(
+        obs_encoder, transformer = encoder_parts(
             data_spec["obs_shapes"], data_spec["task_emb_dim"], data_spec["history"], network
         )
         return None, data_spec, obs_encoder, transformer

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from prise.actions.prise.network import PAPER_NETWORK, NetworkSpec
 from prise.actions.prise.stage1_record import baseline_encoder
+from prise.nn.state_encoder import EncoderSpec
 from prise.policies.act.agent import ChunkAgent
 from prise.policies.act.network import ActNetwork, chunk_l1, kl_to_standard_normal
 from prise.training.module import PriseLightningModule
@@ -51,7 +51,7 @@ class ActPolicy(PriseLightningModule):
         self,
         pretrained: str | None = None,
         freeze_encoder: bool = False,
-        network: NetworkSpec = PAPER_NETWORK,
+        network: EncoderSpec = EncoderSpec(),  # noqa: B008 (frozen, never mutated)
         chunk_size: int = 10,
         hidden_dim: int = 256,
         style_dim: int = 32,
@@ -70,7 +70,7 @@ class ActPolicy(PriseLightningModule):
         super().__init__()
         if chunk_size < 1:
             raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
-        spec = NetworkSpec.of(network)
+        spec = EncoderSpec.of(network)
         self.save_hyperparameters()
         self.hparams["network"] = spec.to_dict()
         record, data_spec, self.obs_encoder, self.transformer = baseline_encoder(

@@ -7,15 +7,38 @@ The action head is a deterministic MLP (L1) or a GMM, as the stage-I decoders.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
-from prise.actions.prise.network import PAPER_NETWORK, NetworkSpec, make_decoder, masked_mean
+from prise.actions.prise.network import DecoderKind, make_decoder, masked_mean
 from prise.actions.prise.stage1_record import baseline_encoder
+from prise.nn.state_encoder import EncoderSpec
 from prise.policies.bc.agent import ActionAgent
 from prise.training.module import PriseLightningModule
+
+
+@dataclass(frozen=True)
+class BCNetworkSpec(EncoderSpec):
+    """BC's network: the from-scratch state encoder (`EncoderSpec`) and the action head, a 3-layer
+    MLP like PRISE's decoder psi that sees z_t only.
+
+    Args:
+        encoders: per observation key, ``drq``, ``resnet_film``, ``mlp`` or ``linear`` (see `EncoderSpec`).
+        latent_dim: ``D``, width of tokens and latent states.
+        depth: temporal transformer layers.
+        heads: attention heads.
+        dropout: transformer dropout.
+        decoder: ``deterministic`` (L1) or ``gmm`` (NLL) action head.
+        decoder_hidden: hidden width of the head (paper: 1024).
+        gmm_modes: mixture components of the GMM head.
+    """
+
+    decoder: DecoderKind = "deterministic"
+    decoder_hidden: int = 1024
+    gmm_modes: int = 5
 
 
 class BCPolicy(PriseLightningModule):
@@ -38,14 +61,14 @@ class BCPolicy(PriseLightningModule):
         self,
         pretrained: str | None = None,
         freeze_encoder: bool = False,
-        network: NetworkSpec = PAPER_NETWORK,
+        network: BCNetworkSpec = BCNetworkSpec(),  # noqa: B008 (frozen, never mutated)
         lr: float = 1e-4,
         weight_decay: float = 0.0,
         data_spec: dict[str, Any] | None = None,
         stage1: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
-        spec = NetworkSpec.of(network)
+        spec = BCNetworkSpec.of(network)
         self.save_hyperparameters()
         self.hparams["network"] = spec.to_dict()
         record, data_spec, self.obs_encoder, self.transformer = baseline_encoder(

@@ -20,19 +20,27 @@ import torch
 import torch.distributed as dist
 from torch.utils.data import Subset
 
-from prise.actions.prise.episode_codes import encode_episodes
-from prise.actions.prise.network import PriseModel
-from prise.actions.prise.skill_tokenizer import RelabelMode, SkillTokenizer
+from prise.actions.episode_codes import StepCoder, encode_episodes
+from prise.actions.skill_tokenizer import RelabelMode, SkillTokenizer
+from prise.nn.state_encoder import StateEncoder
 
 EpisodeTable = tuple[int, int, np.ndarray, np.ndarray | None, np.ndarray]  # task, ep, codes, z, actions
 
 
 def _encode_share(
-    model: PriseModel, episodes: Any, device: torch.device, keep_latents: bool, rank: int, world: int
+    encoder: StateEncoder,
+    coder: StepCoder,
+    episodes: Any,
+    device: torch.device,
+    keep_latents: bool,
+    rank: int,
+    world: int,
 ) -> list[EpisodeTable]:
     share = Subset(episodes, range(rank, len(episodes), world))  # read one episode at a time
     out = []
-    for ep, codes, z in encode_episodes(model, share, device, "encoding demos", latents=keep_latents):
+    for ep, codes, z in encode_episodes(
+        encoder, coder, share, device, "encoding demos", latents=keep_latents
+    ):
         actions = ep["actions"].numpy() if keep_latents else np.zeros((0, 0), np.float32)
         out.append((int(ep["task_id"]), int(ep["episode"]), codes, z, actions))
     return out
@@ -59,7 +67,8 @@ class DemoLatents:
     @staticmethod
     @torch.no_grad()
     def build(
-        model: PriseModel,
+        encoder: StateEncoder,
+        coder: StepCoder,
         splits: Sequence[Any],
         num_tasks: int,
         max_episodes: int,
@@ -73,7 +82,8 @@ class DemoLatents:
         """Encode every episode of ``splits`` (`DemoEpisodeDataset` s) once, relabel, and gather.
 
         Args:
-            model: the frozen stage-I network, on ``device``.
+            encoder: the frozen state encoder G, on ``device``.
+            coder: what gives each step its code (the policy's representation), on ``device``.
             splits: the episode datasets (e.g. train and val).
             num_tasks: tasks of the datamodule (rows of ``offsets``).
             max_episodes: the most episodes of a task (columns of ``offsets``).
@@ -86,7 +96,7 @@ class DemoLatents:
         """
         tables: list[EpisodeTable] = []
         for episodes in splits:
-            mine = _encode_share(model, episodes, device, keep_latents, rank, world)
+            mine = _encode_share(encoder, coder, episodes, device, keep_latents, rank, world)
             if world > 1 and dist.is_available() and dist.is_initialized():
                 shares: list[Any] = [None] * world
                 dist.all_gather_object(shares, mine)

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from prise.actions.prise.episode_codes import encode_episodes
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.episode_codes import encode_episodes
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.policies.prise.agent import SkillAgent
 
 
@@ -178,7 +178,9 @@ def diagnose_demos(policy: Any, episodes: Any, device: torch.device | str = "cpu
     lengths = tokenizer.token_lengths
     horizon = int(policy.hparams.horizon)
     sums = _Sums()
-    for ep, codes, z_np in encode_episodes(policy.prise, episodes, device, "diagnosing demos", latents=True):
+    for ep, codes, z_np in encode_episodes(
+        policy.encoder, policy.actions, episodes, device, "diagnosing demos", latents=True
+    ):
         assert z_np is not None
         z = torch.as_tensor(z_np, device=device)
         actions = ep["actions"].to(device)
@@ -266,7 +268,7 @@ class TokenRecorder:
     def make_agent(self, task_emb: Any, max_open_loop: int | None = None) -> RecordingSkillAgent:
         self.picks.append([])
         p = self.policy
-        return RecordingSkillAgent(self.picks[-1], p, task_emb, p.prise.history, max_open_loop, p.device)
+        return RecordingSkillAgent(self.picks[-1], p, task_emb, p.encoder.history, max_open_loop, p.device)
 
 
 @dataclass

@@ -8,7 +8,10 @@ prefix of the step's code sequence, by default), and a token head pi(sg(z_t)) is
   action loss over the first min(K, L_xi) codes of each candidate token xi, in expectation under
   pi (so its gradient reaches pi), with the decoder psi fine-tuned.
 
-The state encoder (and the codebook) stay frozen in both modes. Relabeling runs once per run on
+The state encoder and the representation stay frozen in both modes, but for what the
+representation fine-tunes in few-shot mode (PRISE: the decoder psi). The representation is
+PRISE's VQ codes and BPE tokens by default; any `ActionRepresentation` plugs in by name
+(``representation``), trained and rolled out by this same module. Relabeling runs once per run on
 the training device (`DemoLatents`); without augmentation the same pass caches every step's
 ``z_t`` and training then reads latents instead of observation windows, and the decoder term
 decodes each code once per step instead of each token (`per_code_decoder_loss`): the same loss
@@ -23,8 +26,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from prise.actions.prise.skill_tokenizer import RelabelMode, SkillTokenizer
-from prise.actions.prise.stage1_record import Stage1CheckpointError, check_data, stage1_model
+from prise.actions.prise.stage1_record import check_data, load_stage1_checkpoint, stage1_model
+from prise.actions.registry import representation_class
+from prise.actions.representation import ActionRepresentation
+from prise.actions.skill_tokenizer import RelabelMode, SkillTokenizer
+from prise.data.checkpoint_data import datamodule_of
+from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
 from prise.policies.prise.agent import SkillAgent
 from prise.policies.prise.demo_latents import DemoLatents
@@ -40,6 +47,9 @@ class SkillPolicy(PriseLightningModule):
             quantizer, decoder and skill vocabulary (read once; see ``stage1``).
         mode: ``multitask`` (cross-entropy only) or ``fewshot`` (plus the decoder fine-tuning loss).
         vocabulary: ``bpe`` (the checkpoint's skill tokens) or ``codes`` (PRISE without BPE: the C codes).
+        representation: the action representation, by name (`prise.actions.registry`: ``prise``)
+            or the class path of an `ActionRepresentation`; one that learns from data is fitted
+            on the stage-I checkpoint's pretraining demos.
         relabel: ``greedy`` (longest vocabulary prefix; the paper) or ``bpe_first`` (the reference code).
         horizon: ``K``, how many of a token's codes the few-shot decoder loss covers (at most the
             datamodule's ``future + 1``).
@@ -58,6 +68,8 @@ class SkillPolicy(PriseLightningModule):
             match the stage-I data.
         stage1: filled in from ``pretrained`` (network, data spec, vocabulary) and saved, so this
             module's checkpoints rebuild without the stage-I file; leave unset.
+        representation_state: filled in with the fitted representation's state (``state()``) and
+            saved with ``stage1``; leave unset.
     """
 
     def __init__(
@@ -76,39 +88,41 @@ class SkillPolicy(PriseLightningModule):
         weight_decay: float = 0.0,
         data_spec: dict[str, Any] | None = None,
         stage1: dict[str, Any] | None = None,
+        representation: str = "prise",
+        representation_state: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         if mode not in ("multitask", "fewshot"):
             raise ValueError(f"mode must be 'multitask' or 'fewshot', got {mode!r}")
         self.save_hyperparameters()
-        record, self.prise = stage1_model(pretrained, stage1)
-        if vocabulary == "bpe" and record.get("vocabulary") is None:
-            raise Stage1CheckpointError(
-                f"{record['path']}: not a finished stage-I checkpoint (no skill vocabulary)"
-            )
+        record, stage1_network = stage1_model(pretrained, stage1)
         self.hparams["stage1"] = record  # the checkpoint then rebuilds without the stage-I file
         if data_spec is not None:
             check_data(record, data_spec)
+        # G and the representation: the stage-I network's parts (its dynamics heads stay behind)
+        self.encoder = StateEncoder(
+            stage1_network.obs_encoder, stage1_network.transformer, stage1_network.history
+        )
+        cls = representation_class(representation)
+        self.actions: ActionRepresentation = cls.build(
+            stage1_network, record, vocabulary, representation_state
+        )
+        if self.actions.needs_fit:
+            self.actions.fit(_pretraining_episodes(record))
+        self.hparams["representation_state"] = self.actions.state()
         if decoder_weight is None:
-            gmm = self.prise.spec.decoder == "gmm"
+            gmm = stage1_network.spec.decoder == "gmm"
             decoder_weight = float(record.get("beta", 1.0)) if gmm else 1.0
         self.decoder_weight = decoder_weight
-        num_codes = self.prise.quantizer.num_codes
-        self.tokenizer = (
-            SkillTokenizer.from_dict(record["vocabulary"])
-            if vocabulary == "bpe"
-            else SkillTokenizer.codes_only(num_codes)
-        )
-        self.head = TokenHead(self.prise.spec.latent_dim, len(self.tokenizer), hidden_dim, layers)
-        self.register_buffer(
-            "codes_table", torch.as_tensor(self.tokenizer.codes_table(pad=0)), persistent=False
-        )
-        self.register_buffer("token_lengths", torch.as_tensor(self.tokenizer.token_lengths), persistent=False)
-        # Frozen: the state encoder, the action encoder and the codebook. Few-shot fine-tunes psi.
-        for p in self.prise.parameters():
+        tokens = self.actions.vocabulary
+        self.head = TokenHead(self.encoder.latent_dim, len(tokens), hidden_dim, layers)
+        self.register_buffer("codes_table", torch.as_tensor(tokens.codes_table(pad=0)), persistent=False)
+        self.register_buffer("token_lengths", torch.as_tensor(tokens.token_lengths), persistent=False)
+        # Frozen: the state encoder and the representation, but what few-shot fine-tunes (psi).
+        for p in [*self.encoder.parameters(), *self.actions.parameters()]:
             p.requires_grad_(False)
         if mode == "fewshot":
-            for p in self.prise.decoder.parameters():
+            for p in self.actions.finetuned_parameters():
                 p.requires_grad_(True)
         self.demos: DemoLatents | None = None  # per-step targets (and latents), built once per run
         self.future = 0  # K of the datamodule's windows (cached-latent batches are rebuilt to it)
@@ -153,13 +167,11 @@ class SkillPolicy(PriseLightningModule):
         target token, and with ``cache_latents`` keep every step's ``z_t`` for training."""
         readers = dm.readers
         self.future = int(dm.future)
-        was_training = self.prise.training
         self.demos = DemoLatents.build(
-            self.prise, [dm.episodes("train"), dm.episodes("val")], len(readers),
-            max(r.num_episodes for r in readers), self.tokenizer, self.hparams.relabel,
-            self.device, cache_latents, rank, world,
+            self.encoder, self.actions, [dm.episodes("train"), dm.episodes("val")], len(readers),
+            max(r.num_episodes for r in readers), self.tokenizer, self.hparams.relabel, self.device,
+            cache_latents, rank, world,
         )  # fmt: skip
-        self.prise.train(was_training)
 
     def target_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
         assert self.demos is not None, "relabel_demos has not run"
@@ -172,7 +184,7 @@ class SkillPolicy(PriseLightningModule):
         or gathered from the cached latents for step-index batches."""
         if "obs" in batch:
             with torch.no_grad():
-                z = self.prise.window_latents(batch["obs"], batch.get("task_emb"))  # frozen G
+                z = self.encoder.window_latents(batch["obs"], batch.get("task_emb"))  # frozen G
             return z, batch["actions"], batch["valid"]
         assert self.demos is not None and self.demos.z is not None, "latents were not cached"
         return self.demos.window(self.demos.flat(batch), self.future)
@@ -197,9 +209,8 @@ class SkillPolicy(PriseLightningModule):
         then gathered per token); the per-token losses are averaged under pi's probabilities, so
         both pi and psi get gradients. ``w`` is ``decoder_weight``.
         """
-        codebook = self.prise.quantizer.embed(torch.arange(self.prise.quantizer.num_codes, device=z.device))
         per_token = per_code_decoder_loss(
-            self.prise.decoder.loss_per_code, codebook, z, actions, valid,
+            self.actions.code_losses, z, actions, valid,
             self.codes_table, self.token_lengths, self.hparams.horizon,
         )  # fmt: skip
         per_token = per_token * self.decoder_weight
@@ -212,24 +223,43 @@ class SkillPolicy(PriseLightningModule):
         return loss
 
     def on_train_epoch_start(self) -> None:
-        self.prise.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
+        self.encoder.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
+        self.actions.eval()
 
     # --- acting (used by the rollout agent) ------------------------------------------------------
     def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> SkillAgent:
         """Plays tokens code by code, re-planning when a token is used up (or after ``max_open_loop``)."""
-        return SkillAgent(self, task_emb, self.prise.history, max_open_loop, self.device)
+        return SkillAgent(self, task_emb, self.encoder.history, max_open_loop, self.device)
 
-    method_name = property(lambda self: "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe")
+    @property
+    def tokenizer(self) -> SkillTokenizer:
+        """The vocabulary pi chooses from (the representation's)."""
+        return self.actions.vocabulary
+
+    @property
+    def method_name(self) -> str:  # type: ignore[override]
+        if self.hparams.representation != "prise":
+            return self.actions.name
+        return "prise" if self.hparams.vocabulary == "bpe" else "prise_nobpe"
+
+    # --- checkpoints of the earlier layout: one `prise` stage-I network, dynamics heads included
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        super().on_load_checkpoint(checkpoint)
+        state = checkpoint.get("state_dict", {})
+        if any(k.startswith("prise.") for k in state):
+            checkpoint["state_dict"] = {
+                new: v for k, v in state.items() if (new := _current_key(k)) is not None
+            }
 
     @torch.no_grad()
     def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
         """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
-        return self.prise.obs_encoder(obs, task_emb)
+        return self.encoder.obs_encoder(obs, task_emb)
 
     @torch.no_grad()
     def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
         """``z_t`` ``(N, D)`` of a ``T``-step token window."""
-        return self.prise.transformer.latest(tokens)
+        return self.encoder.transformer.latest(tokens)
 
     @torch.no_grad()
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
@@ -238,5 +268,29 @@ class SkillPolicy(PriseLightningModule):
 
     @torch.no_grad()
     def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
-        """``a = psi(z, e_code)`` for a batch of latents and codes."""
-        return self.prise.decoder.act(z, self.prise.quantizer.embed(codes))
+        """``a = psi(z, e_code)`` for a batch of latents and codes (the representation's decoder)."""
+        return self.actions.decode(z, codes)
+
+
+# state_dict prefixes of the earlier layout (one `prise` module) -> today's (encoder + representation)
+_MOVED_KEYS = {
+    "prise.obs_encoder.": "encoder.obs_encoder.",
+    "prise.transformer.": "encoder.transformer.",
+    "prise.action_encoder.": "actions.action_encoder.",
+    "prise.quantizer.": "actions.quantizer.",
+    "prise.decoder.": "actions.decoder.",
+}
+
+
+def _current_key(key: str) -> str | None:
+    """Today's name of a state_dict key (``None``: the stage-I dynamics heads, no longer kept)."""
+    for old, new in _MOVED_KEYS.items():
+        if key.startswith(old):
+            return new + key.removeprefix(old)
+    return None if key.startswith("prise.") else key
+
+
+def _pretraining_episodes(record: dict[str, Any]) -> Any:
+    """The pretraining demos of a stage-I record (a representation that learns is fitted on them)."""
+    path = record["path"]
+    return datamodule_of(load_stage1_checkpoint(path), path).episodes("train")

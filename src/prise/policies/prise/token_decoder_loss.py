@@ -18,7 +18,7 @@ from collections.abc import Callable
 import torch
 
 StepLoss = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (z, e, a) -> per-step loss
-CodeLoss = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]  # (z, codebook, a) -> (..., C)
+CodeLosses = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]  # (z, a) -> (..., C), every code's loss
 
 
 def _horizon(horizon: int, valid: torch.Tensor, codes_table: torch.Tensor) -> int:
@@ -26,8 +26,7 @@ def _horizon(horizon: int, valid: torch.Tensor, codes_table: torch.Tensor) -> in
 
 
 def per_code_decoder_loss(
-    code_loss: CodeLoss,
-    codebook: torch.Tensor,
+    code_losses: CodeLosses,
     z: torch.Tensor,
     actions: torch.Tensor,
     valid: torch.Tensor,
@@ -38,9 +37,8 @@ def per_code_decoder_loss(
     """Per-sample, per-token decoder loss ``(B, V)``, decoding each code once per step.
 
     Args:
-        code_loss: the decoder's per-step loss for every code, ``(z (..., D), codebook (C, E),
-            a (..., A)) -> (..., C)`` (``decoder.loss_per_code``).
-        codebook: ``(C, E)`` code vectors.
+        code_losses: the decoder's per-step loss for every code, ``(z (..., D), a (..., A)) ->
+            (..., C)`` (`ActionRepresentation.code_losses`).
         z: ``(B, K+1, D)`` latents ``z_t .. z_{t+K}``.
         actions: ``(B, K+1, A)`` actions ``a_t .. a_{t+K}``.
         valid: ``(B, K+1)`` False past the episode end.
@@ -50,7 +48,7 @@ def per_code_decoder_loss(
     """
     b, h = z.shape[0], _horizon(horizon, valid, codes_table)
     v = codes_table.shape[0]
-    per_code = code_loss(z[:, :h], codebook, actions[:, :h])  # (B, H, C): psi once per step and code
+    per_code = code_losses(z[:, :h], actions[:, :h])  # (B, H, C): psi once per step and code
     index = codes_table[:, :h].T[None].expand(b, h, v)  # (B, H, V): token v's code at step i
     per_step = per_code.gather(2, index)
     mask = (token_lengths[None, :] > torch.arange(h, device=z.device)[:, None])[None] & valid[:, :h, None]

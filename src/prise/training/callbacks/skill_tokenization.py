@@ -17,10 +17,10 @@ import lightning.pytorch as pl
 import numpy as np
 import torch
 
+from prise.actions.episode_codes import encode_episodes
 from prise.actions.prise.code_collapse import code_collapse_zeta
-from prise.actions.prise.episode_codes import encode_episodes
 from prise.actions.prise.quantizer import codes_used
-from prise.actions.prise.skill_tokenizer import SkillTokenizer
+from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.core.atomic_write import write_text_atomic
 from prise.training.callbacks.plots import bar_plot, histogram, log_image
 from prise.training.callbacks.run_folder import run_dir
@@ -77,7 +77,12 @@ class SkillTokenization(pl.Callback):
         if limit is not None:
             episodes = [episodes[i] for i in range(min(limit, len(episodes)))]
         encoded = encode_episodes(
-            pl_module.model, episodes, pl_module.device, "stage II: encoding trajectories", latents=True
+            pl_module.model,
+            pl_module.model,
+            episodes,
+            pl_module.device,
+            "stage II: encoding trajectories",
+            latents=True,
         )
         corpus, latents = [], []
         for _, codes, z in encoded:

@@ -6,35 +6,47 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 from rich.progress import track
 
-from prise.actions.prise.network import PriseModel
+from prise.nn.state_encoder import StateEncoder
+
+
+class StepCoder(Protocol):
+    """Anything that codes steps: an `ActionRepresentation`, or stage I's `PriseModel` itself."""
+
+    training: bool
+
+    def step_codes(self, z: torch.Tensor, actions: torch.Tensor) -> torch.Tensor: ...
+    def train(self, mode: bool = True) -> Any: ...
 
 
 @torch.no_grad()
 def encode_episodes(
-    model: PriseModel,
+    encoder: StateEncoder,
+    coder: StepCoder,
     episodes: Sequence[dict[str, Any]],
     device: torch.device,
     description: str,
     latents: bool = False,
 ) -> Iterator[tuple[dict[str, Any], np.ndarray, np.ndarray | None]]:
-    """``(episode, codes (L,), z (L, D) or None)`` for every episode in order, with the model in
-    eval mode (restored after). ``episodes`` is a `DemoEpisodeDataset` (or any sequence of its
+    """``(episode, codes (L,), z (L, D) or None)`` for every episode in order: ``z`` from the state
+    encoder, codes from ``coder``, both in eval mode (restored after). ``episodes`` is a `DemoEpisodeDataset` (or any sequence of its
     items); ``latents`` also returns each step's ``z_t``."""
-    was_training = model.training
-    model.eval()
+    modes = [(m, m.training) for m in (encoder, coder)]
+    for m, _ in modes:
+        m.train(False)
     try:
         for i in track(range(len(episodes)), description=description, disable=not sys.stderr.isatty()):
             ep = episodes[i]
             obs = {k: v.to(device) for k, v in ep["obs"].items()}
             emb = ep["task_emb"].to(device) if ep.get("task_emb") is not None else None
-            z = model.episode_latents(obs, emb)
-            codes = model.quantizer.codes_of(model.action_encoder(z, ep["actions"].to(device)))
+            z = encoder.episode_latents(obs, emb)
+            codes = coder.step_codes(z, ep["actions"].to(device))
             yield ep, codes.cpu().numpy(), (z.float().cpu().numpy() if latents else None)
     finally:
-        model.train(was_training)
+        for m, mode in modes:
+            m.train(mode)
