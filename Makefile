@@ -1,4 +1,4 @@
-# One-command setup, tests and the quickstart pipeline. Works on a fresh machine with Python 3.10+.
+# One-command setup, tests and the quickstart pipeline. Works on a fresh machine with Python 3.11+.
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
@@ -18,19 +18,12 @@ export TOKENIZERS_PARALLELISM := false
 
 DATA ?= data/libero
 DEVICES ?= 1
-# Study processes sharing one study (a run each, one thread each): 2 on a 2-core machine.
+# Runs at once in a study (Snakemake's --cores; one thread each): 2 on a 2-core machine.
 PROCS ?= 1
 ABLATIONS ?= vocab_size num_codes dynamics horizon
 ABLATION_SEEDS ?= 0 1
 # The study's results without checkpoints (prise.study.archive): a folder to commit, restored first.
 RESULTS ?= results/$(SCALE)
-
-# `prise-study ARGS` in $(PROCS) processes: the extra ones log to runs/prise-study-<i>.log.
-define in_processes
-@mkdir -p runs; if [ $(PROCS) -gt 1 ]; then export OMP_NUM_THREADS=1; fi; \
-	for i in $$(seq 2 $(PROCS)); do $(BIN)/prise-study $(1) > runs/prise-study-$$i.log 2>&1 & done; \
-	$(BIN)/prise-study $(1); status=$$?; wait; exit $$status
-endef
 
 .PHONY: setup test quickstart reproduce-metaworld reproduce-ablations reproduce-libero lint format bench clean
 
@@ -54,12 +47,12 @@ quickstart: setup
 
 # The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
 reproduce-metaworld: setup
-	$(call in_processes,$(SCALE) --seeds $(SEEDS) --results $(RESULTS))
+	$(BIN)/prise-study $(SCALE) --seeds $(SEEDS) --results $(RESULTS) --processes $(PROCS)
 
-# The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), one after the other; a
-# process whose ablation's last runs others train goes on to the next (their last writes the table).
+# The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), all in one plan, so no
+# core waits at an ablation's end.
 reproduce-ablations: setup
-	$(call in_processes,$(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS) --results $(RESULTS))
+	$(BIN)/prise-study $(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS) --results $(RESULTS) --processes $(PROCS)
 
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.

@@ -37,6 +37,12 @@ def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untype
         cli_main(["fit", "--model.help", "PrisePretraining"])
     out = capsys.readouterr().out
     assert "--model.network.num_codes" in out and "codebook size" in out.replace("\n", " ").replace("  ", " ")
+    # every module's short name resolves, with its own options
+    for name, option in (("SkillPolicy", "--model.representation"), ("BCPolicy", "--model.freeze_encoder"),
+                         ("ActPolicy", "--model.chunk_size")):  # fmt: skip
+        with pytest.raises(SystemExit):
+            cli_main(["fit", "--model.help", name])
+        assert option in capsys.readouterr().out, name
 
 
 def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from prise.cli.closed_pipe import CLOSED_PIPE_STATUS
 
-STATUS = "from prise.cli.study import main; sys.exit(main(['cpu', '--seeds', '0', '--status']))"
+ROOT = Path(__file__).parents[1]
 
 
 def _run_into_closed_pipe(code: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -25,7 +25,8 @@ def _run_into_closed_pipe(code: str, cwd: Path) -> subprocess.CompletedProcess[s
 
 
 def test_status_stops_quietly_when_its_reader_closed_the_pipe(tmp_path: Path) -> None:
-    done = _run_into_closed_pipe(STATUS, tmp_path)
+    status = f"from prise.cli.study import main; sys.exit(main(['cpu', '--seeds', '0', '--root', {str(tmp_path)!r}, '--status']))"
+    done = _run_into_closed_pipe(status, ROOT)
     assert "Traceback" not in done.stderr, done.stderr
     assert "BrokenPipeError" not in done.stderr
     assert done.returncode == CLOSED_PIPE_STATUS

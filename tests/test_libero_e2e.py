@@ -5,16 +5,15 @@ stage-I checkpoint; results.json, GIFs, success plots and both reports with the 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
 import pytest
 
-from prise.cli.study import main
+from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import DEMO_SUFFIX
-from prise.experiments.libero import LIBERO, LiberoScale
-from prise.study.libero import LiberoStudy
+from prise.experiments.plan import Plan
+from prise.study.engine import run
 
 from .conftest import write_libero_file
 
@@ -41,23 +40,28 @@ def _libero_download(root: Path) -> Path:
     return root
 
 
-def _tiny_scale(data: Path, root: Path) -> LiberoScale:
-    extra = {
+ROOT = Path(__file__).parents[1]
+
+
+def _tiny_plan(data: Path, root: Path) -> Plan:
+    """The study of PRISE on one LIBERO-LONG task, at tiny sizes on the CPU."""
+    args = ["libero", "--data", str(data), "--root", str(root), "--tasks", LIBERO10, "--methods", "prise"]
+    plan = plan_of(build_parser().parse_args(args), ROOT)
+    plan.extra = {
         "pretrain": [*CPU, *TINY_NET, "--trainer.max_steps=6", "--trainer.val_check_interval=3",
                      "--trainer.limit_val_batches=1", "--checkpoint.every_n_train_steps=3",
                      "--data.init_args.val_fraction=0.34"],
         "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=2", _rollouts(0)],
         "fewshot": [*CPU, "--trainer.max_steps=4", "--checkpoint.every_n_train_steps=2", _rollouts(2)],
     }  # fmt: skip
-    return dataclasses.replace(LIBERO, data_dir=str(data), root=str(root), extra=extra)
+    return plan
 
 
 @pytest.mark.slow
 def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     data = _libero_download(tmp_path / "libero")
-    study = LiberoStudy(_tiny_scale(data, tmp_path / "runs"), seeds=[0], tasks=[LIBERO10], methods=["prise"])
-    text = study.run()
     runs = tmp_path / "runs"
+    assert run(_tiny_plan(data, runs), processes=2) == 0
     stage1 = runs / "pretrain" / "pretrain-libero-libero_90-s0" / "checkpoints" / "prise_stage1.ckpt"
     assert stage1.is_file()
     multitask = runs / "multitask" / "prise-libero-libero_90-s0"
@@ -70,38 +74,39 @@ def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     results = json.loads((fewshot / "eval" / "results.json").read_text())
     assert [e["step"] for e in results["evaluations"]] == [2, 4]  # best of the evaluations and final
     assert list(results["evaluations"][0]["tasks"]) == [LIBERO10]
+    reports = {}
     for name, paper in (("libero90", "54.2"), ("libero10", "52.7")):  # the paper's PRISE figures
-        report = (runs / f"report_{name}.md").read_text()
-        assert "| PRISE |" in report and paper in report and report.split("\n\n")[0] in text
-    # a second run finds everything finished and starts nothing
-    again = LiberoStudy(_tiny_scale(data, runs), seeds=[0], tasks=[LIBERO10], methods=["prise"]).run()
-    assert again == text
+        reports[name] = (runs / f"report_{name}.md").read_text()
+        assert "| PRISE |" in reports[name] and paper in reports[name]
+    # a second start finds every run finished, trains nothing, and remakes the same reports
+    folders = sorted(p for p in runs.glob("*/*") if p.is_dir())
+    assert run(_tiny_plan(data, runs)) == 0
+    assert sorted(p for p in runs.glob("*/*") if p.is_dir()) == folders  # no new run folder
+    assert {n: (runs / f"report_{n}.md").read_text() for n in reports} == reports
 
 
-def test_dry_run_checks_the_data_and_prints_every_command(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+def test_dry_run_checks_the_data_and_lists_every_job(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
     data = _libero_download(tmp_path / "libero")
     args = ["libero", "--data", str(data), "--root", str(tmp_path / "runs"), "--tasks", LIBERO10, "--dry-run"]
-    assert main(args) == 0
-    out = capsys.readouterr().out
-    commands = [line for line in out.splitlines() if line.startswith("would run: prise fit")]
-    # stage I, 3 multitask methods, 6 few-shot methods on the one task
-    assert len(commands) == 1 + 3 + 6 and "dry run: 10 runs planned" in out
-    assert sum("libero90_pretrain.yaml" in c for c in commands) == 1
-    assert all("pretrain-libero-libero_90-s0/checkpoints/prise_stage1.ckpt" in c
-               for c in commands if "pretrained=" in c)  # fmt: skip
-    assert not (tmp_path / "runs").exists()  # nothing was started
+    assert main(args, ROOT) == 0
+    out = capfd.readouterr().out
+    planned = [line.split("job=", 1)[1].strip() for line in out.splitlines() if "wildcards: job=" in line]
+    # stage I, 3 multitask methods, 6 few-shot methods on the one task, the two reports
+    assert len(planned) == 1 + 3 + 6 + 2
+    assert planned.count("pretrain/pretrain-libero-libero_90-s0") == 1
+    assert not any((tmp_path / "runs").glob("*/*-s0"))  # no run was started
 
 
 def test_missing_libero_folders_name_the_download_command(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     write_libero_file(tmp_path / "libero" / "libero_90" / f"{LIBERO90[0]}{DEMO_SUFFIX}", lengths=[5])
-    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"]) == 1
+    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"], ROOT) == 1
     err = capsys.readouterr().err
     assert "libero_10: no LIBERO demo files" in err and "download_libero_datasets.py" in err
     (tmp_path / "libero" / "libero_10").mkdir()
     write_libero_file(tmp_path / "libero" / "libero_10" / f"{LIBERO10}{DEMO_SUFFIX}", lengths=[5])
-    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"]) == 1  # 7 of the 8 missing
+    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"], ROOT) == 1  # 7 of the 8 missing
     assert "no demo file for ['LIVING_ROOM_SCENE2" in capsys.readouterr().err

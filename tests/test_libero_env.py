@@ -6,6 +6,7 @@ import inspect
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from prise.data.demo_reader import DemoReader
 from prise.envs.libero import LiberoEnv
@@ -63,3 +64,15 @@ def test_only_the_cameras_the_policy_reads_are_rendered() -> None:
         assert eye.env.cameras == ["agentview", "robot0_eye_in_hand"]
     finally:
         eye.close()
+
+
+def test_the_benchmark_of_a_file_picks_its_environment() -> None:
+    from prise.envs.factory import ENVS, benchmark_of, make_env
+
+    assert benchmark_of({"type": "metaworld", "env_name": "reach-v3"}) == "metaworld"
+    assert (
+        benchmark_of({"type": 1, "env_name": "Libero_Kitchen_Tabletop_Manipulation"}) == "libero"
+    )  # LIBERO's own
+    assert set(ENVS) == {"metaworld", "libero"}
+    with pytest.raises(NotImplementedError, match="no rollout environment for benchmark 'robocasa'"):
+        make_env("pick", {"type": "robocasa"}, seed=0)

@@ -162,8 +162,8 @@ def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
 class _AutocastRecorder(BCPolicy):
     """Notes, at every act of its agents, whether bf16 autocast is on."""
 
-    def make_agent(self, task_emb, max_open_loop=None):  # type: ignore[no-untyped-def]
-        agent = super().make_agent(task_emb, max_open_loop)
+    def make_agent(self, task_emb):  # type: ignore[no-untyped-def]
+        agent = super().make_agent(task_emb)
         act = agent.act
 
         def recording_act(obs, idx=None):  # type: ignore[no-untyped-def]

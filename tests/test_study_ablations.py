@@ -1,5 +1,5 @@
 """`prise-study --ablation`: which stage-I runs each value reuses or retrains, what stage II and the
-few-shot runs get (the commands themselves run as in the main study)."""
+few-shot runs get, read off the plan's jobs (the jobs themselves run as in the main study)."""
 
 from __future__ import annotations
 
@@ -8,38 +8,35 @@ from pathlib import Path
 
 import pytest
 
-import prise.study.ablation_runs as ablation_runs
-from prise.cli.study import main
-from prise.study.ablation_runs import ablate
-from prise.study.study import SCALES, Study
-from prise.training.tracking.run_naming import STAGE1_CKPT
+from prise.cli.study import build_parser, main, plan_of
+from prise.experiments.plan import Plan, PlanBuilder
+from prise.experiments.scales import SCALES
+from prise.study.job import fit_args, stage1_checkpoint
+
+ROOT = Path(__file__).parents[1]
 
 
 @pytest.fixture()
-def plan(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):  # type: ignore[no-untyped-def]
-    """Runs an ablation with `prise fit` and `prise tokenize` recorded instead of run."""
-    calls: list[tuple[str, str, str, tuple[str, ...]]] = []
-
-    def fit(self: Study, experiment: str, config: str, run, overrides, root=None, finished=None) -> Path:  # type: ignore[no-untyped-def]
-        base = Path(root or self.root)
-        folder = base / experiment / run.name
-        if not (folder / "checkpoints").is_dir():  # a run already there is skipped, as `fit` does
-            calls.append((experiment, base.name, run.name, tuple(overrides)))
-            (folder / "checkpoints").mkdir(parents=True)
-            (folder / "checkpoints" / STAGE1_CKPT).write_bytes(b"")
-        return folder
-
-    monkeypatch.setattr(Study, "fit", fit)
-    monkeypatch.setattr(Study, "generate_once", lambda self: None)
-    monkeypatch.setattr(ablation_runs, "tokenize", lambda ckpt, n, out: (calls.append(("tokenize", str(ckpt), str(n), ())) or out, {"vocab_size": n}))  # fmt: skip
-    monkeypatch.setattr(ablation_runs, "ablation_table", lambda *args, **kwargs: "")
+def plan(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """An ablation's plan as ``(kind, its base folder, run name, arguments)`` per job, in order;
+    ``study`` is the main study's folder, a stage-I path in a run's arguments is resolved."""
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
 
-    def run(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
-        ablate(Study(scale, seeds=[0, 1], tasks=["hand-insert-v3"]), name, values)
-        return calls
+    def jobs(name: str, values: list[str]) -> list[tuple[str, str, str, tuple[str, ...]]]:
+        built = Plan(
+            tmp_path / "study", ROOT, PlanBuilder(scale, [0, 1], ["hand-insert-v3"]).ablation(name, values)
+        )
+        out = []
+        for job in built.jobs:
+            parts = job.id.split("/")
+            base = parts[1] if parts[0] == "ablations" else "study"
+            if job.kind == "fit":
+                out.append((parts[-2], base, parts[-1], tuple(fit_args(built, job))))
+            elif job.kind == "tokenize":
+                out.append(("tokenize", str(stage1_checkpoint(built, job.stage1_of)), job.args[0], ()))
+        return out
 
-    return run
+    return jobs
 
 
 def test_a_stage_one_setting_retrains_stage_one_per_value_and_seed(plan) -> None:  # type: ignore[no-untyped-def]
@@ -90,8 +87,8 @@ def test_acts_chunk_size_is_a_sweep_of_act(plan) -> None:  # type: ignore[no-unt
 def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:  # type: ignore[no-untyped-def]
     import yaml
 
-    k = SCALES["cpu"].ablation_defaults["act_chunk"]
-    config = yaml.safe_load(Path("configs/metaworld/act_state.yaml").read_text())
+    config = yaml.safe_load((ROOT / "configs/metaworld/act_state.yaml").read_text())
+    k = str(config["model"]["init_args"]["chunk_size"])  # chosen by --choose act_chunk
     assert (
         config["model"]["init_args"]["chunk_size"] == int(k) and config["data.init_args.future"] == int(k) - 1
     )
@@ -150,31 +147,34 @@ def test_a_bad_bc_encoder_value_is_named(capsys: pytest.CaptureFixture[str]) -> 
     assert "'thawed' is not a valid bc_encoder" in capsys.readouterr().err
 
 
-def test_several_ablations_run_one_after_the_other(monkeypatch: pytest.MonkeyPatch,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
-    ran: list[tuple[str, object]] = []
-    monkeypatch.setattr("prise.cli.study.ablate", lambda study, name, values: ran.append((name, values)))
-    assert main(["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1"]) == 0
-    assert ran == [("vocab_size", None), ("horizon", None)]
+def test_several_ablations_are_one_plan(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    args = build_parser().parse_args(["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1",
+                                      "--root", str(tmp_path)])  # fmt: skip
+    jobs = plan_of(args, ROOT).jobs
+    assert [j.id for j in jobs if j.kind == "table"] == [
+        "tables/ablation-vocab_size",
+        "tables/ablation-horizon",
+    ]
+    main_runs = [j.id for j in jobs if j.id.startswith("fewshot/")]
+    assert len(main_runs) == len(set(main_runs)) == 10  # the default values' runs, once for both
     assert main(["cpu", "--ablation", "vocab_size", "horizon", "--values", "100"]) == 1
     assert "--values belongs to one ablation; --ablation names 2" in capsys.readouterr().err
-    assert len(ran) == 2
 
 
-def test_the_plan_counts_the_main_runs_an_ablation_needs(tmp_path: Path) -> None:
-    from prise.study.ablation_runs import ablation_plan
-
-    study = Study(
-        dataclasses.replace(SCALES["cpu"], root=str(tmp_path)), seeds=[0, 1], tasks=["hand-insert-v3"]
-    )
-    plan = [(r.key, r.name) for r in ablation_plan(study, "vocab_size", ["100", "200"])]
-    assert plan == [
-        ("pretrain", "pretrain/pretrain-metaworld-mt45-s0"),  # the main stage I, once per seed
-        ("vocab_size:prise", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s0"),
-        ("pretrain", "pretrain/pretrain-metaworld-mt45-s1"),
-        ("vocab_size:prise", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s1"),
-        ("prise", "fewshot/prise-metaworld-hand-insert-s0"),  # the default value: the main study's runs
-        ("prise", "fewshot/prise-metaworld-hand-insert-s1"),
+def test_the_plan_holds_the_main_runs_an_ablation_needs(tmp_path: Path) -> None:
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path))
+    builder = PlanBuilder(scale, [0, 1], ["hand-insert-v3"])
+    jobs = [(j.kind, j.id) for j in builder.ablation("vocab_size", ["100", "200"]) if j.kind != "demos"]
+    assert jobs == [
+        ("fit", "pretrain/pretrain-metaworld-mt45-s0"),  # the main stage I, once per seed
+        ("tokenize", "ablations/vocab_size-100/stage1-s0-vocab100"),
+        ("fit", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s0"),
+        ("fit", "pretrain/pretrain-metaworld-mt45-s1"),
+        ("tokenize", "ablations/vocab_size-100/stage1-s1-vocab100"),
+        ("fit", "ablations/vocab_size-100/fewshot/prise-metaworld-hand-insert-s1"),
+        ("fit", "fewshot/prise-metaworld-hand-insert-s0"),  # the default value: the main study's runs
+        ("fit", "fewshot/prise-metaworld-hand-insert-s1"),
+        ("table", "tables/ablation-vocab_size"),
     ]
-    own = [r.name for r in ablation_plan(study, "num_codes", ["20"])]  # a value with its own stage I only
+    own = [j.id for j in builder.ablation("num_codes", ["20"]) if j.kind == "fit"]  # its own stage I only
     assert own[0] == "ablations/num_codes-20/pretrain/pretrain-metaworld-mt45-s0" and len(own) == 4

@@ -6,8 +6,6 @@ from pathlib import Path
 
 import pytest
 
-from prise.eval.results import Evaluation, ResultsFile, TaskResult
-from prise.study import study
 from prise.training.tracking.run_naming import RunName, run_folder, suite_of, task_set_label
 from prise.training.tracking.wandb_logger import WandbRunLogger, resolve_mode
 
@@ -67,37 +65,3 @@ def test_wandb_run_keeps_its_id_in_the_run_folder(monkeypatch: pytest.MonkeyPatc
     assert first.save_dir == str(tmp_path / "run") and first.name == "p" and first.tags == ["a"]
     other = configured.for_run("prise-metaworld-y-s0", "prise-metaworld-y", tmp_path / "run2")
     assert other.version != first.version
-
-
-def test_study_skips_finished_runs_and_resumes_stopped_ones(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
-    commands: list[list[str]] = []
-
-    def fake_run(cmd: list[str], log: Path | None = None, on_start=None) -> float:  # type: ignore[no-untyped-def]  # stands in for `prise fit`
-        commands.append(cmd)
-        run = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0"
-        evaluation = Evaluation(0, 10, {"stick-pull-v3": TaskResult(0.5, 2, 1, 100.0)})
-        ResultsFile("prise", 0, 2, 1000, finished=True, evaluations=[evaluation]).write(
-            run / "eval" / "results.json"
-        )
-        return 1.0
-
-    monkeypatch.setattr(study, "_run", fake_run)
-    scale = study.Scale(root=str(tmp_path), data_dir="d", obs="state", pretrain_tasks=["mt45"], pretrain_demos=1,
-                        fewshot_tasks=["stick-pull-v3"], pretrain_config="p.yaml",
-                        methods=[study.Method("prise", "configs/metaworld/fewshot_state.yaml", True)])  # fmt: skip
-    s = study.Study(scale)
-    stopped = tmp_path / "fewshot" / "prise-metaworld-stick-pull-s0" / "checkpoints"
-    stopped.mkdir(parents=True)
-    (stopped / "last.ckpt").write_text("")
-    s.fewshot_run(scale.methods[0], "stick-pull-v3", 0, tmp_path / "stage1.ckpt")
-    assert len(commands) == 1 and "--ckpt_path=last" in commands[0]
-    assert f"--model.init_args.pretrained={tmp_path / 'stage1.ckpt'}" in commands[0]
-    assert f"--trainer.default_root_dir={tmp_path / 'fewshot'}" in commands[0]  # the run folder's parent
-    s.fewshot_run(
-        scale.methods[0], "stick-pull-v3", 0, tmp_path / "stage1.ckpt"
-    )  # finished now: nothing runs
-    assert len(commands) == 1
-    with pytest.raises(ValueError, match="unknown methods"):
-        study.Study(scale, methods=["act"])

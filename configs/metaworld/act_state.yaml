@@ -6,8 +6,8 @@
 # ACT pretrained (PRISE's stage-I encoder, fine-tuned; add freeze_encoder=true to freeze it):
 #   --model.init_args.pretrained=runs/metaworld_pretrain_state/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
 # k = 3 is `prise-study cpu --choose act_chunk`'s pick on two MT45 tasks' validation demos (lowest
-# val/first_action_l1 of k in {3, 5, 8, 10, 15}; docs/results.md), never on held-out success; it
-# must match `CPU_ABLATION_DEFAULTS` in study_scales.py.  Another k:
+# val/first_action_l1 of k in {3, 5, 8, 10, 15}; docs/results.md), never on held-out success;
+# `--ablation act_chunk` reads it from here (its k = 3 runs are the table's).  Another k:
 #   --model.init_args.chunk_size=10 --data.init_args.future=9
 config: fewshot_state.yaml
 experiment: metaworld_act_state

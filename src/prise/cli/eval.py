@@ -21,6 +21,10 @@ from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.policies.loading import load_policy
 
 
+def _agent_options(args: argparse.Namespace) -> dict[str, int]:
+    return {} if args.max_open_loop is None else {"max_open_loop": args.max_open_loop}
+
+
 def table(result: Evaluation) -> str:
     """The evaluation as a markdown table (never wrapped or truncated)."""
     lines = ["| task | success % | episodes | mean length |", "|---|---|---|---|"]
@@ -58,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         envs = TaskEnvs(args.workers)
         try:
             rollouts = evaluate(policy, [known[t] for t in names], list(range(args.episodes)), args.seed, envs,
-                                args.num_envs, args.max_steps, args.max_open_loop)  # fmt: skip
+                                args.num_envs, args.max_steps, _agent_options(args))  # fmt: skip
         finally:
             envs.close()
     except (FileNotFoundError, ValueError, NotImplementedError) as err:

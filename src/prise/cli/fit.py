@@ -30,17 +30,18 @@ from lightning.pytorch.cli import LightningArgumentParser, LightningCLI, SaveCon
 from lightning.pytorch.loggers import CSVLogger, WandbLogger  # noqa: E402
 from lightning.pytorch.utilities import rank_zero_only  # noqa: E402
 
+# Imported so that the short name of every module, datamodule and callback (`PrisePretraining`,
+# `ActPolicy`, `DemoDataModule`, `RolloutEvaluation`) resolves, e.g. `--model.help ActPolicy`.
 import prise.actions.prise.pretraining  # noqa: E402,F401
 import prise.data.datamodule  # noqa: E402,F401
+import prise.policies.act.policy  # noqa: E402,F401
 import prise.policies.bc.policy  # noqa: E402,F401
 import prise.policies.prise.skill_policy  # noqa: E402,F401
-
-# Imported so that short class names (`PrisePretraining`, `DemoDataModule`) resolve in configs.
 import prise.training.callbacks.code_usage_plot  # noqa: E402,F401
 import prise.training.callbacks.rollout_evaluation  # noqa: E402,F401
 import prise.training.callbacks.skill_tokenization  # noqa: E402,F401
 from prise.actions.prise.stage1_record import read_stage1  # noqa: E402
-from prise.actions.registry import UnknownRepresentationError
+from prise.actions.registry import UnknownRepresentationError  # noqa: E402
 from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError  # noqa: E402

@@ -1,5 +1,27 @@
-"""`prise-study`'s command line: the MetaWorld study (`prise.study.study.Study`) at a scale, one of its
-ablations or choices, its status, or both LIBERO protocols (`prise.study.libero`)."""
+"""`prise-study`: a whole study of the paper end to end on Snakemake, resumable, then its tables.
+
+A study is a plan of jobs (`prise.experiments.plan`), each skipped when its output is complete:
+
+1. demos: ``prise-data metaworld`` for the pretraining tasks and the held-out tasks;
+2. per seed, stage I + II: ``prise fit`` of the pretraining config (every seed pretrains, so the
+   seeds cover everything random);
+3. per seed, method and held-out task: ``prise fit`` of the method's config with rollouts, from
+   that seed's stage-I checkpoint (resumed from ``last.ckpt`` when it was stopped);
+4. the report over the runs: ``<root>/report.md`` (an ablation's table: ``<root>/ablations/``).
+
+Scales: ``quickstart`` (a few minutes on 2 CPU cores: 10 pretraining tasks, PRISE vs BC on two
+held-out tasks), ``cpu`` (the paper's protocol with state observations, sized for 2 cores),
+``paper`` (pixels and the paper's sizes; meant for GPUs) and ``libero`` (both LIBERO protocols).
+
+    prise-study quickstart
+    prise-study cpu --seeds 0 1 2 3 --processes 2 --results results/cpu
+    prise-study cpu --seeds 0 1 2 3 --dry-run           # every planned job, and why it would run
+    prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary of every output
+    prise-study cpu --ablation vocab_size --seeds 0 1    # one of the paper's ablations
+    prise-study cpu --choose act_chunk                   # ACT's k, on pretraining tasks only
+    prise-study libero --data data/libero --devices 8
+    prise-study cpu --seeds 0 1 2 3 -- --executor slurm --jobs 100   # Snakemake's own options
+"""
 
 from __future__ import annotations
 
@@ -10,35 +32,30 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
+from prise.core.suites import DEMO_SUFFIX
 from prise.experiments.ablations import ABLATIONS
 from prise.experiments.choices import CHOICES
-from prise.experiments.scales import SCALES
-from prise.study.ablation_runs import ablate
+from prise.experiments.libero import DOWNLOAD_HINT, LIBERO
+from prise.experiments.plan import Plan, PlanBuilder
+from prise.experiments.scales import SCALES, Scale
 from prise.study.archive import restore_results
-from prise.study.status import status_table
-from prise.study.study import Study
-from prise.study.study import __doc__ as STUDY_DOC
+from prise.study.engine import StudyBusy, run
 
 
-@stops_quietly_on_closed_pipe
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="prise-study", description=STUDY_DOC, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="prise-study", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     parser.add_argument("scale", choices=[*sorted(SCALES), "libero"],
                         help="MetaWorld: quickstart, cpu (state) or paper (pixels); libero: both LIBERO protocols")  # fmt: skip
-    parser.add_argument(
-        "--seeds",
-        type=int,
-        nargs="+",
-        default=[0],
-        help="seeds: each pretrains once and trains every few-shot run (default: 0; the paper: 0 1 2 3)",
-    )
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0],
+                        help="seeds: each pretrains once and trains every run (default: 0; the paper: 0 1 2 3)")  # fmt: skip
     parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
+    parser.add_argument("--processes", type=int, default=1,
+                        help="runs at once, each with its share of the cores as threads (default: 1: one run on all)")  # fmt: skip
     parser.add_argument("--ablation", choices=sorted(ABLATIONS), nargs="+",
-                        help="run the paper's ablations, one after the other (PRISE only; act_chunk: ACT), instead of the method table: "
+                        help="the paper's ablations instead of the method table (PRISE; act_chunk: ACT; one plan): "
                         + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
     parser.add_argument("--choose", choices=sorted(CHOICES),
                         help="pick a tuned setting on pretraining tasks' validation data (never the held-out tasks): "
@@ -46,71 +63,88 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--values", nargs="+", help="the ablation's (or choice's) values (default: the paper's)"
     )
-    parser.add_argument(
-        "--data", help="libero: the folder holding LIBERO's libero_90/ and libero_10/ (default: data/libero)"
-    )
-    parser.add_argument("--root", help="libero: where the runs go (default: runs/libero)")
+    parser.add_argument("--data", help="where the demos are (default: the scale's; libero: data/libero, "
+                        "holding LIBERO's libero_90/ and libero_10/)")  # fmt: skip
+    parser.add_argument("--root", help="where the runs go (default: the scale's, e.g. runs/metaworld_cpu)")
     parser.add_argument("--results", metavar="DIR",
                         help="an archive of the study's results without checkpoints, to commit (prise.study.archive): "
-                        "restored into the study's root first (finished runs are skipped), each finished run copied into it")  # fmt: skip
+                        "restored into the root first (its runs count as finished), each finished run copied into it")  # fmt: skip
+    parser.add_argument("--dry-run", action="store_true",
+                        help="list every job that would run and why (Snakemake's -n), start nothing")  # fmt: skip
     parser.add_argument("--status", action="store_true",
-                        help="print where the study (these seeds, methods, tasks; with --ablation, its runs) stands and its wall time by phase, start nothing")  # fmt: skip
-    parser.add_argument("--dry-run", action="store_true", help="libero: check the data and print every command, run nothing")  # fmt: skip
-    args = parser.parse_args(argv)
-    try:
-        if args.scale == "libero":
-            return _libero(args)
-        if args.data or args.root or args.dry_run:
-            raise ValueError("--data, --root and --dry-run are options of the libero study")
-        if args.ablation and args.values and len(args.ablation) > 1:
-            raise ValueError(f"--values belongs to one ablation; --ablation names {len(args.ablation)}")
-        study = Study(SCALES[args.scale], args.seeds, args.tasks, args.methods, args.devices)
-        if args.results and not args.status:  # --status writes nothing
-            restored = restore_results(args.results, study.root)
-            print(f"results: {len(restored)} files restored from {args.results} into {study.root}")
-            study.results = Path(args.results)
-        if args.status:
-            if args.choose:
-                raise ValueError(
-                    "--status shows the method table's or an ablation's runs; it takes no --choose"
-                )
-            if args.ablation:
-                from prise.study.ablation_runs import ablation_progress
+                        help="Snakemake's summary: every job's output, its state and date, start nothing")  # fmt: skip
+    parser.epilog = "Options after -- go to Snakemake as they are (--executor slurm, --jobs N, ...)."
+    return parser
 
-                for name in args.ablation:
-                    progress = ablation_progress(study, name, args.values)
-                    plan = list(progress.runs.values())
-                    print(status_table(study.root, plan, progress.path.parent, progress.expected_s))
-            else:
-                print(status_table(study.root, study.plan(), expected_s=study.scale.expected_s))
-            return 0
-        if args.ablation and args.choose:
-            raise ValueError("--ablation and --choose are separate studies: give one")
-        if args.ablation:
-            for name in args.ablation:  # each leaves its last runs to others: no idle core between
-                ablate(study, name, args.values)
-        elif args.choose:
-            study.choose(args.choose, args.values)
-        else:
-            if args.values:
-                raise ValueError("--values needs --ablation or --choose")
-            study.run()
-        study.save()  # the tables too
-    except (RuntimeError, ValueError) as err:
+
+def plan_of(args: argparse.Namespace, cwd: Path) -> Plan:
+    """The study the arguments name, as a plan (its jobs, root and archive)."""
+    scale: Scale = LIBERO if args.scale == "libero" else SCALES[args.scale]
+    scale = dataclasses.replace(scale, data_dir=args.data or scale.data_dir, root=args.root or scale.root)
+    builder = PlanBuilder(scale, args.seeds, args.tasks, args.methods, cwd)
+    if args.ablation and args.choose:
+        raise ValueError("--ablation and --choose are separate studies: give one")
+    if args.values and not (args.ablation or args.choose):
+        raise ValueError("--values needs --ablation or --choose")
+    if args.ablation and args.values and len(args.ablation) > 1:
+        raise ValueError(f"--values belongs to one ablation; --ablation names {len(args.ablation)}")
+    if args.scale == "libero" and (args.ablation or args.choose):
+        raise ValueError("the libero study has no --ablation or --choose")
+    if args.ablation:
+        jobs = [j for name in args.ablation for j in builder.ablation(name, args.values)]
+        jobs = list({j.id: j for j in jobs}.values())  # the main study's runs, once
+    elif args.choose:
+        jobs = builder.choice(args.choose, args.values)
+    else:
+        jobs = builder.study()
+    devices = [f"--trainer.devices={args.devices}", "--trainer.strategy=ddp"] if args.devices > 1 else []
+    extra = {experiment: devices for experiment in ("pretrain", "fewshot", "multitask")} if devices else {}
+    root = (cwd / scale.root).resolve()
+    return Plan(root, cwd, jobs, (cwd / args.results).resolve() if args.results else None, extra)
+
+
+def check_libero_data(data: Path, tasks: Sequence[str]) -> None:
+    """LIBERO's demos are downloaded, not generated: both suites' folders must hold them."""
+    for suite, wanted in (("libero_90", ()), ("libero_10", tasks)):
+        folder = data / suite
+        files = sorted(folder.glob(f"*{DEMO_SUFFIX}")) if folder.is_dir() else []
+        if not files:
+            raise ValueError(f"{folder}: no LIBERO demo files (*{DEMO_SUFFIX}); {DOWNLOAD_HINT}")
+        missing = [t for t in wanted if not (folder / f"{t}{DEMO_SUFFIX}").is_file()]
+        if missing:
+            raise ValueError(f"{folder}: no demo file for {missing}; {DOWNLOAD_HINT}")
+
+
+@stops_quietly_on_closed_pipe
+def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
+    """``cwd``: where configs are found and commands run (default: the current folder)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args, snakemake = build_parser().parse_args(argv[:cut]), argv[cut + 1 :]
+    cwd = (cwd or Path.cwd()).resolve()
+    try:
+        plan = plan_of(args, cwd)
+        if args.scale == "libero":
+            check_libero_data(cwd / (args.data or LIBERO.data_dir), args.tasks or LIBERO.fewshot_tasks)
+        if args.results and not (args.status or args.dry_run):  # they write nothing
+            restored = restore_results(plan.archive, plan.root)
+            print(f"results: {len(restored)} files restored from {args.results} into {plan.root}")
+        if args.dry_run:
+            snakemake += ["--dry-run"]
+        if args.status:
+            snakemake += ["--summary"]
+        code = run(plan, args.processes, snakemake, capture=args.dry_run or args.status)
+    except (StudyBusy, ValueError) as err:
         print(f"prise-study: error: {err}", file=sys.stderr)
         return 1
-    return 0
-
-
-def _libero(args: argparse.Namespace) -> int:
-    from prise.experiments.libero import LIBERO
-    from prise.study.libero import LiberoStudy
-
-    if args.ablation or args.choose or args.values:
-        raise ValueError("the libero study has no --ablation, --choose or --values")
-    scale = dataclasses.replace(LIBERO, data_dir=args.data or LIBERO.data_dir, root=args.root or LIBERO.root)
-    print(LiberoStudy(scale, args.seeds, args.tasks, args.methods, args.devices, args.dry_run).run())
-    return 0
+    if code == 0 and not (args.dry_run or args.status):
+        print(
+            f"\nstudy done: {plan.root} (tables: report*.md, ablations/, choices/; wall times: .study/benchmarks/)"
+        )
+        print(
+            "upload the offline wandb runs later with:  wandb sync " + f"{plan.root}/*/*/wandb/offline-run-*"
+        )
+    return code
 
 
 if __name__ == "__main__":

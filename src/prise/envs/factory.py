@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,39 +54,27 @@ def make_selected_env(
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
 
 
-def make_env(
-    task: str,
-    env_args: Mapping[str, Any],
-    seed: int,
-    renderable: bool = False,
-    max_steps: int | None = None,
-    obs_needed: set[str] | None = None,
-) -> Any:
-    """The environment a demo file was recorded in, with an evaluation seed of its own.
+def _metaworld(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, max_steps: int | None,
+               obs_needed: set[str] | None) -> Any:  # fmt: skip
+    from prise.envs.metaworld import MetaWorldEnv
 
-    MetaWorld files carry ``type: metaworld`` (our generator); LIBERO files carry LIBERO's own
-    env_args and are recognized by the task name. ``max_steps`` sets the episode limit (default:
-    MetaWorld's 500, LIBERO's 600 as in the authors' evaluation). ``obs_needed`` (observation keys)
-    limits what a LIBERO env renders (default: both cameras).
-    """
-    if env_args.get("type") == "metaworld":
-        from prise.envs.metaworld import MetaWorldEnv
+    if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH:
+        raise ValueError(f"max_steps={max_steps} exceeds MetaWorld's path length ({METAWORLD_PATH_LENGTH})")
+    gen = env_args.get("generation", {})
+    kw = env_args.get("env_kwargs", {})
+    return MetaWorldEnv(
+        env_args.get("env_name", task),
+        seed=seed,
+        pixels=gen.get("obs") == "pixels",
+        camera=kw.get("camera_name", "corner"),
+        size=int(kw.get("width", 84)),
+        fast_render=bool(gen.get("fast_render", True)),
+        renderable=renderable,
+    )
 
-        if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH:
-            raise ValueError(
-                f"max_steps={max_steps} exceeds MetaWorld's path length ({METAWORLD_PATH_LENGTH})"
-            )
-        gen = env_args.get("generation", {})
-        kw = env_args.get("env_kwargs", {})
-        return MetaWorldEnv(
-            env_args.get("env_name", task),
-            seed=seed,
-            pixels=gen.get("obs") == "pixels",
-            camera=kw.get("camera_name", "corner"),
-            size=int(kw.get("width", 84)),
-            fast_render=bool(gen.get("fast_render", True)),
-            renderable=renderable,
-        )
+
+def _libero(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, max_steps: int | None,
+            obs_needed: set[str] | None) -> Any:  # fmt: skip
     from prise.envs.libero import CAMERA_OF_KEY, VIDEO_KEY, LiberoEnv, find_task
 
     try:
@@ -100,3 +88,38 @@ def make_env(
             c for key, c in CAMERA_OF_KEY.items() if key in obs_needed or (renderable and key == VIDEO_KEY)
         ]
     return LiberoEnv(task, seed=seed, size=size, max_steps=max_steps or 600, cameras=cameras)
+
+
+# benchmark name (a demo file's env_args "type") -> the builder of its environments. LIBERO's own
+# files carry LIBERO's env_args, whose "type" is robosuite's env type (a number): they are LIBERO's.
+# Adding a benchmark: one entry, and its generator writes its name as env_args["type"].
+ENVS: dict[str, Callable[..., Any]] = {"metaworld": _metaworld, "libero": _libero}
+
+
+def benchmark_of(env_args: Mapping[str, Any]) -> str:
+    """The benchmark a demo file was recorded in, from its ``env_args``."""
+    kind = env_args.get("type")
+    return kind if isinstance(kind, str) else "libero"
+
+
+def make_env(
+    task: str,
+    env_args: Mapping[str, Any],
+    seed: int,
+    renderable: bool = False,
+    max_steps: int | None = None,
+    obs_needed: set[str] | None = None,
+) -> Any:
+    """The environment a demo file was recorded in, with an evaluation seed of its own.
+
+    The builder is the one `ENVS` names for the file's benchmark (`benchmark_of`). ``max_steps``
+    sets the episode limit (default: MetaWorld's 500, LIBERO's 600 as in the authors'
+    evaluation). ``obs_needed`` (observation keys) limits what a LIBERO env renders (default:
+    both cameras).
+    """
+    benchmark = benchmark_of(env_args)
+    if benchmark not in ENVS:
+        raise NotImplementedError(
+            f"{task}: no rollout environment for benchmark {benchmark!r}; known: {sorted(ENVS)}"
+        )
+    return ENVS[benchmark](task, env_args, seed, renderable, max_steps, obs_needed)

@@ -8,9 +8,10 @@ evaluations of different checkpoints and methods see the same episodes.
 from __future__ import annotations
 
 import functools
+import inspect
 import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -83,29 +84,37 @@ def evaluate(
     envs: TaskEnvs,
     num_envs: int = 10,
     max_steps: int | None = None,
-    max_open_loop: int | None = None,
+    agent_options: Mapping[str, Any] | None = None,
     video: bool = False,
 ) -> Rollouts:
     """Play ``episodes`` (indices) of every task with ``policy.make_agent`` (a PRISE module).
 
     Args:
-        policy: a module with ``make_agent(task_emb, max_open_loop)``, in eval mode.
+        policy: a module with ``make_agent(task_emb, **agent_options)``, in eval mode.
         tasks: the tasks (names, env_args, observation keys, embeddings).
         episodes: which episode indices to play (e.g. this DDP rank's share).
         seed: the evaluation seed (goal variations and environment seeds).
         envs: the environments, kept between calls.
         num_envs: environments stepped together (the policy's batch).
         max_steps: episode step limit (default: the environment's own).
-        max_open_loop: skill policies play at most this many codes of a token before re-planning.
+        agent_options: options of the policy's agent (a skill policy's ``max_open_loop``); one
+            its ``make_agent`` does not take is an error naming it.
         video: keep the frames of each task's first episode.
     """
     out = Rollouts()
+    options = dict(agent_options or {})
+    try:
+        inspect.signature(policy.make_agent).bind(None, **options)
+    except TypeError as err:
+        raise ValueError(
+            f"{type(policy).__name__}'s rollout agent takes no {sorted(options)} ({err})"
+        ) from err
     if not episodes:
         return out
     for task in tasks:
         record = video and episodes[0] == 0
         pool, limit = envs.get(task, max(1, min(num_envs, len(episodes))), seed, record, max_steps)
-        agent = policy.make_agent(task.embedding(), max_open_loop)
+        agent = policy.make_agent(task.embedding(), **options)
         plays = [
             Episode(episode_reset(seed, task.name, ep), record=record and j == 0)
             for j, ep in enumerate(episodes)

@@ -42,6 +42,8 @@ class Ablation:
         method: the method whose few-shot runs the value changes (its `Method.name`).
         run_method: the ``method_name`` a value's runs get, when the value renames the method
             (a frozen BC encoder is ``bc_pretrained_frozen``); ``None``: ``method``.
+        config_key: the config key a value sets; where the method's config chain sets it, that
+            value is the main study's (its runs are the table's row), else ``default`` is.
     """
 
     name: str
@@ -53,6 +55,7 @@ class Ablation:
     about: str = ""
     method: str = "prise"
     run_method: Callable[[str], str] | None = None
+    config_key: str | None = None
 
 
 def _bool(value: str) -> str:
@@ -92,6 +95,7 @@ ABLATIONS: dict[str, Ablation] = {
                  "a diagnostic: does PRISE lose to BC pretrained by its frozen encoder or by its codes?"),
         Ablation("act_chunk", ("3", "5", "8", "10", "15"), "10", method="act",
                  fewshot=lambda v: [f"--model.init_args.chunk_size={int(v)}", f"--data.init_args.future={int(v) - 1}"],
+                 config_key="model.init_args.chunk_size",
                  about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})"),
     )
 }  # fmt: skip

@@ -74,10 +74,10 @@ def last_value(folder: Path, metric: str) -> tuple[int, float] | None:
     return last
 
 
-def choice_finished(folder: Path, choice: Choice) -> bool:
-    """The run logged its metric after its last training step."""
-    last = last_value(folder, choice.metric)
-    return last is not None and last[0] >= choice.steps - 1
+def choice_finished(folder: Path, metric: str, steps: int) -> bool:
+    """The run logged ``metric`` after its last training step (of ``steps``)."""
+    last = last_value(folder, metric)
+    return last is not None and last[0] >= steps - 1
 
 
 def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]:

@@ -1,9 +1,9 @@
 """The LIBERO study as data: both protocols of the paper (LIBERO-90 multitask; LIBERO-LONG 5-shot on
-its first 8 tasks), their configs, methods and suites. `prise.study.libero.LiberoStudy` runs it."""
+its first 8 tasks), their configs, methods and suites; `prise.experiments.plan` makes its jobs."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from prise.core.suites import LIBERO10_FEWSHOT8
@@ -30,13 +30,10 @@ class LiberoScale(Scale):
     Attributes:
         multitask_methods: the LIBERO-90 multitask methods.
         multitask_tasks: the multitask suite (its runs train and evaluate on all of it).
-        extra: overrides given to every run of an experiment (``pretrain``, ``multitask``,
-            ``fewshot``): a test's tiny sizes, a cluster's settings.
     """
 
     multitask_methods: Sequence[Method] = field(default_factory=lambda: _libero_methods("multitask"))
     multitask_tasks: Sequence[str] = ("libero_90",)
-    extra: Mapping[str, Sequence[str]] = field(default_factory=dict)
 
 
 LIBERO = LiberoScale(

@@ -41,12 +41,6 @@ class Scale:
     generate_args: list[str] = field(default_factory=list)
     paper: str | None = None  # the report's paper column (a benchmark of `prise.report.tables.PAPER`)
     benchmark: str = "metaworld"  # the suite part of run names (`prise.training.tracking.run_naming`)
-    # measured seconds per run by kind (demos, pretrain, a method) for the first estimate of the
-    # wall time; the study's own timings replace them as its runs finish (`prise.study.progress`)
-    expected_s: dict[str, float] = field(default_factory=dict)
-    # an ablation's value that this scale's configs use, where it is not the ablation's default
-    # (its runs are then the main study's runs)
-    ablation_defaults: dict[str, str] = field(default_factory=dict)
 
 
 NO_BPE = "--model.init_args.vocabulary=codes"  # PRISE without BPE: the C codes as the vocabulary
@@ -71,15 +65,6 @@ def _methods(folder: str, suffix: str) -> list[Method]:
     )
 
 
-# ACT's k chosen by `prise-study cpu --choose act_chunk` (configs/metaworld/act_state.yaml has it)
-CPU_ABLATION_DEFAULTS = {"act_chunk": "3"}
-# Median seconds per run of the 4-seed study, two runs at a time on 2 cores (docs/results.md,
-# "Wall time of the study, by phase"): a fresh root's expected time until it has timings of its own.
-CPU_EXPECTED_S = {
-    "demos": 510, "pretrain": 1315, "bc_scratch": 588, "bc_pretrained": 552, "act": 1030,
-    "act_pretrained": 1001, "prise_nobpe": 436, "prise": 458,
-}  # fmt: skip
-
 SCALES: dict[str, Scale] = {
     "quickstart": Scale(
         root="runs/quickstart", data_dir="data/quickstart", obs="state",
@@ -88,16 +73,13 @@ SCALES: dict[str, Scale] = {
         pretrain_config="configs/quickstart/pretrain.yaml",
         methods=[Method("bc_scratch", "configs/quickstart/bc.yaml", False),
                  Method("prise", "configs/quickstart/fewshot.yaml", True)],
-        # a fresh clone on 2 cores (docs/results.md, "Quickstart")
-        expected_s={"demos": 34, "pretrain": 161, "bc_scratch": 62, "prise": 98},
     ),
     "cpu": Scale(
         root="runs/metaworld_cpu", data_dir="data/metaworld_state", obs="state",
         pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
         pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_methods("configs/metaworld", "_state"),
         paper="metaworld",
-        # 2 cores, one run at a time (docs/results.md, "The CPU study's wall time")
-        expected_s=CPU_EXPECTED_S, ablation_defaults=CPU_ABLATION_DEFAULTS,
+
     ),
     "paper": Scale(
         root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",

@@ -3,7 +3,8 @@
 A study's root holds gigabytes (checkpoints, videos, wandb runs) that no repository should carry,
 and a few kilobytes that are its result: each finished run's ``eval/results.json``, the settings
 it ran with (``study_settings.json``) and, for a pretraining, stage II's ``skill_vocabulary_stats.json``
-(zeta), plus the study's ``timings.json`` and its tables. `save_results` copies those into an
+(zeta), plus its tables and each job's wall time (Snakemake's ``.study/benchmarks/``, archived as
+``benchmarks/``). `save_results` copies those into an
 archive with the root's layout; `restore_results` copies them back into a root (a fresh clone's,
 another machine's). A restored run counts as finished: the study skips it, `prise-report` and the
 ablation tables read it, and a stage I whose few-shot runs are all restored is not trained again.
@@ -11,23 +12,22 @@ ablation tables read it, and a stage I whose few-shot runs are all restored is n
     prise-study cpu --seeds 0 1 2 3 --results results/cpu    # restore, then archive each run
 
 A run's files are never overwritten with other contents, in either direction (an error names
-both files); ``timings.json`` is merged (every run's time kept); tables are derived, so the newer
-replaces the older.
+both files); tables and wall times are derived, so the newer replaces the older. (The
+``timings.json`` files of archives from before Snakemake are records of their runs' times.)
 """
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
-from prise.core.atomic_write import temp_path_for, write_text_atomic
-from prise.study.progress import TIMINGS_FILE, read_timings
-from prise.study.settings import SETTINGS_FILE
+from prise.core.atomic_write import temp_path_for
+from prise.experiments.settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
 RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
-TABLES = ("report.md", "ablations/*.md", "choices/*.md")
+TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
+BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
 
 
 def _finished_runs(root: Path) -> list[Path]:
@@ -52,16 +52,6 @@ def _copy(src: Path, dst: Path, replace: bool = False) -> bool:
     return True
 
 
-def _merge_timings(src: Path, dst: Path) -> bool:
-    """Add ``src``'s timings to ``dst``'s (each kind's runs, ``dst``'s time kept where both have one)."""
-    into, new = read_timings(dst), read_timings(src)
-    merged = {k: {**new.get(k, {}), **into.get(k, {})} for k in sorted(set(into) | set(new))}
-    if merged == into:
-        return False
-    write_text_atomic(dst, json.dumps(merged, indent=1, sort_keys=True))
-    return True
-
-
 def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
     copied = []
     for run in _finished_runs(src_root):
@@ -73,28 +63,28 @@ def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
         for name in RUN_FILES:
             if (run / name).is_file() and _copy(run / name, target / name):
                 copied.append(target / name)
-    for timings in sorted(src_root.rglob(TIMINGS_FILE)):
-        target = dst_root / timings.relative_to(src_root)
-        if _merge_timings(timings, target):
-            copied.append(target)
-    if not into_study:  # a study remakes its tables from its runs
+    if not into_study:  # a study remakes its tables from its runs, and times its own jobs
         for pattern in TABLES:
             for table in sorted(src_root.glob(pattern)):
                 target = dst_root / table.relative_to(src_root)
                 if _copy(table, target, replace=True):
                     copied.append(target)
+        for bench in sorted((src_root / BENCHMARKS).rglob("*.tsv")):
+            target = dst_root / "benchmarks" / bench.relative_to(src_root / BENCHMARKS)
+            if _copy(bench, target, replace=True):
+                copied.append(target)
     return copied
 
 
 def save_results(root: str | Path, archive: str | Path) -> list[Path]:
-    """Copy the finished runs' results, the timings and the tables of the study under ``root``
+    """Copy the finished runs' results, the tables and the wall times of the study under ``root``
     into ``archive``; returns the files written (none when it is up to date)."""
     return _sync(Path(root), Path(archive), into_study=False)
 
 
 def restore_results(archive: str | Path, root: str | Path) -> list[Path]:
-    """Copy an archive's runs and timings into the study ``root`` (tables are remade by the
-    study); returns the files written. Refuses a run that is there unfinished or different."""
+    """Copy an archive's runs into the study ``root`` (tables are remade by the study); returns
+    the files written. Refuses a run that is there unfinished or different."""
     archive = Path(archive)
     if not archive.is_dir():
         return []

@@ -97,8 +97,9 @@ class PriseLightningModule(pl.LightningModule):
             params, lr=self.hparams.lr, weight_decay=self.hparams.weight_decay, fused=True
         )
 
-    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> Any:
-        """A rollout agent over a batch of environments (see `prise.policies.latent_agent.LatentAgent`)."""
+    def make_agent(self, task_emb: np.ndarray | None, **options: Any) -> Any:
+        """A rollout agent over a batch of environments (see `prise.policies.latent_agent.LatentAgent`);
+        ``options`` are the agent's own (a skill policy's ``max_open_loop``)."""
         raise NotImplementedError(f"{type(self).__name__} cannot act in an environment")
 
     # --- the tasks it is evaluated on travel with it ------------------------------------------

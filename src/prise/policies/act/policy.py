@@ -109,7 +109,7 @@ class ActPolicy(PriseLightningModule):
         """The test-time chunk ``(N, k, A)`` of a ``T``-step token window."""
         return self.act_net.act(self.memory(window)[0])
 
-    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> ChunkAgent:
+    def make_agent(self, task_emb: np.ndarray | None) -> ChunkAgent:  # type: ignore[override]
         """A query per step with temporal ensembling (or a chunk per query without it)."""
         h = self.hparams
         return ChunkAgent(

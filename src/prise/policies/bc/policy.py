@@ -108,7 +108,7 @@ class BCPolicy(PriseLightningModule):
         """The action for latents ``z`` (the head's own ``act``)."""
         return self.head.act(z, z.new_zeros(*z.shape[:-1], self.code_dim))
 
-    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> ActionAgent:
+    def make_agent(self, task_emb: np.ndarray | None) -> ActionAgent:  # type: ignore[override]
         """One action per step from the T-step history."""
         return ActionAgent(self, task_emb, self.history, self.device)
 

@@ -73,7 +73,7 @@ def diagnose_checkpoint(
     if episodes and envs is not None:
         recorder = TokenRecorder(policy)
         played = evaluate(recorder, policy.eval_tasks, list(range(episodes)), seed, envs, num_envs, max_steps,
-                          max_open_loop)  # fmt: skip
+                          {"max_open_loop": max_open_loop} if max_open_loop else None)  # fmt: skip
         outcomes = [[bool(r[1]) for r in played.episodes[t.name]] for t in policy.eval_tasks]
         lengths = policy.tokenizer.token_lengths
         if max_open_loop:

@@ -227,7 +227,7 @@ class SkillPolicy(PriseLightningModule):
         self.actions.eval()
 
     # --- acting (used by the rollout agent) ------------------------------------------------------
-    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> SkillAgent:
+    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> SkillAgent:  # type: ignore[override]
         """Plays tokens code by code, re-planning when a token is used up (or after ``max_open_loop``)."""
         return SkillAgent(self, task_emb, self.encoder.history, max_open_loop, self.device)
 

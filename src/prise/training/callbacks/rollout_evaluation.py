@@ -47,7 +47,8 @@ class RolloutEvaluation(pl.Callback):
         video: save one episode per task as a GIF (and log it to wandb when active).
         video_every_n_evals: record every this many evaluations (1: all). On CPU machines a video
             costs about as much as the evaluation's other 40 episodes (software rendering).
-        max_open_loop: skill policies play at most this many codes of a token before re-planning.
+        agent_options: options of the module's rollout agent, e.g. ``{max_open_loop: 3}`` for a
+            skill policy (play at most that many codes of a token before re-planning).
         method: the name written to results.json (default: the module's ``method_name``).
     """
 
@@ -63,7 +64,7 @@ class RolloutEvaluation(pl.Callback):
         seed: int = 1000,
         video: bool = True,
         video_every_n_evals: int = 1,
-        max_open_loop: int | None = None,
+        agent_options: dict[str, Any] | None = None,
         method: str | None = None,
     ) -> None:
         if every_n_steps < 0 or every_n_epochs < 0:
@@ -73,7 +74,7 @@ class RolloutEvaluation(pl.Callback):
         self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
         self.every_n_steps = every_n_steps
         self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
-        self.video, self.max_open_loop, self.method = video, max_open_loop, method
+        self.video, self.agent_options, self.method = video, dict(agent_options or {}), method
         self.video_every_n_evals = max(1, video_every_n_evals)
         self.envs = TaskEnvs(workers)
         self.last_evaluated_step: int | None = None
@@ -152,7 +153,7 @@ class RolloutEvaluation(pl.Callback):
             with trainer.precision_plugin.forward_context():
                 rollouts = evaluate(
                     pl_module, [known[t] for t in names], list(range(self.episodes_per_task))[rank::world],
-                    self.seed, self.envs, self.num_envs, self.max_steps, self.max_open_loop,
+                    self.seed, self.envs, self.num_envs, self.max_steps, self.agent_options,
                     video=self.video and rank == 0 and (len(self.history) + 1) % self.video_every_n_evals == 0,
                 )  # fmt: skip
         except BaseException:

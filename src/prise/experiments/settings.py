@@ -20,8 +20,10 @@ from prise.core.atomic_write import write_text_atomic
 from prise.core.class_paths import current_class_paths
 
 SETTINGS_FILE = "study_settings.json"
-# where a run is written and on how many devices, not what it is: never a difference
-IGNORED = ("trainer.default_root_dir", "ckpt_path", "experiment", "trainer.devices", "trainer.strategy")
+# where a run is written and on how many devices, not what it is: never a difference; and the
+# stage-I checkpoint's path, which the plan names by the job that makes it
+IGNORED = ("trainer.default_root_dir", "ckpt_path", "experiment", "trainer.devices", "trainer.strategy",
+           "model.init_args.pretrained")  # fmt: skip
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -74,6 +76,7 @@ def settings_changes(folder: Path, settings: Mapping[str, Any]) -> list[str]:
         return []
     try:
         then = current_class_paths(json.loads(path.read_text()))  # a record of the earlier layout
+        then = {k: v for k, v in then.items() if k not in IGNORED}  # a record from before a key was ignored
     except json.JSONDecodeError as err:
         raise ValueError(f"{path}: not JSON ({err}); move it away to reuse the run unchecked") from err
     now = json.loads(json.dumps(dict(settings), default=str))  # the same types as the record

@@ -1,0 +1,337 @@
+"""A study's plan as data: every step it takes, as `Job` s that name what they need.
+
+A plan is built from a scale (`prise.experiments.scales`, `prise.experiments.libero`), its seeds,
+tasks and methods, and optionally one of the paper's ablations or a tuned choice. It knows
+nothing of how jobs run: `prise.study` hands it to Snakemake (one rule, one job per entry), which
+skips finished jobs, runs several at once, and reruns a job whose settings changed.
+
+Job ids are paths below the study root: ``demos/pretrain``, ``pretrain/pretrain-metaworld-mt45-s0``,
+``fewshot/prise-metaworld-hand-insert-s0``, ``ablations/num_codes-20/fewshot/...``,
+``tables/report``. A run's folder is the run folder of its id (`prise.training.tracking.run_naming`).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from prise.experiments.ablations import ABLATIONS, Ablation, check_values
+from prise.experiments.choices import CHOICES
+from prise.experiments.libero import LiberoScale
+from prise.experiments.scales import Method, Scale
+from prise.experiments.settings import run_settings
+from prise.training.tracking.run_naming import RunName, task_set_label
+
+JobKind = Literal["demos", "fit", "tokenize", "table"]
+STAGE1 = "{stage1}"  # in a job's arguments: the checkpoint of its `stage1_of` job, found when it runs
+
+
+@dataclass(frozen=True)
+class Job:
+    """One step of a study.
+
+    Attributes:
+        id: its path below the study root (unique in a plan).
+        kind: ``demos`` (prise-data), ``fit`` (prise fit), ``tokenize`` (stage II of another
+            |V| on a stage-I checkpoint) or ``table`` (a report or an ablation's table).
+        args: ``fit``: the arguments after ``prise fit``; ``demos``: after ``prise-data``;
+            ``tokenize``: the vocabulary size.
+        needs: ids of the jobs whose outputs it reads.
+        group: what it counts as in the summary of wall time: ``demos``, ``pretrain``, a method.
+        pretraining: a stage-I run (finished when its stage-I checkpoint is there).
+        stage1_of: the job whose stage-I checkpoint ``{stage1}`` in ``args`` stands for.
+        metric: a run without rollouts (a choice's) is finished when it logged this metric at
+            this step (``(name, steps)``); others when their stage-I checkpoint or final
+            ``results.json`` is there.
+        table: for a table: its kind (``report``, ``ablation``, ``choice``) and what it reads.
+    """
+
+    id: str
+    kind: JobKind
+    args: tuple[str, ...] = ()
+    needs: tuple[str, ...] = ()
+    group: str = ""
+    pretraining: bool = False
+    stage1_of: str | None = None
+    metric: tuple[str, int] | None = None
+    table: dict[str, Any] | None = None
+
+
+@dataclass
+class Plan:
+    """The jobs of one study under ``root``, in order, and where and how they run.
+
+    Attributes:
+        root: the study's root folder (absolute).
+        cwd: where commands run (the repository: configs are relative to it).
+        jobs: every job, in order.
+        archive: a folder each finished run's results are copied to (``--results``).
+        extra: arguments appended to every ``prise fit`` of an experiment (``pretrain``,
+            ``fewshot``, ``multitask``): devices, a test's tiny sizes.
+        done: ids of the jobs found finished (with today's settings) when the plan was written.
+        commands: the command lines a job calls, by what they do: ``fit`` (``prise fit``) and
+            ``data`` (``prise-data``); a cluster's wrapper (``srun ...``) goes in front of them.
+    """
+
+    root: Path
+    cwd: Path
+    jobs: list[Job] = field(default_factory=list)
+    archive: Path | None = None
+    extra: dict[str, list[str]] = field(default_factory=dict)
+    done: list[str] = field(default_factory=list)
+    commands: dict[str, list[str]] = field(
+        default_factory=lambda: {
+            "fit": [sys.executable, "-m", "prise.cli", "fit"],
+            "data": [sys.executable, "-m", "prise.cli.data"],
+        }
+    )
+
+    def __post_init__(self) -> None:
+        ids = [j.id for j in self.jobs]
+        if len(ids) != len(set(ids)):
+            raise ValueError(
+                f"a plan holds two jobs of one id: {sorted({i for i in ids if ids.count(i) > 1})}"
+            )
+
+    def __getitem__(self, job_id: str) -> Job:
+        return next(j for j in self.jobs if j.id == job_id)
+
+    def to_json(self) -> str:
+        data = {"root": str(self.root), "cwd": str(self.cwd), "jobs": [asdict(j) for j in self.jobs],
+                "archive": str(self.archive) if self.archive else None, "extra": self.extra, "done": self.done, "commands": self.commands}  # fmt: skip
+        return json.dumps(data, indent=1)
+
+    @staticmethod
+    def from_json(text: str) -> Plan:
+        data = json.loads(text)
+        tuples = ("args", "needs", "metric")
+        jobs = [
+            Job(**{k: tuple(v) if k in tuples and v is not None else v for k, v in j.items()})
+            for j in data["jobs"]
+        ]
+        archive = Path(data["archive"]) if data.get("archive") else None
+        return Plan(
+            Path(data["root"]),
+            Path(data["cwd"]),
+            jobs,
+            archive,
+            data["extra"],
+            data["done"],
+            data["commands"],
+        )
+
+
+def _fit(job_id: str, config: str, data_dir: str, overrides: Sequence[str], group: str, needs: Sequence[str],
+         stage1_of: str | None = None, pretraining: bool = False) -> Job:  # fmt: skip
+    args = ("--config", config, f"--data.init_args.data_dir={data_dir}", *overrides)
+    if stage1_of is not None:
+        args += (f"--model.init_args.pretrained={STAGE1}",)
+    return Job(
+        job_id, "fit", args, (*needs, *([stage1_of] if stage1_of else [])), group, pretraining, stage1_of
+    )
+
+
+def _stage_one(jobs: dict[str, Job], job_id: str) -> str | None:
+    """The pretraining job behind a run (through a `tokenize` of its checkpoint), if any."""
+    job = jobs[job_id]
+    while job.stage1_of is not None:
+        job = jobs[job.stage1_of]
+    return job.id if job.pretraining else None
+
+
+def _prefix(base: str, job_id: str) -> str:
+    return f"{base}/{job_id}" if base else job_id
+
+
+class PlanBuilder:
+    """Builds the jobs of a scale's study (and its ablations and choices) for some seeds.
+
+    Args:
+        scale: the scale (`SCALES`, or `LIBERO` for both LIBERO protocols).
+        seeds: each pretrains once and trains every run.
+        tasks: held-out tasks of the few-shot runs (default: the scale's).
+        methods: method names to run (default: all of the scale's).
+        cwd: where the scale's configs are (the repository).
+    """
+
+    def __init__(self, scale: Scale, seeds: Sequence[int], tasks: Sequence[str] | None = None,
+                 methods: Sequence[str] | None = None, cwd: Path = Path(".")) -> None:  # fmt: skip
+        self.scale, self.seeds, self.cwd = scale, list(seeds), cwd
+        self.tasks = list(tasks or scale.fewshot_tasks)
+        every = [*scale.methods, *(scale.multitask_methods if isinstance(scale, LiberoScale) else [])]
+        unknown = [m for m in methods or [] if m not in {x.name for x in every}]
+        if unknown:
+            raise ValueError(f"unknown methods {unknown}; this study has {sorted({m.name for m in every})}")
+        keep = (lambda ms: [m for m in ms if m.name in methods]) if methods else list  # noqa: E731
+        self.methods: list[Method] = keep(scale.methods)
+        self.multitask: list[Method] = keep(scale.multitask_methods) if isinstance(scale, LiberoScale) else []
+
+    # --- the pieces --------------------------------------------------------------------------------
+    def demos(self) -> list[Job]:
+        """MetaWorld's demos, generated (LIBERO's are downloaded: no job)."""
+        s = self.scale
+        if isinstance(s, LiberoScale):
+            return []
+        return [
+            Job(f"demos/{part}", "demos", ("metaworld", "--tasks", *tasks, "--demos", str(n), "--obs", s.obs,
+                                           "--out", s.data_dir, *s.generate_args), group="demos")
+            for part, tasks, n in (("pretrain", s.pretrain_tasks, s.pretrain_demos),
+                                   ("fewshot", s.fewshot_tasks, s.fewshot_demos))
+        ]  # fmt: skip
+
+    def _demos(self, part: str) -> tuple[str, ...]:
+        return () if isinstance(self.scale, LiberoScale) else (f"demos/{part}",)
+
+    def pretrain_id(self, seed: int, base: str = "") -> str:
+        s = self.scale
+        return _prefix(
+            base,
+            f"pretrain/{RunName('pretrain', s.benchmark, task_set_label(list(s.pretrain_tasks)), seed).name}",
+        )
+
+    def pretrain(self, seed: int, base: str = "", overrides: Sequence[str] = ()) -> Job:
+        """Stage I + II of ``seed`` (every seed pretrains: its randomness is part of the result)."""
+        s = self.scale
+        args = [
+            f"--seed_everything={seed}",
+            "--data.init_args.tasks=[" + ",".join(s.pretrain_tasks) + "]",
+            *overrides,
+        ]
+        return _fit(self.pretrain_id(seed, base), s.pretrain_config, s.data_dir, args, "pretrain",
+                    self._demos("pretrain"), pretraining=True)  # fmt: skip
+
+    def fewshot(self, method: Method, task: str, seed: int, base: str = "", overrides: Sequence[str] = (),
+                stage1_of: str | None = None, experiment: str = "fewshot") -> Job:  # fmt: skip
+        """One few-shot run of ``method`` on ``task`` with training seed ``seed``."""
+        run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
+        args = [
+            f"--seed_everything={seed}",
+            f"--data.init_args.tasks=[{task}]",
+            *method.overrides,
+            *overrides,
+        ]
+        stage1 = (stage1_of or self.pretrain_id(seed)) if method.pretrained else None
+        return _fit(_prefix(base, f"{experiment}/{run.name}"), method.config, self.scale.data_dir, args, method.name,
+                    self._demos("fewshot"), stage1)  # fmt: skip
+
+    def multitask_run(self, method: Method, seed: int) -> Job:
+        """One LIBERO-90 multitask run of ``method`` with training seed ``seed``."""
+        assert isinstance(self.scale, LiberoScale)
+        tasks = list(self.scale.multitask_tasks)
+        run = RunName(method.name, "libero", task_set_label(tasks), seed)
+        args = [
+            f"--seed_everything={seed}",
+            "--data.init_args.tasks=[" + ",".join(tasks) + "]",
+            *method.overrides,
+        ]
+        return _fit(f"multitask/{run.name}", method.config, self.scale.data_dir, args, method.name, (),
+                    self.pretrain_id(seed) if method.pretrained else None)  # fmt: skip
+
+    @staticmethod
+    def report(job_id: str, runs: Sequence[Job], out: str, paper: str | None) -> Job:
+        table = {"type": "report", "runs": [r.id for r in runs], "out": out, "paper": paper}
+        return Job(job_id, "table", needs=tuple(r.id for r in runs), group="tables", table=table)
+
+    # --- whole studies -----------------------------------------------------------------------------
+    def study(self) -> list[Job]:
+        """The method table: demos, stage I per seed, every method on every task and seed, the report."""
+        jobs = self.demos()
+        runs: list[Job] = []
+        for seed in self.seeds:
+            jobs.append(self.pretrain(seed))
+            runs += [self.fewshot(m, t, seed) for t in self.tasks for m in self.methods]
+        jobs += runs
+        if not isinstance(self.scale, LiberoScale):
+            return [*jobs, self.report("tables/report", runs, "report.md", self.scale.paper)]
+        multitask = [self.multitask_run(m, seed) for seed in self.seeds for m in self.multitask]
+        return [*jobs, *multitask, self.report("tables/report_libero90", multitask, "report_libero90.md", "libero90"),
+                self.report("tables/report_libero10", runs, "report_libero10.md", "libero10")]  # fmt: skip
+
+    def main_value(self, name: str) -> str:
+        """The value of an ablated setting that the main study runs (its runs are that row): what
+        the method's config sets where the ablation names the key (one source: the config),
+        else the ablation's default."""
+        ablation = ABLATIONS[name]
+        if ablation.config_key:
+            method = next(m for m in self.scale.methods if m.name == ablation.method)
+            configured = run_settings(self.cwd / method.config, []).get(ablation.config_key)
+            if configured is not None:
+                return str(configured)
+        return ablation.default
+
+    def ablation(self, name: str, values: Sequence[str] | None = None) -> list[Job]:
+        """The ablation's method on the held-out tasks for each value and seed, then its table.
+
+        The default value's runs are the main study's; a value that changes stage I gets its own
+        stage I per seed (under ``ablations/<name>-<value>/``); a vocabulary size gets a `tokenize`
+        of the seed's main stage I."""
+        ablation: Ablation = ABLATIONS[name]
+        values = check_values(ablation, values or ablation.values)
+        method = next((m for m in self.scale.methods if m.name == ablation.method), None)
+        if method is None:
+            raise ValueError(f"this scale has no {ablation.method} method to ablate; it has "
+                             f"{[m.name for m in self.scale.methods]}")  # fmt: skip
+        default = self.main_value(name)
+        jobs, rows = self.demos(), {}
+        for value in values:
+            base = "" if value == default else f"ablations/{name}-{value}"
+            runs_as = (
+                method if ablation.run_method is None else replace(method, name=ablation.run_method(value))
+            )
+            own_stage = bool(base) and bool(ablation.pretrain(value))
+            rows[value] = []
+            for seed in self.seeds:
+                stage1 = self.pretrain_id(seed, base if own_stage else "")
+                stage = self.pretrain(
+                    seed, base if own_stage else "", ablation.pretrain(value) if own_stage else ()
+                )
+                jobs.append(stage)
+                if ablation.vocab_size and base:
+                    vocab = Job(f"{base}/stage1-s{seed}-vocab{value}", "tokenize", (value,), (stage1,),
+                                "tokenize", stage1_of=stage1)  # fmt: skip
+                    jobs.append(vocab)
+                    stage1 = vocab.id
+                for task in self.tasks:
+                    run = self.fewshot(runs_as, task, seed, base, ablation.fewshot(value), stage1)
+                    jobs.append(run)
+                    rows[value].append(run.id)
+        by_id = {j.id: j for j in jobs}  # stage Is shared by values, once
+        jobs = list(by_id.values())
+        table = {"type": "ablation", "name": name, "rows": rows, "method": ablation.method,
+                 "zeta_of": {v: sorted({_stage_one(by_id, r) for r in ids} - {None}) for v, ids in rows.items()}}  # fmt: skip
+        return [*jobs, Job(f"tables/ablation-{name}", "table", needs=tuple(r for ids in rows.values() for r in ids),
+                           group="tables", table=table)]  # fmt: skip
+
+    def choice(self, name: str, values: Sequence[str] | None = None) -> list[Job]:
+        """A tuned setting picked on pretraining tasks' validation data, never on held-out tasks."""
+        choice = CHOICES[name]
+        ablation = choice.ablation
+        leaked = sorted(set(choice.tasks) & (set(self.scale.fewshot_tasks) | set(self.tasks)))
+        if leaked:
+            raise ValueError(f"the {name} choice would train on held-out tasks {leaked}")
+        method = next(m for m in self.scale.methods if m.name == ablation.method)
+        jobs, rows = self.demos(), {}
+        for value in check_values(ablation, values or ablation.values):
+            base = f"choices/{name}-{value}"
+            rows[value] = []
+            for seed in self.seeds:
+                if method.pretrained:
+                    jobs.append(self.pretrain(seed))
+                for task in choice.tasks:
+                    run = self.fewshot(
+                        method, task, seed, base, [*ablation.fewshot(value), *choice.overrides()]
+                    )
+                    needs = (
+                        *(n for n in run.needs if n != "demos/fewshot"),
+                        "demos/pretrain",
+                    )  # pretraining tasks
+                    jobs.append(replace(run, needs=needs, metric=(choice.metric, choice.steps)))
+                    rows[value].append(run.id)
+        jobs = list({j.id: j for j in jobs}.values())
+        table = {"type": "choice", "name": name, "rows": rows}
+        return [*jobs, Job(f"tables/choice-{name}", "table", needs=tuple(r for ids in rows.values() for r in ids),
+                           group="tables", table=table)]  # fmt: skip

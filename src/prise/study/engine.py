@@ -1,0 +1,139 @@
+"""A study's plan run by Snakemake (https://snakemake.readthedocs.io): the engine skips finished
+outputs, runs N jobs at once, locks its working directory, reruns a job whose settings changed,
+has a dry run (``-n``) and a summary (``--summary``), and runs on clusters through its executor
+plugins (SLURM: ``snakemake-executor-plugin-slurm``, ``--executor slurm``).
+
+What is ours: the plan (`prise.experiments.plan`), one job's work (`prise.study.job`), and this
+front, which before each start restores the archive into the root, marks the jobs whose runs are
+finished with today's settings (so a restored run counts as done, and a stage I whose runs are
+all restored is not rebuilt), and holds a lock on the root for as long as Snakemake runs (so a
+lock a killed Snakemake left behind is known to be stale and is lifted).
+
+    <root>/.study/plan.json          the plan Snakemake reads
+    <root>/.study/done/<job>.done    a finished job's marker (Snakemake's outputs)
+    <root>/.study/benchmarks/<job>.tsv   its wall time and memory (Snakemake's benchmark)
+    <root>/.snakemake/               Snakemake's own state (metadata, locks, logs)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from filelock import FileLock, Timeout
+
+from prise.core.atomic_write import write_text_atomic
+from prise.data.task_files import resolve_task_files
+from prise.experiments.plan import Job, Plan
+from prise.study.job import is_done, marker, settings, stage1_checkpoint
+
+SNAKEFILE = Path(__file__).with_name("Snakefile")
+
+
+class StudyBusy(RuntimeError):
+    """Another `prise-study` runs this study now."""
+
+
+def job_settings(plan: Plan, job: Job) -> str:
+    """What a job runs with, as one string (Snakemake's params: a change reruns the job)."""
+    if job.kind == "fit":
+        return json.dumps(settings(plan, job), sort_keys=True, default=str)
+    return json.dumps({"args": job.args, "table": job.table}, sort_keys=True)
+
+
+def targets(plan: Plan) -> list[str]:
+    """The jobs a start aims at: every table, and what they need, through the jobs not yet done."""
+    jobs, done = {j.id: j for j in plan.jobs}, set(plan.done)
+    seen, todo = set(), [j.id for j in plan.jobs if j.kind == "table"]
+    while todo:
+        job_id = todo.pop()
+        if job_id not in seen:
+            seen.add(job_id)
+            todo += [] if job_id in done else list(jobs[job_id].needs)
+    return [j.id for j in plan.jobs if j.id in seen]
+
+
+def _demos_done(plan: Plan, job: Job) -> bool:
+    tasks = list(job.args[job.args.index("--tasks") + 1 : job.args.index("--demos")])
+    out = job.args[job.args.index("--out") + 1]
+    try:
+        return all(f.is_file() for f in resolve_task_files(tasks, plan.cwd / out))
+    except (FileNotFoundError, ValueError):
+        return False
+
+
+def find_done(plan: Plan) -> list[str]:
+    """Ids of the jobs whose work is there: runs finished with today's settings, vocabularies
+    built, demos complete. Tables are never done: each start remakes them from the runs."""
+    done = []
+    for job in plan.jobs:
+        if job.kind == "fit":
+            ok = is_done(plan, job)
+        elif job.kind == "tokenize":
+            ok = stage1_checkpoint(plan, job.id).is_file()
+        elif job.kind == "demos":
+            ok = _demos_done(plan, job)
+        else:
+            ok = False
+        if ok:
+            done.append(job.id)
+    return done
+
+
+def prepare(plan: Plan) -> Path:
+    """Mark what is done (and unmark what is not), write the plan; returns the plan's file."""
+    plan.done = find_done(plan)
+    for job in plan.jobs:
+        path = marker(plan, job.id)
+        if job.id in plan.done and not path.is_file():
+            write_text_atomic(path, "found finished\n")
+        elif job.id not in plan.done and path.is_file():
+            path.unlink()  # a run moved away, a setting changed, a table to remake
+    return write_text_atomic(plan.root / ".study" / "plan.json", plan.to_json())
+
+
+def snakemake_command(plan_file: Path, root: Path, processes: int, args: Sequence[str] = ()) -> list[str]:
+    """The Snakemake command line of a study: ``processes`` runs at once, each with its share of
+    this machine's cores as threads (Snakemake sets ``OMP_NUM_THREADS`` to it; one run alone uses
+    them all, as `prise fit` does); ``args``: Snakemake's own options."""
+    threads = max(1, (os.cpu_count() or 1) // processes)
+    return [
+        sys.executable, "-m", "snakemake", "--snakefile", str(SNAKEFILE), "--directory", str(root),
+        "--config", f"plan={plan_file}", f"python={sys.executable}", f"threads={threads}",
+        "--cores", str(threads * processes),
+        "--rerun-incomplete", "--rerun-triggers", "mtime", "params", "--printshellcmds",
+        "--nocolor", *args,
+    ]  # fmt: skip
+
+
+def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:
+    """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
+    options, e.g. ``-n``); returns
+    its exit status. ``capture``: print Snakemake's output from this process (a dry run's, a
+    summary's: so that ``| head`` ends this process quietly). Raises `StudyBusy` while another
+    `prise-study` runs this study."""
+    plan.root.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(plan.root / ".study.lock")
+    try:
+        lock.acquire(timeout=0)
+    except Timeout as err:
+        raise StudyBusy(
+            f"{plan.root}: another prise-study runs this study now (lock {lock.lock_file}); "
+            "wait for it, or give this one another root"
+        ) from err
+    try:
+        plan_file = prepare(plan)
+        base = snakemake_command(plan_file, plan.root, processes)
+        # we hold the root's lock, so a Snakemake lock in it is one a killed Snakemake left behind
+        subprocess.run([*base, "--unlock"], capture_output=True, check=False)
+        if not capture:
+            return subprocess.run([*base, *args], check=False).returncode
+        done = subprocess.run([*base, *args], check=False, capture_output=True, text=True)
+        print(done.stdout + done.stderr, end="", flush=True)
+        return done.returncode
+    finally:
+        lock.release()

@@ -1,0 +1,49 @@
+"""A study's table jobs: the report of its runs, an ablation's table, a choice's table, each
+written to the study root from the runs' files (`prise.report`, `prise.experiments`)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from prise.core.atomic_write import write_text_atomic
+from prise.experiments.ablations import ABLATIONS, ablation_table
+from prise.experiments.choices import CHOICES, choice_table
+from prise.experiments.plan import Job, Plan
+from prise.report.tables import report
+from prise.study.layout import folder_of
+
+
+def _zeta(folder: Path) -> list[float]:
+    """The code-collapse zeta stage II logged in a stage-I run's folder (none if absent)."""
+    try:
+        zeta = json.loads((folder / "skill_vocabulary_stats.json").read_text()).get("zeta")
+    except (OSError, json.JSONDecodeError):
+        return []
+    return [float(zeta)] if zeta is not None else []
+
+
+def write_table(plan: Plan, job: Job) -> str:
+    """Write the table of a ``table`` job and print it; returns its text."""
+    table = job.table or {}
+    if table["type"] == "report":
+        out = plan.root / table["out"]
+        text = report([folder_of(plan, r) for r in table["runs"]], out, table.get("paper"))
+    elif table["type"] == "ablation":
+        ablation = ABLATIONS[table["name"]]
+        rows = {v: [folder_of(plan, r) for r in ids] for v, ids in table["rows"].items()}
+        zetas = {
+            v: [z for s in stages for z in _zeta(folder_of(plan, s))]
+            for v, stages in table["zeta_of"].items()
+        }
+        text = ablation_table(table["name"], ablation.about, rows, table["method"],
+                              zetas if table["method"] == "prise" else None)  # fmt: skip
+        out = plan.root / "ablations" / f"{table['name']}.md"
+        write_text_atomic(out, text + "\n")
+    else:
+        rows = {v: [folder_of(plan, r) for r in ids] for v, ids in table["rows"].items()}
+        text, _ = choice_table(CHOICES[table["name"]], rows)
+        out = plan.root / "choices" / f"{table['name']}.md"
+        write_text_atomic(out, text + "\n")
+    print(f"\n{text}\n\nwritten: {out}", flush=True)
+    return text
