@@ -66,8 +66,11 @@ def loader_rate(dm: DemoDataModule, batches: int) -> float:
 
 
 LIBERO_TASKS = ["KITCHEN_SCENE3_turn_on_the_stove", "KITCHEN_SCENE10_close_the_top_drawer_of_the_cabinet"]
-LIBERO_KEYS = {"agentview_rgb": "agentview_rgb", "eye_in_hand_rgb": "eye_in_hand_rgb",
-               "proprio": ["gripper_states", "joint_states"]}  # fmt: skip
+LIBERO_KEYS = {
+    "agentview_rgb": "agentview_rgb",
+    "eye_in_hand_rgb": "eye_in_hand_rgb",
+    "proprio": ["gripper_states", "joint_states"],
+}
 
 
 def write_libero_layout(folder: Path, demos: int, steps: int) -> int:
@@ -95,8 +98,16 @@ def write_libero_layout(folder: Path, demos: int, steps: int) -> int:
 
 
 def libero_window_rate(folder: Path, batches: int, workers: int, cache_images: bool) -> float:
-    dm = DemoDataModule(folder.parent, [folder.name], obs_keys=LIBERO_KEYS, batch_size=64, num_workers=workers,
-                        val_fraction=0.0, task_embedding="onehot", cache_images=cache_images)  # fmt: skip
+    dm = DemoDataModule(
+        folder.parent,
+        [folder.name],
+        obs_keys=LIBERO_KEYS,
+        batch_size=64,
+        num_workers=workers,
+        val_fraction=0.0,
+        task_embedding="onehot",
+        cache_images=cache_images,
+    )
     return loader_rate(dm, batches)
 
 

@@ -86,9 +86,16 @@ class StepTimer(pl.Callback):
 def lightning_rate(precision: str, batch: int, steps: int, warmup: int) -> float:
     timer = StepTimer(warmup)
     trainer = pl.Trainer(
-        accelerator="cpu", devices=1, precision=precision, max_steps=warmup + steps, logger=False,
-        enable_checkpointing=False, enable_progress_bar=False, enable_model_summary=False, callbacks=[timer],
-    )  # fmt: skip
+        accelerator="cpu",
+        devices=1,
+        precision=precision,
+        max_steps=warmup + steps,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[timer],
+    )
     trainer.fit(model(), train_dataloaders=loader(batch, warmup + steps))
     return batch * steps / (timer.end - timer.start)
 

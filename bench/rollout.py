@@ -82,21 +82,45 @@ MODES: dict[str, dict[str, Any]] = {
 
 
 def policy_for(mode: str, folder: Path) -> SkillPolicy:
-    spec = {"obs_shapes": MODES[mode]["obs_shapes"], "action_dim": 4, "task_emb_dim": 384, "history": 10, "future": 3,
-            "tasks": [TASK]}  # fmt: skip
+    spec = {
+        "obs_shapes": MODES[mode]["obs_shapes"],
+        "action_dim": 4,
+        "task_emb_dim": 384,
+        "history": 10,
+        "future": 3,
+        "tasks": [TASK],
+    }
     stage1 = PrisePretraining(NetworkSpec(**MODES[mode]["model"]), data_spec=spec)
     path = folder / f"{mode}.ckpt"
-    torch.save({"hyper_parameters": dict(stage1.hparams), "state_dict": stage1.state_dict(),
-                "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict()}, path)  # fmt: skip
+    torch.save(
+        {
+            "hyper_parameters": dict(stage1.hparams),
+            "state_dict": stage1.state_dict(),
+            "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict(),
+        },
+        path,
+    )
     return SkillPolicy(str(path), mode="multitask").eval()
 
 
 def act_policy_for(mode: str) -> ActPolicy:
     """ACT as in configs/metaworld/act_state.yaml (k = 10, temporal ensembling: a query every step)."""
-    spec = {"obs_shapes": MODES[mode]["obs_shapes"], "action_dim": 4, "task_emb_dim": 384, "history": 10, "future": 9,
-            "tasks": [TASK]}  # fmt: skip
-    return ActPolicy(network=NetworkSpec(**MODES[mode]["model"]), chunk_size=10, hidden_dim=64, encoder_layers=2,
-                     heads=4, data_spec=spec).eval()  # fmt: skip
+    spec = {
+        "obs_shapes": MODES[mode]["obs_shapes"],
+        "action_dim": 4,
+        "task_emb_dim": 384,
+        "history": 10,
+        "future": 9,
+        "tasks": [TASK],
+    }
+    return ActPolicy(
+        network=NetworkSpec(**MODES[mode]["model"]),
+        chunk_size=10,
+        hidden_dim=64,
+        encoder_layers=2,
+        heads=4,
+        data_spec=spec,
+    ).eval()
 
 
 def make(mode: str, seed: int) -> ObservationSelector:
@@ -197,8 +221,11 @@ def main() -> None:
                         for name, m in (("bare", bare), ("policy", with_policy))
                     },
                     "cpu_ratio": round(bare.cpu_ms / with_policy.cpu_ms, 3),
-                    "cores_busy": {"bare": round(bare.cores_busy, 2), "policy": round(with_policy.cores_busy, 2)},
-                }  # fmt: skip
+                    "cores_busy": {
+                        "bare": round(bare.cores_busy, 2),
+                        "policy": round(with_policy.cores_busy, 2),
+                    },
+                }
         if "state" in args.modes and not args.no_act:
             result["act_state_default_workers"] = act_cell(args.envs, args.steps, args.repeats)
     if args.libero:
@@ -222,13 +249,20 @@ def act_cell(envs: int, steps: int, repeats: int) -> dict[str, Any]:
             )
     finally:
         pool.close()
-    return {"workers": workers, "policy_steps_per_s": round(with_policy.steps_per_s, 1),
-            "bare_steps_per_s": round(bare.steps_per_s, 1), "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
+    return {
+        "workers": workers,
+        "policy_steps_per_s": round(with_policy.steps_per_s, 1),
+        "bare_steps_per_s": round(bare.steps_per_s, 1),
+        "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3),
+    }
 
 
 LIBERO_TASK = "KITCHEN_SCENE3_turn_on_the_stove"
-LIBERO_KEYS = {"agentview_rgb": ["agentview_rgb"], "eye_in_hand_rgb": ["eye_in_hand_rgb"],
-               "proprio": ["gripper_states", "joint_states"]}  # fmt: skip
+LIBERO_KEYS = {
+    "agentview_rgb": ["agentview_rgb"],
+    "eye_in_hand_rgb": ["eye_in_hand_rgb"],
+    "proprio": ["gripper_states", "joint_states"],
+}
 
 
 def make_libero(seed: int) -> ObservationSelector:
@@ -239,14 +273,33 @@ def make_libero(seed: int) -> ObservationSelector:
 
 def libero_policy(folder: Path) -> SkillPolicy:
     """A PRISE policy of configs/libero/libero90_pretrain.yaml's sizes, freshly initialized."""
-    spec = {"obs_shapes": {"agentview_rgb": [128, 128, 3], "eye_in_hand_rgb": [128, 128, 3], "proprio": [9]},
-            "action_dim": 7, "task_emb_dim": 384, "history": 10, "future": 3, "tasks": [LIBERO_TASK]}  # fmt: skip
-    net = NetworkSpec(encoders={"agentview_rgb": "resnet_film", "eye_in_hand_rgb": "resnet_film", "proprio": "linear"},
-                      latent_dim=64, depth=4, heads=8, decoder="gmm", decoder_hidden=1024, gmm_modes=5)  # fmt: skip
+    spec = {
+        "obs_shapes": {"agentview_rgb": [128, 128, 3], "eye_in_hand_rgb": [128, 128, 3], "proprio": [9]},
+        "action_dim": 7,
+        "task_emb_dim": 384,
+        "history": 10,
+        "future": 3,
+        "tasks": [LIBERO_TASK],
+    }
+    net = NetworkSpec(
+        encoders={"agentview_rgb": "resnet_film", "eye_in_hand_rgb": "resnet_film", "proprio": "linear"},
+        latent_dim=64,
+        depth=4,
+        heads=8,
+        decoder="gmm",
+        decoder_hidden=1024,
+        gmm_modes=5,
+    )
     stage1 = PrisePretraining(net, data_spec=spec)
     path = folder / "libero.ckpt"
-    torch.save({"hyper_parameters": dict(stage1.hparams), "state_dict": stage1.state_dict(),
-                "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict()}, path)  # fmt: skip
+    torch.save(
+        {
+            "hyper_parameters": dict(stage1.hparams),
+            "state_dict": stage1.state_dict(),
+            "skill_vocabulary": SkillTokenizer.codes_only(10).to_dict(),
+        },
+        path,
+    )
     return SkillPolicy(str(path), mode="multitask").eval()
 
 
@@ -292,8 +345,11 @@ def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
                 pool.make([functools.partial(make_libero, s) for s in range(envs)])
                 make_s = time.perf_counter() - start
                 reset_s, bare_steps = bare_libero_steps(pool, steps)
-                cell: dict[str, Any] = {"make_s": round(make_s, 1), "reset_s_per_env": round(reset_s, 2),
-                                        "bare_steps_per_s": round(bare_steps, 2)}  # fmt: skip
+                cell: dict[str, Any] = {
+                    "make_s": round(make_s, 1),
+                    "reset_s_per_env": round(reset_s, 2),
+                    "bare_steps_per_s": round(bare_steps, 2),
+                }
                 if workers == default:
                     bare, with_policy = Measurement(), Measurement()
                     for _ in range(repeats):
@@ -301,9 +357,11 @@ def libero_cells(envs: int, steps: int, repeats: int) -> dict[str, Any]:
                         agent = SkillAgent(policy, np.zeros(384, dtype=np.float32), history=10)
                         with torch.autocast("cpu", torch.bfloat16):
                             with_policy = best(with_policy, run(pool, steps, agent, episodes_per_env=1))
-                    cell |= {"loop_bare_steps_per_s": round(bare.steps_per_s, 2),
-                             "loop_policy_steps_per_s": round(with_policy.steps_per_s, 2),
-                             "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3)}  # fmt: skip
+                    cell |= {
+                        "loop_bare_steps_per_s": round(bare.steps_per_s, 2),
+                        "loop_policy_steps_per_s": round(with_policy.steps_per_s, 2),
+                        "ratio": round(with_policy.steps_per_s / bare.steps_per_s, 3),
+                    }
             finally:
                 start = time.perf_counter()
                 pool.close()

@@ -37,18 +37,29 @@ from prise.policies.prise.skill_policy import SkillPolicy
 from prise.policies.prise.token_decoder_loss import per_token_decoder_loss
 from prise.sources.metaworld import GenerationConfig, generate
 
-NETWORK = NetworkSpec(encoders={"state": "mlp"}, latent_dim=64, depth=2, heads=4, dropout=0.0,
-                      code_dim=32, decoder_hidden=128)  # fmt: skip
+NETWORK = NetworkSpec(
+    encoders={"state": "mlp"}, latent_dim=64, depth=2, heads=4, dropout=0.0, code_dim=32, decoder_hidden=128
+)
 
 
 class PerTokenSkillPolicy(SkillPolicy):
     """The implementation before the shortcuts: psi evaluated once per token and step."""
 
-    def ft_decoder_loss(self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:  # fmt: skip
+    def ft_decoder_loss(
+        self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor
+    ) -> torch.Tensor:
         quantizer = self.actions.quantizer
         codebook = quantizer.embed(torch.arange(quantizer.num_codes, device=z.device))
-        per_token = per_token_decoder_loss(self.actions.decoder.loss, codebook, z, actions, valid,
-                                           self.codes_table, self.token_lengths, self.hparams.horizon)  # fmt: skip
+        per_token = per_token_decoder_loss(
+            self.actions.decoder.loss,
+            codebook,
+            z,
+            actions,
+            valid,
+            self.codes_table,
+            self.token_lengths,
+            self.hparams.horizon,
+        )
         return (torch.softmax(logits.float(), -1) * per_token * self.decoder_weight).sum(-1).mean()
 
 
@@ -71,30 +82,59 @@ def stage1_record(dm: DemoDataModule) -> tuple[dict[str, Any], dict[str, torch.T
     rng = np.random.default_rng(0)  # code runs of random lengths: BPE then fills |V| = 200
     corpus = [np.repeat(rng.integers(0, NETWORK.num_codes, 60), rng.integers(1, 8, 60)) for _ in range(300)]
     vocab = SkillTokenizer.train(corpus, NETWORK.num_codes, 200, 5, 20).to_dict()
-    record = {"path": "bench", "network": NETWORK.to_dict(), "data_spec": dm.data_spec, "beta": 1.0,
-              "vocabulary": vocab, "global_step": 0}  # fmt: skip
+    record = {
+        "path": "bench",
+        "network": NETWORK.to_dict(),
+        "data_spec": dm.data_spec,
+        "beta": 1.0,
+        "vocabulary": vocab,
+        "global_step": 0,
+    }
     return record, model.state_dict()
 
 
-def rate(cls: type[SkillPolicy], data: Path, task: str, batch: int, steps: int, warmup: int, cache: bool) -> dict[str, float]:  # fmt: skip
-    dm = DemoDataModule(data, [task], history=10, future=3, obs_keys={"state": "state"}, batch_size=batch,
-                        val_fraction=0.0, shift_pad=0, task_embedding="none", max_demos_per_task=5)  # fmt: skip
+def rate(
+    cls: type[SkillPolicy], data: Path, task: str, batch: int, steps: int, warmup: int, cache: bool
+) -> dict[str, float]:
+    dm = DemoDataModule(
+        data,
+        [task],
+        history=10,
+        future=3,
+        obs_keys={"state": "state"},
+        batch_size=batch,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="none",
+        max_demos_per_task=5,
+    )
     dm.setup()
     record, weights = stage1_record(dm)
     policy = cls(stage1=record, mode="fewshot", cache_latents=cache, lr=3e-4)
     encoder = ("obs_encoder.", "transformer.")  # G's weights; the rest are the representation's
     policy.encoder.load_state_dict({k: v for k, v in weights.items() if k.startswith(encoder)})
-    policy.actions.load_state_dict({k: v for k, v in weights.items()
-                                    if k.startswith(("action_encoder.", "quantizer.", "decoder."))})  # fmt: skip
+    policy.actions.load_state_dict(
+        {k: v for k, v in weights.items() if k.startswith(("action_encoder.", "quantizer.", "decoder."))}
+    )
     timer = StepTimer(warmup)
     trainer = pl.Trainer(
-        accelerator="cpu", devices=1, max_steps=warmup + steps, logger=False, enable_checkpointing=False,
-        enable_progress_bar=False, enable_model_summary=False, callbacks=[timer], log_every_n_steps=50,
-    )  # fmt: skip
+        accelerator="cpu",
+        devices=1,
+        max_steps=warmup + steps,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        callbacks=[timer],
+        log_every_n_steps=50,
+    )
     trainer.fit(policy, datamodule=dm)
     per_s = steps / (timer.end - timer.start)
-    return {"steps_per_s": round(per_s, 1), "minutes_per_30k_steps": round(30_000 / per_s / 60, 1),
-            "vocab_size": len(policy.tokenizer)}  # fmt: skip
+    return {
+        "steps_per_s": round(per_s, 1),
+        "minutes_per_30k_steps": round(30_000 / per_s / 60, 1),
+        "vocab_size": len(policy.tokenizer),
+    }
 
 
 def main() -> None:
@@ -112,8 +152,13 @@ def main() -> None:
             PerTokenSkillPolicy, Path(tmp), args.task, args.batch, args.steps // 3, args.warmup, False
         )
         after = rate(SkillPolicy, Path(tmp), args.task, args.batch, args.steps, args.warmup, True)
-    result = {"threads": torch.get_num_threads(), "batch": args.batch, "before": before, "after": after,
-              "speedup": round(after["steps_per_s"] / before["steps_per_s"], 1)}  # fmt: skip
+    result = {
+        "threads": torch.get_num_threads(),
+        "batch": args.batch,
+        "before": before,
+        "after": after,
+        "speedup": round(after["steps_per_s"] / before["steps_per_s"], 1),
+    }
     print(json.dumps(result, indent=2))
 
 

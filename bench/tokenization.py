@@ -45,14 +45,19 @@ def main() -> None:
     for s in sample:
         tok.relabel(s, "bpe_first")
     first_s = time.perf_counter() - start
-    print(json.dumps({
-        "bpe_train_s": round(train_s, 3),
-        "relabel_positions_per_s": round(positions / greedy_s),
-        "relabel_bpe_first_positions_per_s": round(sum(len(s) for s in sample) / first_s),
-        "vocab_size": len(tok),
-        "max_token_length": int(tok.token_lengths.max()),
-        "corpus": f"{len(seqs)} x {len(seqs[0])} codes",
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "bpe_train_s": round(train_s, 3),
+                "relabel_positions_per_s": round(positions / greedy_s),
+                "relabel_bpe_first_positions_per_s": round(sum(len(s) for s in sample) / first_s),
+                "vocab_size": len(tok),
+                "max_token_length": int(tok.token_lengths.max()),
+                "corpus": f"{len(seqs)} x {len(seqs[0])} codes",
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

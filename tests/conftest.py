@@ -115,7 +115,7 @@ def pretrain_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):
     """A small stage-I + II run (300 steps) on `pretrain_data`: (trainer, module); its checkpoint
     is ``<trainer.log_dir>/checkpoints/prise_stage1.ckpt``."""
     import lightning.pytorch as pl
@@ -129,24 +129,38 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):  
 
     root = tmp_path_factory.mktemp("pretrain_run")
     pl.seed_everything(0)
-    dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS, history=4, future=3, obs_keys={"state": "state"}, batch_size=64,
-                        val_fraction=0.0, shift_pad=0, task_embedding="minilm")  # fmt: skip
+    dm = DemoDataModule(
+        pretrain_data,
+        PRETRAIN_TASKS,
+        history=4,
+        future=3,
+        obs_keys={"state": "state"},
+        batch_size=64,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="minilm",
+    )
     model = PrisePretraining(
         NetworkSpec(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, decoder_hidden=64),
         lr=1e-3,
         data_spec=dm.data_spec,
     )
     trainer = pl.Trainer(
-        max_steps=300, accelerator="cpu", logger=CSVLogger(root, name="run"), log_every_n_steps=5,
+        max_steps=300,
+        accelerator="cpu",
+        logger=CSVLogger(root, name="run"),
+        log_every_n_steps=5,
         callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],
-        enable_progress_bar=False, enable_model_summary=False, default_root_dir=root,
-    )  # fmt: skip
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=root,
+    )
     trainer.fit(model, datamodule=dm)
     return trainer, model
 
 
 @pytest.fixture(autouse=True)
-def _finish_wandb_runs():  # type: ignore[no-untyped-def]
+def _finish_wandb_runs():
     """A wandb run that an in-process `prise` call leaves open would be reused by the next test's
     logger (wandb keeps one run per process); close it after each test."""
     yield

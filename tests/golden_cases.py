@@ -33,19 +33,28 @@ def prise_model_case() -> dict[str, Any]:
         restart_dead_codes=False,
         decoder_hidden=256,
     )
-    model = PriseModel({"state": (5,), "rgb": (16, 16, 3)}, action_dim=3, task_emb_dim=4, history=3,
-                       spec=NetworkSpec(**{**spec.to_dict(), "encoders": {"state": "mlp", "rgb": "drq"}}))  # fmt: skip
+    model = PriseModel(
+        {"state": (5,), "rgb": (16, 16, 3)},
+        action_dim=3,
+        task_emb_dim=4,
+        history=3,
+        spec=NetworkSpec(**{**spec.to_dict(), "encoders": {"state": "mlp", "rgb": "drq"}}),
+    )
     g = torch.Generator().manual_seed(1)
     with torch.no_grad():  # codes spread at the scale of the queries, so that several are used
         model.quantizer.codebook.weight.copy_(torch.randn(6, 8, generator=g) * 0.3)
     b, steps = 4, 5  # T = 3 history steps + K = 2 dynamics steps
     batch = {
-        "obs": {"state": torch.randn(b, steps, 5, generator=g),
-                "rgb": torch.randint(0, 256, (b, steps, 16, 16, 3), generator=g, dtype=torch.uint8)},
+        "obs": {
+            "state": torch.randn(b, steps, 5, generator=g),
+            "rgb": torch.randint(0, 256, (b, steps, 16, 16, 3), generator=g, dtype=torch.uint8),
+        },
         "actions": torch.rand(b, 3, 3, generator=g) * 2 - 1,
-        "valid": torch.tensor([[True, True, True], [True, True, False], [True, True, True], [True, False, False]]),
+        "valid": torch.tensor(
+            [[True, True, True], [True, True, False], [True, True, True], [True, False, False]]
+        ),
         "task_emb": torch.randn(b, 4, generator=g),
-    }  # fmt: skip
+    }
     model.train()
     out = model.pretrain_losses(batch)
     model.eval()
@@ -56,8 +65,10 @@ def prise_model_case() -> dict[str, Any]:
     actions, emb = torch.rand(7, 3, generator=g) * 2 - 1, torch.randn(4, generator=g)
     codes = model.step_codes(model.episode_latents(episode, emb), actions)
     return {
-        **{k: float(out[k].detach()) for k in ("loss_dyn", "loss_act_decode", "loss_vq")}, "codes": out["codes"].tolist(), "episode_codes": codes.tolist(),
-    }  # fmt: skip
+        **{k: float(out[k].detach()) for k in ("loss_dyn", "loss_act_decode", "loss_vq")},
+        "codes": out["codes"].tolist(),
+        "episode_codes": codes.tolist(),
+    }
 
 
 def tokenizer_case() -> dict[str, Any]:

@@ -68,10 +68,10 @@ class _CountingPolicy:
     def __init__(self, k: int) -> None:
         self.k, self.queries = k, 0
 
-    def step_tokens(self, obs, task_emb):  # type: ignore[no-untyped-def]
+    def step_tokens(self, obs, task_emb):
         return torch.zeros(next(iter(obs.values())).shape[0], 1, 1, 2)
 
-    def chunk_from_tokens(self, tokens):  # type: ignore[no-untyped-def]
+    def chunk_from_tokens(self, tokens):
         q, self.queries = self.queries, self.queries + 1
         return (10.0 * q + torch.arange(self.k, dtype=torch.float32))[None, :, None].expand(
             tokens.shape[0], -1, 1
@@ -88,11 +88,11 @@ def test_temporal_ensembling_matches_a_hand_computed_example() -> None:
     got = [float(agent.act(obs)[0, 0]) for _ in range(4)]
     w = [1.0, math.exp(-m), math.exp(-2 * m)]  # oldest chunk first
     expected = [
-        0.0,                                                   # chunk 0, its step 0
-        (w[0] * 1 + w[1] * 10) / (w[0] + w[1]),                # chunk 0 step 1, chunk 1 step 0
-        (w[0] * 2 + w[1] * 11 + w[2] * 20) / sum(w),           # chunks 0, 1, 2
-        (w[0] * 12 + w[1] * 21 + w[2] * 30) / sum(w),          # chunk 0 is used up
-    ]  # fmt: skip
+        0.0,  # chunk 0, its step 0
+        (w[0] * 1 + w[1] * 10) / (w[0] + w[1]),  # chunk 0 step 1, chunk 1 step 0
+        (w[0] * 2 + w[1] * 11 + w[2] * 20) / sum(w),  # chunks 0, 1, 2
+        (w[0] * 12 + w[1] * 21 + w[2] * 30) / sum(w),  # chunk 0 is used up
+    ]
     assert got == pytest.approx(expected)
     plain = ChunkAgent(_CountingPolicy(3), None, history=2, chunk_size=3, temporal_ensemble=False)
     plain.reset(1)
@@ -107,11 +107,17 @@ def test_too_short_windows_are_a_clear_error(pretrain_data: Path) -> None:
 @pytest.mark.parametrize("pretrained", [False, True])
 def test_act_fits_rolls_out_and_stands_alone(
     stage1_run, pretrain_data: Path, tmp_path: Path, pretrained: bool
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     stage1 = tmp_path / "stage1.ckpt"
     shutil.copy(_ckpt(stage1_run), stage1)
-    model = ActPolicy(str(stage1) if pretrained else None, network=NETWORK, chunk_size=4, lr=1e-3,
-                      data_spec=_dm(pretrain_data).data_spec, **SMALL)  # fmt: skip
+    model = ActPolicy(
+        str(stage1) if pretrained else None,
+        network=NETWORK,
+        chunk_size=4,
+        lr=1e-3,
+        data_spec=_dm(pretrain_data).data_spec,
+        **SMALL,
+    )
     trainer = _fit_with_rollouts(model, pretrain_data, tmp_path)
     run = Path(trainer.log_dir)
     results = json.loads((run / "eval" / "results.json").read_text())

@@ -11,23 +11,24 @@ from prise.policies.prise.agent import SkillAgent
 
 
 class ScriptedPolicy:
-    """pi always picks the next token of a script; psi returns the code (and the newest state) as the action."""
+    """pi always picks the next token of a script; psi returns the code (and the newest state) as
+    the action."""
 
     def __init__(self, tokenizer: SkillTokenizer, script: list[int]) -> None:
         self.tokenizer, self.script, self.calls = tokenizer, list(script), 0
         self.latents: list[torch.Tensor] = []
 
-    def step_tokens(self, obs, task_emb):  # type: ignore[no-untyped-def]
+    def step_tokens(self, obs, task_emb):
         return obs["state"].float()[:, :, None]  # (N, 1, M=1, D=1): the observation is its token
 
-    def latent_from_tokens(self, tokens):  # type: ignore[no-untyped-def]
+    def latent_from_tokens(self, tokens):
         return tokens[:, -1, 0]  # the current observation
 
-    def pick_tokens(self, z):  # type: ignore[no-untyped-def]
+    def pick_tokens(self, z):
         self.calls += 1
         return torch.tensor([self.script.pop(0) for _ in range(z.shape[0])])
 
-    def decode(self, z, codes):  # type: ignore[no-untyped-def]
+    def decode(self, z, codes):
         return torch.stack([codes.float(), z[:, 0]], dim=1)
 
 
@@ -85,7 +86,7 @@ def test_agent_restart_clears_the_pending_codes() -> None:
     assert agent.act({"state": np.zeros((1, 1))})[0, 0] == 0 and policy.calls == 2
 
 
-def test_token_history_gives_the_training_latent(stage1_run) -> None:  # type: ignore[no-untyped-def]
+def test_token_history_gives_the_training_latent(stage1_run) -> None:
     """Encoding step by step equals encoding the start-padded window at once, as in training."""
     from pathlib import Path
 

@@ -34,8 +34,11 @@ def _offline_wandb(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def _hashes(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}  # fmt: skip
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _prise(
@@ -71,12 +74,18 @@ def _empty_demo(f: h5py.File) -> None:
 
 
 DATA_CASES = {
-    "nan_action": (lambda p: _edit(p, _set("actions", "demo_1", (3, 0), np.nan)), "[demo_1/actions]: 1 NaN/inf"),
-    "inf_observation": (lambda p: _edit(p, _set("obs/state", "demo_0", (2, 5), np.inf)), "[demo_0/obs/state]: 1 NaN/inf"),
+    "nan_action": (
+        lambda p: _edit(p, _set("actions", "demo_1", (3, 0), np.nan)),
+        "[demo_1/actions]: 1 NaN/inf",
+    ),
+    "inf_observation": (
+        lambda p: _edit(p, _set("obs/state", "demo_0", (2, 5), np.inf)),
+        "[demo_0/obs/state]: 1 NaN/inf",
+    ),
     "zero_length_demo": (lambda p: _edit(p, _empty_demo), "[demo_2/actions]: shape (0, 4)"),
     "not_hdf5": (lambda p: p.write_bytes(os.urandom(4096)), "cannot be opened as HDF5"),
     "truncated": (lambda p: p.write_bytes(p.read_bytes()[:2048]), "cannot be opened as HDF5"),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("case", list(DATA_CASES))
@@ -94,10 +103,20 @@ def test_bad_demo_file_is_refused_by_fit(
     mutate, expected = DATA_CASES[case]
     mutate(path)
     before = _hashes(data)
-    code, last = _prise(["fit", "--config", str(CONFIGS / "bc_state.yaml"), f"--data.init_args.data_dir={data}",
-                         f"--data.init_args.tasks=[{TASK}]", "--data.init_args.task_embedding=onehot",
-                         f"--trainer.default_root_dir={tmp_path / 'runs'}", "--trainer.max_steps=2"],
-                        monkeypatch, capsys)  # fmt: skip
+    code, last = _prise(
+        [
+            "fit",
+            "--config",
+            str(CONFIGS / "bc_state.yaml"),
+            f"--data.init_args.data_dir={data}",
+            f"--data.init_args.tasks=[{TASK}]",
+            "--data.init_args.task_embedding=onehot",
+            f"--trainer.default_root_dir={tmp_path / 'runs'}",
+            "--trainer.max_steps=2",
+        ],
+        monkeypatch,
+        capsys,
+    )
     assert code == 1 and last.startswith("prise: error: ") and str(path) in last and expected in last, last
     assert _hashes(data) == before and not (tmp_path / "runs").exists()
 
@@ -114,9 +133,12 @@ def test_inspect_reports_a_zero_length_demo(
 
 PRETRAINED_CASES = {
     "missing": (lambda d: d / "nope.ckpt", "stage-I checkpoint not found: {p}"),
-    "random_bytes": (lambda d: (d / "junk.ckpt").write_bytes(os.urandom(512)) and d / "junk.ckpt", "{p}: not a readable checkpoint"),
+    "random_bytes": (
+        lambda d: (d / "junk.ckpt").write_bytes(os.urandom(512)) and d / "junk.ckpt",
+        "{p}: not a readable checkpoint",
+    ),
     "directory": (lambda d: d, "{p}: a directory; expected a stage-I checkpoint file"),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("case", list(PRETRAINED_CASES))
@@ -132,9 +154,19 @@ def test_bad_pretrained_path_is_one_clear_line(
     folder.mkdir()
     pretrained = make(folder)
     before = _hashes(folder)
-    code, last = _prise(["fit", "--config", str(CONFIGS / "fewshot_state.yaml"), f"--data.init_args.data_dir={state_data}",
-                         f"--data.init_args.tasks=[{TASK}]", f"--model.init_args.pretrained={pretrained}",
-                         f"--trainer.default_root_dir={tmp_path / 'runs'}"], monkeypatch, capsys)  # fmt: skip
+    code, last = _prise(
+        [
+            "fit",
+            "--config",
+            str(CONFIGS / "fewshot_state.yaml"),
+            f"--data.init_args.data_dir={state_data}",
+            f"--data.init_args.tasks=[{TASK}]",
+            f"--model.init_args.pretrained={pretrained}",
+            f"--trainer.default_root_dir={tmp_path / 'runs'}",
+        ],
+        monkeypatch,
+        capsys,
+    )
     assert code == 1 and last.startswith("prise: error: ") and expected.format(p=pretrained) in last, last
     assert _hashes(folder) == before and not (tmp_path / "runs").exists()
 
@@ -153,10 +185,22 @@ def test_non_finite_loss_stops_before_any_checkpoint_or_vocabulary(
 
     _edit(path, huge)
     runs = tmp_path / "runs"
-    code, last = _prise(["fit", "--config", str(CONFIGS / "pretrain_state.yaml"), f"--data.init_args.data_dir={data}",
-                         f"--data.init_args.tasks=[{TASK}]", "--data.init_args.task_embedding=onehot",
-                         "--data.init_args.val_fraction=0", f"--trainer.default_root_dir={runs}",
-                         "--trainer.max_steps=3", "--trainer.logger.init_args.project=t"], monkeypatch, capsys)  # fmt: skip
+    code, last = _prise(
+        [
+            "fit",
+            "--config",
+            str(CONFIGS / "pretrain_state.yaml"),
+            f"--data.init_args.data_dir={data}",
+            f"--data.init_args.tasks=[{TASK}]",
+            "--data.init_args.task_embedding=onehot",
+            "--data.init_args.val_fraction=0",
+            f"--trainer.default_root_dir={runs}",
+            "--trainer.max_steps=3",
+            "--trainer.logger.init_args.project=t",
+        ],
+        monkeypatch,
+        capsys,
+    )
     assert (
         code == 1 and "non-finite training loss" in last and "at step 0" in last and f"{TASK}/demo" in last
     ), last
@@ -179,8 +223,23 @@ def test_generator_never_replaces_other_settings_data(
         prise_data(["metaworld", "--tasks", TASK, "--demos", "1", "--out", str(out)]) == 0
     )  # same settings: skip
     assert _hashes(out) == before
-    assert prise_data(["metaworld", "--tasks", TASK, "--demos", "1", "--noise", "0.05", "--out", str(out),
-                       "--overwrite"]) == 0  # fmt: skip
+    assert (
+        prise_data(
+            [
+                "metaworld",
+                "--tasks",
+                TASK,
+                "--demos",
+                "1",
+                "--noise",
+                "0.05",
+                "--out",
+                str(out),
+                "--overwrite",
+            ]
+        )
+        == 0
+    )
     assert _hashes(out) != before
 
 

@@ -17,8 +17,15 @@ CONFIG = ROOT / "configs" / "metaworld" / "pretrain_state.yaml"
 
 def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
     prise = Path(sys.executable).with_name("prise")
-    cmd = [str(prise), "fit", "--config", str(CONFIG), "--trainer.fast_dev_run=true",
-           f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]"]  # fmt: skip
+    cmd = [
+        str(prise),
+        "fit",
+        "--config",
+        str(CONFIG),
+        "--trainer.fast_dev_run=true",
+        f"--data.init_args.data_dir={state_data}",
+        f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+    ]
     done = subprocess.run(
         cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=os.environ.copy()
     )
@@ -30,7 +37,7 @@ def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
     assert written == [], written
 
 
-def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untyped-def]
+def test_help_documents_model_options(capsys) -> None:
     import pytest
 
     with pytest.raises(SystemExit):
@@ -38,27 +45,39 @@ def test_help_documents_model_options(capsys) -> None:  # type: ignore[no-untype
     out = capsys.readouterr().out
     assert "--model.network.num_codes" in out and "codebook size" in out.replace("\n", " ").replace("  ", " ")
     # every module's short name resolves, with its own options
-    for name, option in (("SkillPolicy", "--model.representation"), ("BCPolicy", "--model.freeze_encoder"),
-                         ("ActPolicy", "--model.chunk_size")):  # fmt: skip
+    for name, option in (
+        ("SkillPolicy", "--model.representation"),
+        ("BCPolicy", "--model.freeze_encoder"),
+        ("ActPolicy", "--model.chunk_size"),
+    ):
         with pytest.raises(SystemExit):
             cli_main(["fit", "--model.help", name])
         assert option in capsys.readouterr().out, name
 
 
-def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeypatch) -> None:
     import wandb
 
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
     monkeypatch.chdir(tmp_path)
-    cli = cli_main([
-        "fit", "--config", str(CONFIG),
-        "--trainer.max_steps=2", "--trainer.limit_val_batches=1",
-        "--trainer.logger=lightning.pytorch.loggers.WandbLogger",
-        f"--trainer.logger.save_dir={tmp_path}", "--trainer.logger.offline=true", "--trainer.logger.project=prise-test",
-        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
-        "--data.init_args.task_embedding=onehot", "--model.init_args.network.num_codes=7",
-    ])  # fmt: skip
+    cli = cli_main(
+        [
+            "fit",
+            "--config",
+            str(CONFIG),
+            "--trainer.max_steps=2",
+            "--trainer.limit_val_batches=1",
+            "--trainer.logger=lightning.pytorch.loggers.WandbLogger",
+            f"--trainer.logger.save_dir={tmp_path}",
+            "--trainer.logger.offline=true",
+            "--trainer.logger.project=prise-test",
+            f"--data.init_args.data_dir={state_data}",
+            f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+            "--data.init_args.task_embedding=onehot",
+            "--model.init_args.network.num_codes=7",
+        ]
+    )
     run = cli.trainer.logger.experiment
     config = dict(run.config)
     run_folder = Path(cli.trainer.logger.save_dir) / "prise-test" / run.id
@@ -73,7 +92,7 @@ def test_resolved_config_goes_to_wandb(state_data: Path, tmp_path: Path, monkeyp
     assert list(tmp_path.glob("wandb/offline-run-*/files/media/images/stage2/token_lengths_*.png"))
 
 
-def test_prise_help_lists_every_subcommand(capsys) -> None:  # type: ignore[no-untyped-def]
+def test_prise_help_lists_every_subcommand(capsys) -> None:
     from prise.cli.main import SUBCOMMANDS, main
 
     assert main(["--help"]) == 0
@@ -82,7 +101,7 @@ def test_prise_help_lists_every_subcommand(capsys) -> None:  # type: ignore[no-u
     assert set(SUBCOMMANDS) <= set(listed)
 
 
-def test_predict_is_not_offered(capsys) -> None:  # type: ignore[no-untyped-def]
+def test_predict_is_not_offered(capsys) -> None:
     """No module has a predict_step: `prise predict` is refused by name, and LightningCLI lacks it."""
     from prise.cli.fit import PriseCLI
     from prise.cli.main import main

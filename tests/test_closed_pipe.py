@@ -18,14 +18,19 @@ def _run_into_closed_pipe(code: str, cwd: Path) -> subprocess.CompletedProcess[s
     try:
         return subprocess.run(
             [sys.executable, "-c", f"import sys; {code}"],
-            stdout=write_end, stderr=subprocess.PIPE, text=True, cwd=cwd, timeout=120,
-        )  # fmt: skip
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=cwd,
+            timeout=120,
+        )
     finally:
         os.close(write_end)
 
 
 def test_status_stops_quietly_when_its_reader_closed_the_pipe(tmp_path: Path) -> None:
-    status = f"from prise.cli.study import main; sys.exit(main(['cpu', '--seeds', '0', '--root', {str(tmp_path)!r}, '--status']))"
+    args = ["cpu", "--seeds", "0", "--root", str(tmp_path), "--status"]
+    status = f"from prise.cli.study import main; sys.exit(main({args!r}))"
     done = _run_into_closed_pipe(status, ROOT)
     assert "Traceback" not in done.stderr, done.stderr
     assert "BrokenPipeError" not in done.stderr

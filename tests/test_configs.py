@@ -64,8 +64,15 @@ def test_every_piece_is_used() -> None:
 def test_variants_are_overrides(capsys: pytest.CaptureFixture[str]) -> None:
     """PRISE without BPE is the few-shot config with one flag, not a file of its own."""
     with pytest.raises(SystemExit):
-        cli_main(["fit", "--config", str(CONFIGS / "metaworld/fewshot_state.yaml"),
-                  "--model.init_args.vocabulary=codes", "--print_config"])  # fmt: skip
+        cli_main(
+            [
+                "fit",
+                "--config",
+                str(CONFIGS / "metaworld/fewshot_state.yaml"),
+                "--model.init_args.vocabulary=codes",
+                "--print_config",
+            ]
+        )
     printed = yaml.safe_load(capsys.readouterr().out)
     assert printed["model"]["init_args"]["vocabulary"] == "codes"
 
@@ -76,9 +83,20 @@ def _printed(config: str, capsys: pytest.CaptureFixture[str]) -> dict:
     return yaml.safe_load(capsys.readouterr().out)
 
 
-@pytest.mark.parametrize("config", ["metaworld/fewshot.yaml", "metaworld/bc.yaml", "metaworld/act.yaml",
-                                    "metaworld/fewshot_state.yaml", "metaworld/bc_state.yaml", "metaworld/act_state.yaml",
-                                    "libero/libero10_fewshot.yaml", "libero/libero10_act.yaml", "libero/libero10_bc.yaml"])  # fmt: skip
+@pytest.mark.parametrize(
+    "config",
+    [
+        "metaworld/fewshot.yaml",
+        "metaworld/bc.yaml",
+        "metaworld/act.yaml",
+        "metaworld/fewshot_state.yaml",
+        "metaworld/bc_state.yaml",
+        "metaworld/act_state.yaml",
+        "libero/libero10_fewshot.yaml",
+        "libero/libero10_act.yaml",
+        "libero/libero10_bc.yaml",
+    ],
+)
 def test_fewshot_configs_have_the_paper_protocol_shape(
     config: str, capsys: pytest.CaptureFixture[str]
 ) -> None:

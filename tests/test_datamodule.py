@@ -43,8 +43,15 @@ def test_max_demos_per_task_for_few_shot(state_data: Path) -> None:
 
 
 def test_obs_keys_choose_and_rename(state_data: Path) -> None:
-    dm = DemoDataModule(state_data, STATE_TASKS, obs_keys={"proprio_8d": "proprio"}, batch_size=5,
-                        history=2, future=1, task_embedding="onehot")  # fmt: skip
+    dm = DemoDataModule(
+        state_data,
+        STATE_TASKS,
+        obs_keys={"proprio_8d": "proprio"},
+        batch_size=5,
+        history=2,
+        future=1,
+        task_embedding="onehot",
+    )
     batch = next(iter(dm.train_dataloader()))
     assert list(batch["obs"]) == ["proprio_8d"] and batch["obs"]["proprio_8d"].shape == (5, 3, 8)
     with pytest.raises(ValueError, match="obs/rgb"):
@@ -82,26 +89,41 @@ class _TinyModel(pl.LightningModule):
         self.head = torch.nn.LazyLinear(action_dim)
         self.seen_images: list[torch.Tensor] = []
 
-    def training_step(self, batch, batch_idx):  # type: ignore[no-untyped-def]
+    def training_step(self, batch, batch_idx):
         self.seen_images.append(batch["obs"]["corner_rgb"])
         x = torch.cat([batch["obs"]["state"][:, -1], batch["task_emb"]], dim=-1)
         return torch.nn.functional.l1_loss(self.head(x), batch["actions"][:, 0])
 
-    def validation_step(self, batch, batch_idx):  # type: ignore[no-untyped-def]
+    def validation_step(self, batch, batch_idx):
         self.log("val_seen", float(batch["actions"].shape[0]))
 
-    def configure_optimizers(self):  # type: ignore[no-untyped-def]
+    def configure_optimizers(self):
         return torch.optim.SGD(self.parameters(), lr=0.01)
 
 
 def test_trainer_with_worker_processes(pixel_data: Path, tmp_path: Path) -> None:
     """h5py handles reopen in each worker; images arrive uint8, augmented, through a real fit."""
-    dm = DemoDataModule(pixel_data, STATE_TASKS, batch_size=8, num_workers=2, history=4, future=2,
-                        val_fraction=0.5, task_embedding="onehot")  # fmt: skip
+    dm = DemoDataModule(
+        pixel_data,
+        STATE_TASKS,
+        batch_size=8,
+        num_workers=2,
+        history=4,
+        future=2,
+        val_fraction=0.5,
+        task_embedding="onehot",
+    )
     dm.setup()
     model = _TinyModel(dm.action_dim)
-    trainer = pl.Trainer(max_steps=3, limit_val_batches=1, logger=False, enable_checkpointing=False,
-                         enable_progress_bar=False, default_root_dir=tmp_path, accelerator="cpu")  # fmt: skip
+    trainer = pl.Trainer(
+        max_steps=3,
+        limit_val_batches=1,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        default_root_dir=tmp_path,
+        accelerator="cpu",
+    )
     trainer.fit(model, datamodule=dm)
     assert trainer.global_step == 3 and len(model.seen_images) == 3
     assert all(x.dtype == torch.uint8 and x.shape[1:] == (6, 84, 84, 3) for x in model.seen_images)

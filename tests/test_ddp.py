@@ -34,11 +34,19 @@ def _prise_fit(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
-    _prise_fit([
-        "--config", str(CONFIGS / "pretrain_state.yaml"), "--trainer.max_steps=4", "--trainer.limit_val_batches=2",
-        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
-        "--data.init_args.batch_size=32", "--data.init_args.task_embedding=minilm",
-    ], tmp_path)  # fmt: skip
+    _prise_fit(
+        [
+            "--config",
+            str(CONFIGS / "pretrain_state.yaml"),
+            "--trainer.max_steps=4",
+            "--trainer.limit_val_batches=2",
+            f"--data.init_args.data_dir={state_data}",
+            f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+            "--data.init_args.batch_size=32",
+            "--data.init_args.task_embedding=minilm",
+        ],
+        tmp_path,
+    )
     runs = list((tmp_path / "runs" / "metaworld_pretrain_state").iterdir())
     assert [r.name for r in runs] == ["pretrain-metaworld-reach+drawer-close-s0"]  # only rank 0 writes
     run = runs[0]
@@ -61,13 +69,20 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
         },
     }
     task = STATE_TASKS[0]
-    _prise_fit([
-        "--config", str(CONFIGS / "fewshot_state.yaml"), "--trainer.max_steps=3",
-        f"--trainer.callbacks=[{json.dumps(rollouts)}]",
-        f"--model.init_args.pretrained={run / 'checkpoints' / STAGE1_CKPT}",
-        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{task}]",
-        "--data.init_args.batch_size=16", "--data.init_args.task_embedding=minilm",
-    ], tmp_path)  # fmt: skip
+    _prise_fit(
+        [
+            "--config",
+            str(CONFIGS / "fewshot_state.yaml"),
+            "--trainer.max_steps=3",
+            f"--trainer.callbacks=[{json.dumps(rollouts)}]",
+            f"--model.init_args.pretrained={run / 'checkpoints' / STAGE1_CKPT}",
+            f"--data.init_args.data_dir={state_data}",
+            f"--data.init_args.tasks=[{task}]",
+            "--data.init_args.batch_size=16",
+            "--data.init_args.task_embedding=minilm",
+        ],
+        tmp_path,
+    )
     (fewshot,) = (tmp_path / "runs" / "metaworld_fewshot_state").iterdir()
     assert fewshot.name == "prise-metaworld-reach-s0"
     results = json.loads((fewshot / "eval" / "results.json").read_text())

@@ -28,14 +28,24 @@ from prise.policies.prise.skill_policy import SkillPolicy
 TASK = "reach-v3"
 
 
-def _stage1(stage1_run) -> str:  # type: ignore[no-untyped-def]
+def _stage1(stage1_run) -> str:
     trainer, _ = stage1_run
     return str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")
 
 
 def _dm(data: Path) -> DemoDataModule:
-    dm = DemoDataModule(data, [TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
-                        val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=3)  # fmt: skip
+    dm = DemoDataModule(
+        data,
+        [TASK],
+        history=4,
+        future=3,
+        obs_keys={"state": "state"},
+        batch_size=32,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="minilm",
+        max_demos_per_task=3,
+    )
     dm.setup()
     return dm
 
@@ -57,7 +67,7 @@ class _Oracle:
     def __init__(self, policy: SkillPolicy, targets: list[np.ndarray]) -> None:
         self.policy, self.targets = policy, iter(targets)
 
-    def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+    def __getattr__(self, name: str):
         return getattr(self.policy, name)
 
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
@@ -68,7 +78,7 @@ class _Oracle:
 
 def test_an_oracle_pi_scores_perfectly_and_its_first_position_is_the_reconstruction(
     stage1_run, pretrain_data: Path
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     episodes = _dm(pretrain_data).episodes("train")
     encoded = list(encode_episodes(policy.encoder, policy.actions, episodes, torch.device("cpu"), "codes"))
@@ -88,7 +98,7 @@ def test_an_oracle_pi_scores_perfectly_and_its_first_position_is_the_reconstruct
     assert sum(d.played_lengths[n] * n for n in d.played_lengths) == steps
 
 
-def test_a_real_pi_is_measured_consistently(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_a_real_pi_is_measured_consistently(stage1_run, pretrain_data: Path) -> None:
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     d = diagnose_demos(policy, _dm(pretrain_data).episodes("train"))
     # an exact target is a prefix of the demo's codes; a prefix starts with the demo's code
@@ -98,7 +108,7 @@ def test_a_real_pi_is_measured_consistently(stage1_run, pretrain_data: Path) -> 
     assert sum(counts) <= sum(n * c for n, c in d.pick_lengths.items())  # cut at episode ends
 
 
-def test_the_recorder_gives_each_episode_the_tokens_it_played(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_the_recorder_gives_each_episode_the_tokens_it_played(stage1_run, pretrain_data: Path) -> None:
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     recorder = TokenRecorder(policy)
     envs = TaskEnvs(0)
@@ -131,11 +141,17 @@ def test_rollout_tokens_split_by_outcome() -> None:
 
 def test_cli_writes_beside_an_earlier_diagnosis(
     stage1_run, pretrain_data: Path, tmp_path: Path, capsys
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot")
     dm = _dm(pretrain_data)
-    trainer = pl.Trainer(max_steps=2, accelerator="cpu", logger=False, enable_checkpointing=False,
-                         enable_progress_bar=False, enable_model_summary=False)  # fmt: skip
+    trainer = pl.Trainer(
+        max_steps=2,
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     trainer.fit(policy, datamodule=dm)
     ckpt = tmp_path / "run" / "checkpoints" / "last.ckpt"
     trainer.save_checkpoint(ckpt)

@@ -95,7 +95,7 @@ def test_only_first_round_episodes_can_be_recorded() -> None:
         run_episodes(pool, CheckingAgent(), [Episode({"goal": 1}), Episode({"goal": 1}, record=True)], 5)
 
 
-def _metaworld(task: str, seed: int):  # type: ignore[no-untyped-def]
+def _metaworld(task: str, seed: int):
     from prise.envs.metaworld import MetaWorldEnv
 
     return MetaWorldEnv(task, seed=seed)
@@ -146,7 +146,7 @@ class DyingEnv(CountdownEnv):
         return super().step(action)
 
 
-def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(tmp_path) -> None:
     marker = tmp_path / "died"
     pool = EnvPool(4, 2)
     messages: list[str] = []
@@ -167,7 +167,7 @@ def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(t
         pool.close()
 
 
-def test_a_worker_that_keeps_dying_fails_the_evaluation(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+def test_a_worker_that_keeps_dying_fails_the_evaluation(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
     import prise.envs.episode_runner as runner
 
     monkeypatch.setattr(runner, "MAX_RESTARTS", 0)

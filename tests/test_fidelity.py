@@ -56,10 +56,23 @@ def test_per_code_decoder_loss_equals_the_direct_computation(decoder: str) -> No
 
 
 def _record(decoder: str, beta: float) -> dict[str, Any]:
-    network = NetworkSpec(encoders={"state": "mlp"}, latent_dim=16, depth=1, heads=2, code_dim=8,
-                          decoder=decoder, decoder_hidden=32)  # fmt: skip
-    spec = {"obs_shapes": {"state": [39]}, "action_dim": 4, "task_emb_dim": 0, "history": 2, "future": 3,
-            "tasks": [FEWSHOT_TASK]}  # fmt: skip
+    network = NetworkSpec(
+        encoders={"state": "mlp"},
+        latent_dim=16,
+        depth=1,
+        heads=2,
+        code_dim=8,
+        decoder=decoder,
+        decoder_hidden=32,
+    )
+    spec = {
+        "obs_shapes": {"state": [39]},
+        "action_dim": 4,
+        "task_emb_dim": 0,
+        "history": 2,
+        "future": 3,
+        "tasks": [FEWSHOT_TASK],
+    }
     return {
         "path": "in-memory",
         "network": network.to_dict(),
@@ -87,7 +100,7 @@ def _fewshot_dm(data: Path, **kw: Any) -> DemoDataModule:
     return _dm(data, **{"batch_size": 16, **kw})
 
 
-def test_cached_latents_give_the_same_losses(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_cached_latents_give_the_same_losses(stage1_run, pretrain_data: Path) -> None:
     """Training on cached z_t (step-index batches) == re-encoding each observation window."""
     trainer, _ = stage1_run
     policy = SkillPolicy(
@@ -121,7 +134,7 @@ def _shard_worker(rank: int, world: int, init: str, data: str, ckpt: str, out: s
 @pytest.mark.slow
 def test_relabeling_is_sharded_across_ranks_then_shared(
     stage1_run, pretrain_data: Path, tmp_path: Path
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     """Under DDP each rank encodes every other episode; after the exchange every rank holds the
     same tables as a single process."""
     trainer, _ = stage1_run
@@ -137,7 +150,7 @@ def test_relabeling_is_sharded_across_ranks_then_shared(
         assert torch.allclose(got["z"], single.demos.z, atol=1e-6)
 
 
-def test_a_share_encodes_only_its_episodes(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_a_share_encodes_only_its_episodes(stage1_run, pretrain_data: Path) -> None:
     """Without a process group, rank 1 of 2 keeps only its own episodes: the work is split."""
     trainer, _ = stage1_run
     policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt"), mode="fewshot")
@@ -225,7 +238,7 @@ def test_pretraining_without_forward_dynamics_drops_loss_dyn() -> None:
     assert float(off["loss_dyn"]) == 0.0 and float(off["loss_act_decode"]) > 0
 
 
-def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
     """The paper's schedule: an evaluation every N optimizer steps (here 3 of 6), not per epoch."""
     import json
 
@@ -238,8 +251,15 @@ def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path)
     evaluation = RolloutEvaluation(
         episodes_per_task=1, every_n_steps=3, num_envs=1, workers=0, max_steps=5, video=False
     )
-    fit = pl.Trainer(max_steps=6, accelerator="cpu", logger=False, callbacks=[evaluation], enable_checkpointing=False,
-                     enable_progress_bar=False, default_root_dir=tmp_path)  # fmt: skip
+    fit = pl.Trainer(
+        max_steps=6,
+        accelerator="cpu",
+        logger=False,
+        callbacks=[evaluation],
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        default_root_dir=tmp_path,
+    )
     fit.fit(policy, datamodule=_fewshot_dm(pretrain_data, batch_size=64))  # a few steps per epoch
     results = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert [e["step"] for e in results["evaluations"]] == [3, 6] and results["finished"]

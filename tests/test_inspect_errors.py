@@ -30,14 +30,49 @@ def _replace(f: h5py.File, name: str, data: np.ndarray) -> None:
 CASES: dict[str, tuple[Callable[[h5py.File], None], str, str, str]] = {
     # case: (edit, demo, key, words expected in the message)
     "missing actions": (lambda f: f.__delitem__("data/demo_1/actions"), "demo_1", "actions", "missing key"),
-    "missing obs key": (lambda f: f.__delitem__("data/demo_2/obs/joint_states"), "demo_2", "obs/joint_states", "missing key"),
-    "action width": (lambda f: _replace(f, "data/demo_1/actions", np.zeros((7, 6))), "demo_1", "actions", "expected 7"),
-    "obs width": (lambda f: _replace(f, "data/demo_2/obs/gripper_states", np.zeros((8, 3))), "demo_2", "obs/gripper_states", "expected (2,)"),
-    "length mismatch": (lambda f: _replace(f, "data/demo_0/obs/ee_pos", np.zeros((5, 3))), "demo_0", "obs/ee_pos", "expected 6"),
-    "reward length": (lambda f: _replace(f, "data/demo_2/rewards", np.zeros(3)), "demo_2", "rewards", "expected 8"),
-    "NaN in obs": (lambda f: f["data/demo_1/obs/joint_states"].__setitem__((2, 3), np.nan), "demo_1", "obs/joint_states", "NaN"),
-    "NaN in actions": (lambda f: f["data/demo_0/actions"].__setitem__((0, 0), np.nan), "demo_0", "actions", "NaN"),
-}  # fmt: skip
+    "missing obs key": (
+        lambda f: f.__delitem__("data/demo_2/obs/joint_states"),
+        "demo_2",
+        "obs/joint_states",
+        "missing key",
+    ),
+    "action width": (
+        lambda f: _replace(f, "data/demo_1/actions", np.zeros((7, 6))),
+        "demo_1",
+        "actions",
+        "expected 7",
+    ),
+    "obs width": (
+        lambda f: _replace(f, "data/demo_2/obs/gripper_states", np.zeros((8, 3))),
+        "demo_2",
+        "obs/gripper_states",
+        "expected (2,)",
+    ),
+    "length mismatch": (
+        lambda f: _replace(f, "data/demo_0/obs/ee_pos", np.zeros((5, 3))),
+        "demo_0",
+        "obs/ee_pos",
+        "expected 6",
+    ),
+    "reward length": (
+        lambda f: _replace(f, "data/demo_2/rewards", np.zeros(3)),
+        "demo_2",
+        "rewards",
+        "expected 8",
+    ),
+    "NaN in obs": (
+        lambda f: f["data/demo_1/obs/joint_states"].__setitem__((2, 3), np.nan),
+        "demo_1",
+        "obs/joint_states",
+        "NaN",
+    ),
+    "NaN in actions": (
+        lambda f: f["data/demo_0/actions"].__setitem__((0, 0), np.nan),
+        "demo_0",
+        "actions",
+        "NaN",
+    ),
+}
 
 
 @pytest.mark.parametrize("case", list(CASES))

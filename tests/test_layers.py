@@ -13,11 +13,13 @@ STDLIB = set(sys.stdlib_module_names)
 # Torch modules outside nn/: PRISE's representation parts and the per-policy networks.
 TORCH_MODULES = [
     *sorted((SRC / "nn").glob("*.py")),
-    *(SRC / "actions" / "prise" / f"{name}.py"
-      for name in ("network", "quantizer", "action_encoder", "decoders", "latent_dynamics", "code_collapse")),
+    *(
+        SRC / "actions" / "prise" / f"{name}.py"
+        for name in ("network", "quantizer", "action_encoder", "decoders", "latent_dynamics", "code_collapse")
+    ),
     *sorted((SRC / "policies").glob("*/network.py")),
     SRC / "policies" / "prise" / "token_decoder_loss.py",
-]  # fmt: skip
+]
 
 
 def _imports(path: Path) -> set[str]:

@@ -19,15 +19,32 @@ from .conftest import write_libero_file
 
 LIBERO90 = ["KITCHEN_SCENE10_close_the_top_drawer_of_the_cabinet", "KITCHEN_SCENE3_turn_on_the_stove"]
 LIBERO10 = "KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it"
-TINY_NET = ["--model.init_args.network.latent_dim=16", "--model.init_args.network.depth=1",
-            "--model.init_args.network.heads=2", "--model.init_args.network.decoder_hidden=32"]  # fmt: skip
-CPU = ["--trainer.accelerator=cpu", "--data.init_args.num_workers=0", "--data.init_args.pin_memory=false",
-       "--data.init_args.batch_size=2", "--data.init_args.history=3", "--trainer.log_every_n_steps=1"]  # fmt: skip
+TINY_NET = [
+    "--model.init_args.network.latent_dim=16",
+    "--model.init_args.network.depth=1",
+    "--model.init_args.network.heads=2",
+    "--model.init_args.network.decoder_hidden=32",
+]
+CPU = [
+    "--trainer.accelerator=cpu",
+    "--data.init_args.num_workers=0",
+    "--data.init_args.pin_memory=false",
+    "--data.init_args.batch_size=2",
+    "--data.init_args.history=3",
+    "--trainer.log_every_n_steps=1",
+]
 
 
 def _rollouts(every_n_steps: int) -> str:
-    init = {"episodes_per_task": 1, "every_n_epochs": 0, "every_n_steps": every_n_steps, "num_envs": 1,
-            "workers": 1, "max_steps": 12, "video": True}  # fmt: skip
+    init = {
+        "episodes_per_task": 1,
+        "every_n_epochs": 0,
+        "every_n_steps": every_n_steps,
+        "num_envs": 1,
+        "workers": 1,
+        "max_steps": 12,
+        "video": True,
+    }
     return "--trainer.callbacks=" + json.dumps(
         [{"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation", "init_args": init}]
     )
@@ -48,12 +65,18 @@ def _tiny_plan(data: Path, root: Path) -> Plan:
     args = ["libero", "--data", str(data), "--root", str(root), "--tasks", LIBERO10, "--methods", "prise"]
     plan = plan_of(build_parser().parse_args(args), ROOT)
     plan.extra = {
-        "pretrain": [*CPU, *TINY_NET, "--trainer.max_steps=6", "--trainer.val_check_interval=3",
-                     "--trainer.limit_val_batches=1", "--checkpoint.every_n_train_steps=3",
-                     "--data.init_args.val_fraction=0.34"],
+        "pretrain": [
+            *CPU,
+            *TINY_NET,
+            "--trainer.max_steps=6",
+            "--trainer.val_check_interval=3",
+            "--trainer.limit_val_batches=1",
+            "--checkpoint.every_n_train_steps=3",
+            "--data.init_args.val_fraction=0.34",
+        ],
         "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=2", _rollouts(0)],
         "fewshot": [*CPU, "--trainer.max_steps=4", "--checkpoint.every_n_train_steps=2", _rollouts(2)],
-    }  # fmt: skip
+    }
     return plan
 
 

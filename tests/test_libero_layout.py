@@ -59,7 +59,7 @@ def test_language_falls_back_to_file_name(tmp_path: Path) -> None:
     assert DemoReader(path).language == LIBERO_LANG
 
 
-def test_inspect_libero_file(libero_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_inspect_libero_file(libero_dir: Path, capsys) -> None:
     s = inspect_demo_file(libero_dir / "libero_90" / LIBERO_FILE)
     assert s.num_demos == 12 and s.total_steps == sum(20 + i for i in range(12))
     assert s.obs["agentview_rgb"].shape == (128, 128, 3) and s.obs["joint_states"].dtype == "float64"
@@ -69,9 +69,15 @@ def test_inspect_libero_file(libero_dir: Path, capsys) -> None:  # type: ignore[
 
 def test_datamodule_resolves_libero_suite_folder(libero_dir: Path) -> None:
     dm = DemoDataModule(
-        libero_dir, tasks=["libero_90"], obs_keys=LIBERO_KEYS, history=4, future=2, val_fraction=0.25,
-        batch_size=8, task_embedding="onehot",
-    )  # fmt: skip
+        libero_dir,
+        tasks=["libero_90"],
+        obs_keys=LIBERO_KEYS,
+        history=4,
+        future=2,
+        val_fraction=0.25,
+        batch_size=8,
+        task_embedding="onehot",
+    )
     dm.setup("fit")
     assert dm.task_names == [LIBERO_FILE.removesuffix("_demo.hdf5")]
     assert dm.obs_shapes == {"agentview": (128, 128, 3), "eye_in_hand": (128, 128, 3), "proprio": (9,)}
@@ -97,7 +103,7 @@ def test_flat_libero_folder_uses_the_benchmark_task_names(tmp_path: Path) -> Non
     assert [f.name for f in files] == [f"{n}_demo.hdf5" for n in names]
 
 
-def test_inspect_output_is_whole_lines_and_json(libero_dir: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_inspect_output_is_whole_lines_and_json(libero_dir: Path, tmp_path: Path, capsys) -> None:
     """Printed to a pipe, a long path and instruction stay on one line; --json gives one object per file."""
     import json
 

@@ -97,7 +97,7 @@ def test_interrupted_generation_leaves_no_file(tmp_path: Path, monkeypatch: pyte
     real = metaworld_generator._rollout
     calls = {"n": 0}
 
-    def crash_on_second(*args, **kwargs):  # type: ignore[no-untyped-def]
+    def crash_on_second(*args, **kwargs):
         calls["n"] += 1
         if calls["n"] == 2:
             raise KeyboardInterrupt

@@ -148,7 +148,7 @@ def test_decoders_fit_a_target(cls: type) -> None:
     assert (act - a).abs().mean() < 0.2
 
 
-def _tiny_model(**kw) -> PriseModel:  # type: ignore[no-untyped-def]
+def _tiny_model(**kw) -> PriseModel:
     spec = NetworkSpec(
         latent_dim=16, depth=1, heads=2, dropout=0.0, num_codes=4, code_dim=8, decoder_hidden=32, **kw
     )

@@ -20,7 +20,7 @@ NOTEBOOK = Path(__file__).parents[1] / "notebooks" / "skills.ipynb"
 
 
 @pytest.mark.slow
-def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
     trainer, _ = stage1_run
     run = Path(trainer.log_dir)
     fewshot = _fit_with_rollouts(
@@ -30,11 +30,16 @@ def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: P
     # an ablation's other value: the run copied there (the notebook reads, never trains)
     ablations = tmp_path / "ablations"
     shutil.copytree(fewshot.log_dir, ablations / "vocab_size-100" / "fewshot" / Path(fewshot.log_dir).name)
-    os.environ.update(PRISE_RUN=str(run), PRISE_FEWSHOT_RUNS=str(Path(fewshot.log_dir).parent),
-                      PRISE_ABLATION="vocab_size", PRISE_ABLATIONS=str(ablations))  # fmt: skip
+    os.environ.update(
+        PRISE_RUN=str(run),
+        PRISE_FEWSHOT_RUNS=str(Path(fewshot.log_dir).parent),
+        PRISE_ABLATION="vocab_size",
+        PRISE_ABLATIONS=str(ablations),
+    )
     try:
-        NotebookClient(nb, timeout=300, kernel_name="python3",
-                       resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()  # fmt: skip
+        NotebookClient(
+            nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOK.parent)}}
+        ).execute()
     finally:
         for key in ("PRISE_RUN", "PRISE_FEWSHOT_RUNS", "PRISE_ABLATION", "PRISE_ABLATIONS"):
             del os.environ[key]

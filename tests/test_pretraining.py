@@ -79,14 +79,28 @@ def test_stage2_codes_are_those_the_quantizer_gives(trained: tuple[pl.Trainer, P
 
 def test_runs_under_bf16_mixed(pretrain_data: Path, tmp_path: Path) -> None:
     pl.seed_everything(0)
-    dm = DemoDataModule(pretrain_data, PRETRAIN_TASKS[:2], history=3, future=2, batch_size=16, val_fraction=0.0,
-                        task_embedding="onehot")  # fmt: skip
+    dm = DemoDataModule(
+        pretrain_data,
+        PRETRAIN_TASKS[:2],
+        history=3,
+        future=2,
+        batch_size=16,
+        val_fraction=0.0,
+        task_embedding="onehot",
+    )
     model = PrisePretraining(
         NetworkSpec(latent_dim=32, depth=1, heads=2, code_dim=8, decoder="gmm", decoder_hidden=64),
         beta=0.01,
         data_spec=dm.data_spec,
     )
-    trainer = pl.Trainer(max_steps=3, accelerator="cpu", precision="bf16-mixed", logger=False, enable_checkpointing=False,
-                         enable_progress_bar=False, default_root_dir=tmp_path)  # fmt: skip
+    trainer = pl.Trainer(
+        max_steps=3,
+        accelerator="cpu",
+        precision="bf16-mixed",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        default_root_dir=tmp_path,
+    )
     trainer.fit(model, datamodule=dm)
     assert trainer.global_step == 3 and torch.isfinite(trainer.callback_metrics["train/loss"])

@@ -22,14 +22,32 @@ def _results(
 ) -> None:
     """A results.json as RolloutEvaluation writes it: one evaluation per dict of task -> rate."""
     evaluations = [
-        {"epoch": i, "step": 10 * (i + 1), "mean_success": sum(e.values()) / len(e),
-         "tasks": {t: {"success_rate": r, "episodes": episodes, "successes": round(episodes * r), "mean_length": 100.0}
-                   for t, r in e.items()}}
+        {
+            "epoch": i,
+            "step": 10 * (i + 1),
+            "mean_success": sum(e.values()) / len(e),
+            "tasks": {
+                t: {
+                    "success_rate": r,
+                    "episodes": episodes,
+                    "successes": round(episodes * r),
+                    "mean_length": 100.0,
+                }
+                for t, r in e.items()
+            },
+        }
         for i, e in enumerate(evals)
-    ]  # fmt: skip
-    data = {"method": method, "seed": seed, "episodes_per_task": episodes, "eval_seed": 1000, "finished": finished,
-            "final_mean_success": evaluations[-1]["mean_success"],
-            "best_mean_success": max(e["mean_success"] for e in evaluations), "evaluations": evaluations}  # fmt: skip
+    ]
+    data = {
+        "method": method,
+        "seed": seed,
+        "episodes_per_task": episodes,
+        "eval_seed": 1000,
+        "finished": finished,
+        "final_mean_success": evaluations[-1]["mean_success"],
+        "best_mean_success": max(e["mean_success"] for e in evaluations),
+        "evaluations": evaluations,
+    }
     (folder / "eval").mkdir(parents=True)
     (folder / "eval" / "results.json").write_text(json.dumps(data))
 

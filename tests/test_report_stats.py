@@ -29,8 +29,11 @@ Y = np.round(RNG.uniform(0.0, 0.7, size=(3, 5)) * 40) / 40
 
 def _grid(**methods: np.ndarray) -> ScoreGrid:
     tasks = [f"t{i}" for i in range(next(iter(methods.values())).shape[1])]
-    return ScoreGrid(tasks, {m: list(range(len(s))) for m, s in methods.items()},
-                     {"best": dict(methods), "final": dict(methods)})  # fmt: skip
+    return ScoreGrid(
+        tasks,
+        {m: list(range(len(s))) for m, s in methods.items()},
+        {"best": dict(methods), "final": dict(methods)},
+    )
 
 
 def test_resampling_is_stratified_by_task() -> None:
@@ -53,9 +56,11 @@ def test_statistics_match_rliables_definitions() -> None:
     # and intervals that agree with rliable's own bootstrap (a different random stream)
     ours = aggregates(_grid(x=X), reps=4000)["best"]["x"]
     point, ci = library.get_interval_estimates(
-        {"x": X}, lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
-        reps=4000, random_state=np.random.RandomState(0),
-    )  # fmt: skip
+        {"x": X},
+        lambda s: np.array([metrics.aggregate_mean(s), metrics.aggregate_iqm(s)]),
+        reps=4000,
+        random_state=np.random.RandomState(0),
+    )
     for i, name in enumerate(("mean", "iqm")):
         assert ours[name].point == pytest.approx(point["x"][i])
         assert ours[name].low == pytest.approx(ci["x"][0][i], abs=0.015)

@@ -26,7 +26,7 @@ from .seam.bins import CLASS_PATH, BinsRepresentation, codes_of
 TASK = "reach-v3"
 
 
-def _stage1(stage1_run) -> str:  # type: ignore[no-untyped-def]
+def _stage1(stage1_run) -> str:
     trainer, _ = stage1_run
     return str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")
 
@@ -39,7 +39,7 @@ def _pretraining_actions(data: Path) -> np.ndarray:
     return np.concatenate(out)
 
 
-def test_a_second_representation_trains_rolls_out_and_reloads(  # type: ignore[no-untyped-def]
+def test_a_second_representation_trains_rolls_out_and_reloads(
     stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pl.seed_everything(0)
@@ -52,19 +52,38 @@ def test_a_second_representation_trains_rolls_out_and_reloads(  # type: ignore[n
     assert np.allclose(policy.actions.low.numpy(), low, atol=1e-5)
     assert np.allclose(policy.actions.high.numpy(), high, atol=1e-5)
 
-    dm = DemoDataModule(pretrain_data, [TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
-                        val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=5)  # fmt: skip
+    dm = DemoDataModule(
+        pretrain_data,
+        [TASK],
+        history=4,
+        future=3,
+        obs_keys={"state": "state"},
+        batch_size=32,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="minilm",
+        max_demos_per_task=5,
+    )
     head_before = policy.head.net[0].weight.detach().clone()
     evaluation = RolloutEvaluation(episodes_per_task=1, every_n_epochs=1, num_envs=1, workers=0, max_steps=30)
-    trainer = pl.Trainer(max_epochs=2, accelerator="cpu", logger=CSVLogger(tmp_path, name="bins"),
-                         callbacks=[evaluation], enable_progress_bar=False, enable_model_summary=False,
-                         default_root_dir=tmp_path)  # fmt: skip
+    trainer = pl.Trainer(
+        max_epochs=2,
+        accelerator="cpu",
+        logger=CSVLogger(tmp_path, name="bins"),
+        callbacks=[evaluation],
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=tmp_path,
+    )
     trainer.fit(policy, datamodule=dm)
 
     # every step's target is its action's bin code, computed here independently
     ep = dm.episodes("train")[1]
-    batch = {"task_id": torch.zeros(len(ep["actions"]), dtype=torch.long),
-             "episode": torch.full((len(ep["actions"]),), ep["episode"]), "step": torch.arange(len(ep["actions"]))}  # fmt: skip
+    batch = {
+        "task_id": torch.zeros(len(ep["actions"]), dtype=torch.long),
+        "episode": torch.full((len(ep["actions"]),), ep["episode"]),
+        "step": torch.arange(len(ep["actions"])),
+    }
     expected = codes_of(ep["actions"].numpy(), low, high, 2)
     assert policy.target_tokens(batch).tolist() == expected.tolist()
     assert not torch.equal(policy.head.net[0].weight, head_before)  # pi learned, through Eq. 6 too
@@ -82,14 +101,14 @@ def test_a_second_representation_trains_rolls_out_and_reloads(  # type: ignore[n
     assert torch.equal(loaded.head.net[0].weight, policy.head.net[0].weight)
 
 
-def test_an_unknown_representation_is_named(stage1_run) -> None:  # type: ignore[no-untyped-def]
+def test_an_unknown_representation_is_named(stage1_run) -> None:
     with pytest.raises(UnknownRepresentationError, match="representation 'fast': not one of \\['prise'\\]"):
         SkillPolicy(_stage1(stage1_run), representation="fast")
     with pytest.raises(UnknownRepresentationError, match="prise.data.datamodule.DemoDataModule"):
         SkillPolicy(_stage1(stage1_run), representation="prise.data.datamodule.DemoDataModule")
 
 
-def test_a_stage_three_checkpoint_of_the_earlier_layout_loads(stage1_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_a_stage_three_checkpoint_of_the_earlier_layout_loads(stage1_run, tmp_path: Path) -> None:
     """Before the seam, SkillPolicy kept the whole stage-I network as `prise` (dynamics heads too)."""
     policy = SkillPolicy(_stage1(stage1_run), mode="fewshot").eval()
     trainer = pl.Trainer(accelerator="cpu", logger=False, enable_progress_bar=False)
@@ -112,5 +131,7 @@ def test_a_stage_three_checkpoint_of_the_earlier_layout_loads(stage1_run, tmp_pa
     emb = torch.randn(3, 384)
     tokens = policy.step_tokens(obs, emb)
     assert torch.equal(loaded.step_tokens(obs, emb), tokens)
-    assert torch.equal(loaded.pick_tokens(loaded.latent_from_tokens(tokens)),
-                       policy.pick_tokens(policy.latent_from_tokens(tokens)))  # fmt: skip
+    assert torch.equal(
+        loaded.pick_tokens(loaded.latent_from_tokens(tokens)),
+        policy.pick_tokens(policy.latent_from_tokens(tokens)),
+    )

@@ -27,17 +27,44 @@ def _fit(args: list[str], cwd: Path) -> None:
 
 def _pipeline(data: Path, root: Path) -> tuple[dict, dict]:
     root.mkdir()
-    _fit(["--config", str(CONFIGS / "pretrain_state.yaml"), "--trainer.max_epochs=null", "--trainer.max_steps=30",
-          "--trainer.limit_val_batches=2", f"--data.init_args.data_dir={data}", "--data.init_args.batch_size=32",
-          f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
-          "--model.init_args.network.decoder_hidden=32"], root)  # fmt: skip
+    _fit(
+        [
+            "--config",
+            str(CONFIGS / "pretrain_state.yaml"),
+            "--trainer.max_epochs=null",
+            "--trainer.max_steps=30",
+            "--trainer.limit_val_batches=2",
+            f"--data.init_args.data_dir={data}",
+            "--data.init_args.batch_size=32",
+            f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+            "--model.init_args.network.decoder_hidden=32",
+        ],
+        root,
+    )
     (stage1,) = (root / "runs" / "metaworld_pretrain_state").glob(f"*/checkpoints/{STAGE1_CKPT}")
-    rollouts = {"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
-                "init_args": {"episodes_per_task": 4, "every_n_steps": 10, "num_envs": 2, "max_steps": 60,
-                              "video": False}}  # fmt: skip
-    _fit(["--config", str(CONFIGS / "fewshot_state.yaml"), "--trainer.max_steps=20", "--checkpoint.every_n_train_steps=10",
-          f"--trainer.callbacks=[{json.dumps(rollouts)}]", f"--model.init_args.pretrained={stage1}",
-          f"--data.init_args.data_dir={data}", f"--data.init_args.tasks=[{STATE_TASKS[0]}]"], root)  # fmt: skip
+    rollouts = {
+        "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
+        "init_args": {
+            "episodes_per_task": 4,
+            "every_n_steps": 10,
+            "num_envs": 2,
+            "max_steps": 60,
+            "video": False,
+        },
+    }
+    _fit(
+        [
+            "--config",
+            str(CONFIGS / "fewshot_state.yaml"),
+            "--trainer.max_steps=20",
+            "--checkpoint.every_n_train_steps=10",
+            f"--trainer.callbacks=[{json.dumps(rollouts)}]",
+            f"--model.init_args.pretrained={stage1}",
+            f"--data.init_args.data_dir={data}",
+            f"--data.init_args.tasks=[{STATE_TASKS[0]}]",
+        ],
+        root,
+    )
     (results,) = (root / "runs" / "metaworld_fewshot_state").glob("*/eval/results.json")
     vocab = json.loads((stage1.parent.parent / "skill_vocabulary.json").read_text())
     return json.loads(results.read_text()), vocab

@@ -38,16 +38,28 @@ def _usage_history(ckpt: dict) -> list[dict]:
 
 @pytest.mark.slow
 def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path: Path) -> None:
-    csv_only = [{"class_path": "lightning.pytorch.loggers.CSVLogger",
-                 "init_args": {"save_dir": "runs", "flush_logs_every_n_steps": 1}}]  # fmt: skip
+    csv_only = [
+        {
+            "class_path": "lightning.pytorch.loggers.CSVLogger",
+            "init_args": {"save_dir": "runs", "flush_logs_every_n_steps": 1},
+        }
+    ]
     cmd = [
-        str(Path(sys.executable).with_name("prise")), "fit", "--config", str(CONFIG),
-        f"--trainer.max_epochs={EPOCHS}", "--trainer.max_time=null", "--trainer.log_every_n_steps=1",
-        "--trainer.limit_val_batches=1", f"--trainer.logger={json.dumps(csv_only)}",  # CSV only: keep it lean
-        f"--data.init_args.data_dir={state_data}", f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
-        "--data.init_args.batch_size=16", "--data.init_args.task_embedding=onehot",
+        str(Path(sys.executable).with_name("prise")),
+        "fit",
+        "--config",
+        str(CONFIG),
+        f"--trainer.max_epochs={EPOCHS}",
+        "--trainer.max_time=null",
+        "--trainer.log_every_n_steps=1",
+        "--trainer.limit_val_batches=1",
+        f"--trainer.logger={json.dumps(csv_only)}",  # CSV only: keep it lean
+        f"--data.init_args.data_dir={state_data}",
+        f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+        "--data.init_args.batch_size=16",
+        "--data.init_args.task_embedding=onehot",
         "--trainer.enable_progress_bar=false",
-    ]  # fmt: skip
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     run = tmp_path / "runs" / "metaworld_pretrain_state" / "pretrain-metaworld-reach+drawer-close-s0"
     last = run / "checkpoints" / "last.ckpt"
@@ -72,8 +84,9 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
         before = [r for r in csv.DictReader(f) if r.get("train/loss")]
     assert before  # rows of the killed run reached the file
 
-    done = subprocess.run([*cmd, "--ckpt_path", "last"], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=600)  # fmt: skip
+    done = subprocess.run(
+        [*cmd, "--ckpt_path", "last"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-4000:]
     assert f"Restored all states from the checkpoint at {last}" in done.stderr
     assert [p.name for p in run.parent.iterdir()] == [run.name]  # resumed in place, no new folder

@@ -22,25 +22,40 @@ from prise.policies.prise.skill_policy import SkillPolicy
 
 ROOT = Path(__file__).parents[1]
 # evaluated only at the end of fit: after last.ckpt was saved, so only results.json holds it
-ROLLOUTS = {"class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
-            "init_args": {"episodes_per_task": 2, "every_n_epochs": 0, "num_envs": 2, "workers": 0,
-                          "max_steps": 30, "video": False}}  # fmt: skip
+ROLLOUTS = {
+    "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
+    "init_args": {
+        "episodes_per_task": 2,
+        "every_n_epochs": 0,
+        "num_envs": 2,
+        "workers": 0,
+        "max_steps": 30,
+        "video": False,
+    },
+}
 
 
 def _args(data: Path, stage1: Path, root: Path) -> list[str]:
     return [
-        "--config", str(ROOT / "configs" / "metaworld" / "fewshot_state.yaml"),
-        f"--trainer.default_root_dir={root}", "--trainer.max_epochs=2", "--trainer.logger.init_args.project=t",
+        "--config",
+        str(ROOT / "configs" / "metaworld" / "fewshot_state.yaml"),
+        f"--trainer.default_root_dir={root}",
+        "--trainer.max_epochs=2",
+        "--trainer.logger.init_args.project=t",
         f"--trainer.callbacks=[{json.dumps(ROLLOUTS)}]",
-        f"--data.init_args.data_dir={data}", "--data.init_args.tasks=[reach-v3]", "--data.init_args.history=4",
-        f"--model.init_args.pretrained={stage1}", "--model.init_args.lr=0.001",
-        "--data.init_args.task_embedding=minilm", "--checkpoint.every_n_train_steps=0",  # as stage1_run; per epoch
-    ]  # fmt: skip
+        f"--data.init_args.data_dir={data}",
+        "--data.init_args.tasks=[reach-v3]",
+        "--data.init_args.history=4",
+        f"--model.init_args.pretrained={stage1}",
+        "--model.init_args.lr=0.001",
+        "--data.init_args.task_embedding=minilm",
+        "--checkpoint.every_n_train_steps=0",  # as stage1_run; per epoch
+    ]
 
 
 def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch
-) -> None:  # type: ignore[no-untyped-def]
+) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")  # not "disabled": wandb keeps the first mode it saw
     monkeypatch.chdir(tmp_path)
     trainer, _ = stage1_run
@@ -72,21 +87,50 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     assert policy.eval_tasks[0].name == "reach-v3" and len(policy.tokenizer) > 10
     assert policy.hparams.stage1["vocabulary"] is not None
 
-    assert eval_main(["--ckpt_path", str(ckpt), "--episodes", "2", "--num_envs", "2", "--workers", "0",
-                      "--max_steps", "30"]) == 0  # fmt: skip
+    assert (
+        eval_main(
+            [
+                "--ckpt_path",
+                str(ckpt),
+                "--episodes",
+                "2",
+                "--num_envs",
+                "2",
+                "--workers",
+                "0",
+                "--max_steps",
+                "30",
+            ]
+        )
+        == 0
+    )
     (written,) = (run / "eval").glob("eval-step*-2ep-seed1000.json")
     assert ResultsFile.read(written).final().tasks["reach-v3"] == final
 
 
-def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
     trainer, _ = stage1_run
     stage1 = tmp_path / "stage1.ckpt"
     shutil.copy(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt", stage1)
-    dm = DemoDataModule(pretrain_data, ["reach-v3"], history=4, obs_keys={"state": "state"}, val_fraction=0.0,
-                        shift_pad=0, max_demos_per_task=2)  # fmt: skip
+    dm = DemoDataModule(
+        pretrain_data,
+        ["reach-v3"],
+        history=4,
+        obs_keys={"state": "state"},
+        val_fraction=0.0,
+        shift_pad=0,
+        max_demos_per_task=2,
+    )
     bc = BCPolicy(pretrained=str(stage1), data_spec=dm.data_spec)
-    fit = pl.Trainer(max_steps=2, accelerator="cpu", logger=False, enable_checkpointing=False,
-                     enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
+    fit = pl.Trainer(
+        max_steps=2,
+        accelerator="cpu",
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=tmp_path,
+    )
     fit.fit(bc, datamodule=dm)
     bc_ckpt = tmp_path / "bc.ckpt"
     fit.save_checkpoint(bc_ckpt)
@@ -106,14 +150,16 @@ def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, 
     # A checkpoint of the earlier package layout (prise.lit.*), as LightningCLI wrote it, still loads.
     checkpoint = torch.load(bc_ckpt, weights_only=True)
     checkpoint["prise_module"] = "prise.lit.bc_policy.BCPolicy"
-    checkpoint["hyper_parameters"] |= {"_class_path": "prise.lit.bc_policy.BCPolicy",
-                                       "_instantiator": "lightning.pytorch.cli.instantiate_module"}  # fmt: skip
+    checkpoint["hyper_parameters"] |= {
+        "_class_path": "prise.lit.bc_policy.BCPolicy",
+        "_instantiator": "lightning.pytorch.cli.instantiate_module",
+    }
     torch.save(checkpoint, old := tmp_path / "bc-old-layout.ckpt")
     loaded_old, _ = load_policy(old)
     assert isinstance(loaded_old, BCPolicy) and torch.equal(act(loaded_old), act(bc))
 
 
-def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -> None:
     trainer, _ = stage1_run
     stage1 = tmp_path / "stage1.ckpt"
     shutil.copy(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt", stage1)
@@ -125,7 +171,7 @@ def test_a_replaced_stage1_file_is_never_read_back(stage1_run, tmp_path: Path) -
         SkillPolicy(str(stage1))
 
 
-def test_prise_eval_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_prise_eval_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:
     assert eval_main(["--ckpt_path", str(tmp_path / "missing.ckpt")]) == 1
     assert "missing.ckpt: no such checkpoint" in capsys.readouterr().err
     junk = tmp_path / "junk.ckpt"

@@ -21,20 +21,28 @@ from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 FEWSHOT_TASK = "reach-v3"
 
 
-def _ckpt(stage1_run) -> str:  # type: ignore[no-untyped-def]
+def _ckpt(stage1_run) -> str:
     trainer, _ = stage1_run
     return str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")
 
 
-def _dm(data: Path, **kw) -> DemoDataModule:  # type: ignore[no-untyped-def]
-    args = {"history": 4, "future": 3, "obs_keys": {"state": "state"}, "batch_size": 32, "val_fraction": 0.0,
-            "shift_pad": 0, "task_embedding": "minilm", "max_demos_per_task": 5} | kw  # fmt: skip
+def _dm(data: Path, **kw) -> DemoDataModule:
+    args = {
+        "history": 4,
+        "future": 3,
+        "obs_keys": {"state": "state"},
+        "batch_size": 32,
+        "val_fraction": 0.0,
+        "shift_pad": 0,
+        "task_embedding": "minilm",
+        "max_demos_per_task": 5,
+    } | kw
     dm = DemoDataModule(data, [FEWSHOT_TASK], **args)
     dm.setup()
     return dm
 
 
-def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path) -> None:
     for vocabulary in ("bpe", "codes"):
         policy = SkillPolicy(_ckpt(stage1_run), mode="multitask", vocabulary=vocabulary)
         dm = _dm(pretrain_data)
@@ -43,12 +51,15 @@ def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path)
         z = policy.encoder.episode_latents(ep["obs"], ep["task_emb"])
         codes = policy.actions.step_codes(z, ep["actions"]).numpy()
         expected = policy.tokenizer.relabel(codes, "greedy") if vocabulary == "bpe" else codes
-        batch = {"task_id": torch.zeros(len(codes), dtype=torch.long), "episode": torch.full((len(codes),), ep["episode"]),
-                 "step": torch.arange(len(codes))}  # fmt: skip
+        batch = {
+            "task_id": torch.zeros(len(codes), dtype=torch.long),
+            "episode": torch.full((len(codes),), ep["episode"]),
+            "step": torch.arange(len(codes)),
+        }
         assert policy.target_tokens(batch).tolist() == expected.tolist()
 
 
-def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> None:
     policy = SkillPolicy(_ckpt(stage1_run), mode="fewshot")
     dm = _dm(pretrain_data)
     policy.relabel_demos(dm)
@@ -62,7 +73,7 @@ def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> 
     assert all(not p.requires_grad for p in policy.actions.quantizer.parameters())
 
 
-def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:
     """With single-code tokens, the decoder loss covers one step whatever K is: only a_t counts."""
     policy = SkillPolicy(_ckpt(stage1_run), mode="fewshot", vocabulary="codes", horizon=3)
     dm = _dm(pretrain_data)
@@ -83,17 +94,19 @@ def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:  # type: 
     bpe.encoder.load_state_dict(policy.encoder.state_dict())
     bpe.actions.load_state_dict(policy.actions.state_dict())
     z, logits = bpe.encoder.window_latents(batch["obs"], batch["task_emb"]), bpe.head(z[:, 0])
-    assert not torch.allclose(bpe.ft_decoder_loss(z, logits, later, batch["valid"]),
-                              bpe.ft_decoder_loss(z, logits, batch["actions"], batch["valid"]))  # fmt: skip
+    assert not torch.allclose(
+        bpe.ft_decoder_loss(z, logits, later, batch["valid"]),
+        bpe.ft_decoder_loss(z, logits, batch["actions"], batch["valid"]),
+    )
 
 
-def test_multitask_trains_only_the_token_head(stage1_run) -> None:  # type: ignore[no-untyped-def]
+def test_multitask_trains_only_the_token_head(stage1_run) -> None:
     policy = SkillPolicy(_ckpt(stage1_run), mode="multitask")
     trainable = {n for n, p in policy.named_parameters() if p.requires_grad}
     assert trainable and all(n.startswith("head.") for n in trainable)
 
 
-def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> None:  # type: ignore[no-untyped-def]
+def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> None:
     with pytest.raises(
         ValueError, match="does not match the stage-I checkpoint.*history: checkpoint 4, data 6"
     ):
@@ -104,16 +117,33 @@ def _fit_with_rollouts(
     model: pl.LightningModule, data: Path, root: Path, version: str | None = None
 ) -> pl.Trainer:
     pl.seed_everything(0)
-    dm = DemoDataModule(data, [FEWSHOT_TASK], history=4, future=3, obs_keys={"state": "state"}, batch_size=32,
-                        val_fraction=0.0, shift_pad=0, task_embedding="minilm", max_demos_per_task=5)  # fmt: skip
+    dm = DemoDataModule(
+        data,
+        [FEWSHOT_TASK],
+        history=4,
+        future=3,
+        obs_keys={"state": "state"},
+        batch_size=32,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="minilm",
+        max_demos_per_task=5,
+    )
     evaluation = RolloutEvaluation(episodes_per_task=1, every_n_epochs=1, num_envs=1, workers=0, max_steps=40)
-    trainer = pl.Trainer(max_epochs=1, accelerator="cpu", logger=CSVLogger(root, name="fs", version=version), callbacks=[evaluation],
-                         enable_progress_bar=False, enable_model_summary=False, default_root_dir=root)  # fmt: skip
+    trainer = pl.Trainer(
+        max_epochs=1,
+        accelerator="cpu",
+        logger=CSVLogger(root, name="fs", version=version),
+        callbacks=[evaluation],
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=root,
+    )
     trainer.fit(model, datamodule=dm)
     return trainer
 
 
-def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
     trainer = _fit_with_rollouts(
         SkillPolicy(_ckpt(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
     )
@@ -136,8 +166,13 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
     # same evaluation, appends it under the checkpoint's step, and keeps the run marked finished.
     ckpt = trainer.checkpoint_callback.best_model_path
     evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=40)
-    fresh = pl.Trainer(accelerator="cpu", logger=CSVLogger(tmp_path, name="fs", version=run.name), callbacks=[evaluation],
-                       enable_progress_bar=False, enable_model_summary=False)  # fmt: skip
+    fresh = pl.Trainer(
+        accelerator="cpu",
+        logger=CSVLogger(tmp_path, name="fs", version=run.name),
+        callbacks=[evaluation],
+        enable_progress_bar=False,
+        enable_model_summary=False,
+    )
     fresh.validate(trainer.lightning_module, datamodule=trainer.datamodule, ckpt_path=ckpt, verbose=False)
     after = json.loads((run / "eval" / "results.json").read_text())
     assert [e["step"] for e in after["evaluations"]] == [trainer.global_step] * 2 and after["finished"]
@@ -162,11 +197,11 @@ def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
 class _AutocastRecorder(BCPolicy):
     """Notes, at every act of its agents, whether bf16 autocast is on."""
 
-    def make_agent(self, task_emb):  # type: ignore[no-untyped-def]
+    def make_agent(self, task_emb):
         agent = super().make_agent(task_emb)
         act = agent.act
 
-        def recording_act(obs, idx=None):  # type: ignore[no-untyped-def]
+        def recording_act(obs, idx=None):
             self.autocast.append(torch.is_autocast_enabled("cpu"))
             return act(obs, idx)
 
@@ -185,8 +220,15 @@ def test_rollouts_act_at_the_trainers_precision(
     )
     model.autocast = []
     evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=5, video=False)
-    trainer = pl.Trainer(accelerator="cpu", precision=precision, logger=False, callbacks=[evaluation],  # type: ignore[arg-type]
-                         enable_progress_bar=False, enable_model_summary=False, default_root_dir=tmp_path)  # fmt: skip
+    trainer = pl.Trainer(
+        accelerator="cpu",
+        precision=precision,
+        logger=False,
+        callbacks=[evaluation],  # type: ignore[arg-type]
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        default_root_dir=tmp_path,
+    )
     trainer.validate(model, datamodule=dm, verbose=False)
     assert len(model.autocast) == 5 and set(model.autocast) == {autocast}
 
@@ -195,8 +237,10 @@ def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path
     junk = tmp_path / "fs" / "run" / "eval" / "results.json"
     junk.parent.mkdir(parents=True)
     junk.write_text("{ not json")
-    model = BCPolicy(network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
-                     data_spec=_dm(pretrain_data).data_spec)  # fmt: skip
+    model = BCPolicy(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
+        data_spec=_dm(pretrain_data).data_spec,
+    )
     trainer = _fit_with_rollouts(model, pretrain_data, tmp_path, version="run")
     assert Path(trainer.log_dir) == junk.parent.parent
     assert (junk.parent / "results.unreadable.json").read_text() == "{ not json"  # the user's file, kept

@@ -63,14 +63,20 @@ def record(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 def _start(plan: Plan, tmp_path: Path, processes: int = 1) -> subprocess.Popen:
     """The study in a process group of its own (so a test can kill all of it, as a lost session does)."""
     (tmp_path / "plan-in.json").write_text(plan.to_json())
-    code = ("import sys; from pathlib import Path; from prise.experiments.plan import Plan; "
-            "from prise.study.engine import run; "
-            f"sys.exit(run(Plan.from_json(Path({str(tmp_path / 'plan-in.json')!r}).read_text()), {processes}))")  # fmt: skip
-    return subprocess.Popen([sys.executable, "-c", code], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    code = (
+        "import sys; from pathlib import Path; from prise.experiments.plan import Plan; "
+        "from prise.study.engine import run; "
+        f"sys.exit(run(Plan.from_json(Path({str(tmp_path / 'plan-in.json')!r}).read_text()), {processes}))"
+    )
+    return subprocess.Popen(
+        [sys.executable, "-c", code],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
-def _wait_for(predicate, seconds: float = 120.0) -> None:  # type: ignore[no-untyped-def]
+def _wait_for(predicate, seconds: float = 120.0) -> None:
     end = time.time() + seconds
     while not predicate():
         assert time.time() < end, "timed out"
@@ -102,8 +108,9 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(tmp_path: Path, 
     assert len(benchmarks) >= QUICKSTART_RUNS  # Snakemake timed every job
 
 
-def test_a_killed_study_resumes_only_what_is_unfinished(tmp_path: Path, record: Path,
-                                                        monkeypatch: pytest.MonkeyPatch) -> None:  # fmt: skip
+def test_a_killed_study_resumes_only_what_is_unfinished(
+    tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     plan = _plan(tmp_path)
     monkeypatch.setenv("FAKE_FIT_SECONDS", "2")
     study = _start(plan, tmp_path)
@@ -155,9 +162,12 @@ def test_the_dry_runs_list_every_planned_run(tmp_path: Path, capfd: pytest.Captu
     assert main(["cpu", *seeds, "--root", str(tmp_path / "cpu"), "--data", str(data), "--dry-run"], ROOT) == 0
     out = capfd.readouterr().out
     planned = {line.split("job=", 1)[1].strip() for line in out.splitlines() if "wildcards: job=" in line}
-    runs = {f"fewshot/{m}-metaworld-{t.removesuffix('-v3')}-s{s}" for m in
-            ("bc_scratch", "bc_pretrained", "act", "act_pretrained", "prise_nobpe", "prise")
-            for t in HELDOUT5 for s in range(4)}  # fmt: skip
+    runs = {
+        f"fewshot/{m}-metaworld-{t.removesuffix('-v3')}-s{s}"
+        for m in ("bc_scratch", "bc_pretrained", "act", "act_pretrained", "prise_nobpe", "prise")
+        for t in HELDOUT5
+        for s in range(4)
+    }
     assert len(runs) == 120 and runs <= planned
     assert {f"pretrain/pretrain-metaworld-mt45-s{s}" for s in range(4)} <= planned
     assert "tables/report" in planned and len(planned) == 120 + 4 + 1  # the demos are there
@@ -182,11 +192,25 @@ def test_a_restored_archive_trains_nothing(tmp_path: Path, record: Path) -> None
     fresh root: every run counts as finished with today's settings, so no demos, no stage I and
     no run is made; only its table is, from the restored results."""
     archive = shutil.copytree(ROOT / "results" / "cpu", tmp_path / "archive")
-    args = build_parser().parse_args(["cpu", "--ablation", "horizon", "--seeds", "0", "1", "--root",
-                                      str(tmp_path / "runs"), "--results", str(archive)])  # fmt: skip
+    args = build_parser().parse_args(
+        [
+            "cpu",
+            "--ablation",
+            "horizon",
+            "--seeds",
+            "0",
+            "1",
+            "--root",
+            str(tmp_path / "runs"),
+            "--results",
+            str(archive),
+        ]
+    )
     plan = plan_of(args, ROOT)
-    plan.commands = {"fit": [sys.executable, "-c", "raise SystemExit('trained')"],
-                     "data": [sys.executable, "-c", "raise SystemExit('generated')"]}  # fmt: skip
+    plan.commands = {
+        "fit": [sys.executable, "-c", "raise SystemExit('trained')"],
+        "data": [sys.executable, "-c", "raise SystemExit('generated')"],
+    }
     from prise.study.archive import restore_results
 
     restore_results(plan.archive, plan.root)

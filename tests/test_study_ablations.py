@@ -17,7 +17,7 @@ ROOT = Path(__file__).parents[1]
 
 
 @pytest.fixture()
-def plan(tmp_path: Path):  # type: ignore[no-untyped-def]
+def plan(tmp_path: Path):
     """An ablation's plan as ``(kind, its base folder, run name, arguments)`` per job, in order;
     ``study`` is the main study's folder, a stage-I path in a run's arguments is resolved."""
     scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
@@ -39,7 +39,7 @@ def plan(tmp_path: Path):  # type: ignore[no-untyped-def]
     return jobs
 
 
-def test_a_stage_one_setting_retrains_stage_one_per_value_and_seed(plan) -> None:  # type: ignore[no-untyped-def]
+def test_a_stage_one_setting_retrains_stage_one_per_value_and_seed(plan) -> None:
     calls = plan("num_codes", ["10", "20"])
     pretrains = [c for c in calls if c[0] == "pretrain"]
     own = [c for c in pretrains if "--model.init_args.network.num_codes=20" in c[3]]
@@ -51,7 +51,7 @@ def test_a_stage_one_setting_retrains_stage_one_per_value_and_seed(plan) -> None
     assert any("num_codes-20/pretrain" in o for c in fewshot if c[1] == "num_codes-20" for o in c[3])
 
 
-def test_a_vocabulary_size_reuses_stage_one_and_reruns_stage_two(plan) -> None:  # type: ignore[no-untyped-def]
+def test_a_vocabulary_size_reuses_stage_one_and_reruns_stage_two(plan) -> None:
     calls = plan("vocab_size", ["100", "200"])
     assert {c[1] for c in calls if c[0] == "pretrain"} == {"study"}  # no stage-I retraining
     tokenized = [c for c in calls if c[0] == "tokenize"]
@@ -60,7 +60,7 @@ def test_a_vocabulary_size_reuses_stage_one_and_reruns_stage_two(plan) -> None: 
     assert all(any(o.endswith("vocab100.ckpt") for o in c[3]) for c in fewshot) and len(fewshot) == 2
 
 
-def test_k_reaches_both_stages(plan) -> None:  # type: ignore[no-untyped-def]
+def test_k_reaches_both_stages(plan) -> None:
     calls = plan("horizon", ["5"])
     assert all("--data.init_args.future=5" in c[3] for c in calls if c[0] == "pretrain")
     assert all(
@@ -77,14 +77,14 @@ def test_bad_ablation_values_are_named(capsys: pytest.CaptureFixture[str]) -> No
     assert "--values needs --ablation" in capsys.readouterr().err
 
 
-def test_acts_chunk_size_is_a_sweep_of_act(plan) -> None:  # type: ignore[no-untyped-def]
+def test_acts_chunk_size_is_a_sweep_of_act(plan) -> None:
     calls = plan("act_chunk", ["5"])
     fewshot = [c for c in calls if c[0] == "fewshot"]
     assert {c[2].split("-")[0] for c in fewshot} == {"act"}  # the ACT runs, not PRISE's
     assert all({"--model.init_args.chunk_size=5", "--data.init_args.future=4"} <= set(c[3]) for c in fewshot)
 
 
-def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:  # type: ignore[no-untyped-def]
+def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:
     import yaml
 
     config = yaml.safe_load((ROOT / "configs/metaworld/act_state.yaml").read_text())
@@ -115,8 +115,8 @@ def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
     )
     lines = text.splitlines()
     assert (
-        lines[2]
-        == "| dynamics | mean success % (best / final) | IQM best [95% CI] | IQM final [95% CI] | zeta (stage I) | seeds | runs |"
+        lines[2] == "| dynamics | mean success % (best / final) | IQM best [95% CI] | IQM final [95% CI] "
+        "| zeta (stage I) | seeds | runs |"
     )
     on = lines[4].split(" | ")
     assert on[0] == "| on" and on[1] == "65.0 ± 5.0 / 60.0 ± 0.0" and on[2].startswith("65.0 [60.0, 70.0]")
@@ -130,7 +130,7 @@ def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
     assert lines[10] == "| off | 25.0 ± 5.0 / 20.0 ± 0.0 | 25.0 ± 5.0 / 20.0 ± 0.0 |"
 
 
-def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:  # type: ignore[no-untyped-def]
+def test_a_frozen_bc_encoder_is_bc_pretrained_with_freeze_encoder(plan) -> None:
     calls = plan("bc_encoder", ["frozen", "finetuned"])
     fewshot = [c for c in calls if c[0] == "fewshot"]
     assert all(c[2].startswith("bc_pretrained") for c in fewshot) and len(fewshot) == 4
@@ -148,8 +148,9 @@ def test_a_bad_bc_encoder_value_is_named(capsys: pytest.CaptureFixture[str]) -> 
 
 
 def test_several_ablations_are_one_plan(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    args = build_parser().parse_args(["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1",
-                                      "--root", str(tmp_path)])  # fmt: skip
+    args = build_parser().parse_args(
+        ["cpu", "--ablation", "vocab_size", "horizon", "--seeds", "0", "1", "--root", str(tmp_path)]
+    )
     jobs = plan_of(args, ROOT).jobs
     assert [j.id for j in jobs if j.kind == "table"] == [
         "tables/ablation-vocab_size",

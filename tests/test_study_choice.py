@@ -46,8 +46,9 @@ def test_a_choice_trains_only_on_pretraining_tasks_in_the_few_shot_shape(tmp_pat
         _write_metrics(tmp_path / "study" / job.id, [(choice.steps - 1, (n + 1) / 10)])
         assert finished(tmp_path / "study" / job.id, job)  # by its metric, it has no results.json
     assert {o for j in runs for o in j.args if "chunk_size" in o} == {
-        "--model.init_args.chunk_size=5", "--model.init_args.chunk_size=10"
-    }  # fmt: skip
+        "--model.init_args.chunk_size=5",
+        "--model.init_args.chunk_size=10",
+    }
     text = write_table(plan, plan["tables/choice-act_chunk"])
     assert "Chosen: **act_chunk = 5**" in text  # its runs logged the lower values
     assert (tmp_path / "study" / "choices" / "act_chunk.md").read_text().strip() == text

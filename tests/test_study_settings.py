@@ -30,8 +30,11 @@ def test_a_record_of_the_earlier_package_layout_is_the_same_setting(tmp_path: Pa
     from prise.experiments.settings import settings_changes, write_settings
 
     now = run_settings(ACT, [])
-    then = json.loads(json.dumps(now).replace("prise.policies.act.policy", "prise.lit.act_policy")
-                      .replace("prise.training.callbacks.", "prise.callbacks."))  # fmt: skip
+    then = json.loads(
+        json.dumps(now)
+        .replace("prise.policies.act.policy", "prise.lit.act_policy")
+        .replace("prise.training.callbacks.", "prise.callbacks.")
+    )
     assert then != now and "prise.lit.act_policy.ActPolicy" in json.dumps(then)
     write_settings(tmp_path, then)
     assert settings_changes(tmp_path, now) == []

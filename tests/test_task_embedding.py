@@ -24,7 +24,7 @@ def test_minilm_embeddings_are_cached(tmp_path: Path, monkeypatch: pytest.Monkey
     cache = json.loads((tmp_path / task_embedding.CACHE_NAME).read_text())
     assert sorted(cache) == sorted(set(texts))
 
-    def no_model(texts):  # type: ignore[no-untyped-def]
+    def no_model(texts):
         raise AssertionError("the encoder must not load again for cached instructions")
 
     monkeypatch.setattr(task_embedding, "_encode_minilm", no_model)
@@ -32,7 +32,7 @@ def test_minilm_embeddings_are_cached(tmp_path: Path, monkeypatch: pytest.Monkey
 
 
 def test_onehot_fallback_without_the_lang_extra(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    def missing(texts):  # type: ignore[no-untyped-def]
+    def missing(texts):
         raise ImportError("No module named 'sentence_transformers'")
 
     monkeypatch.setattr(task_embedding, "_encode_minilm", missing)

@@ -20,7 +20,7 @@ from prise.training.tracking.run_naming import STAGE1_CKPT
 from .conftest import STATE_TASKS
 
 
-def test_prise_tokenize_writes_a_new_checkpoint_beside(stage1_run, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_prise_tokenize_writes_a_new_checkpoint_beside(stage1_run, capsys) -> None:
     trainer, _ = stage1_run
     ckpt = Path(trainer.log_dir) / "checkpoints" / STAGE1_CKPT
     before = ckpt.read_bytes()
@@ -39,7 +39,7 @@ def test_prise_tokenize_writes_a_new_checkpoint_beside(stage1_run, capsys) -> No
     assert ckpt.with_name("prise_stage1-vocab14-1.ckpt").is_file()
 
 
-def test_prise_tokenize_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_prise_tokenize_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:
     bad = tmp_path / "x.ckpt"
     bad.write_text("not a checkpoint")
     assert tokenize_main(["--ckpt_path", str(bad), "--vocab_size", "20"]) == 1
@@ -48,12 +48,29 @@ def test_prise_tokenize_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None: 
 
 def _fit(data: Path, root: Path, ckpt_path: str | None) -> pl.Trainer:
     pl.seed_everything(0)
-    dm = DemoDataModule(data, STATE_TASKS, history=3, future=2, obs_keys={"state": "state"}, batch_size=32,
-                        val_fraction=0.0, shift_pad=0, task_embedding="onehot")  # fmt: skip
+    dm = DemoDataModule(
+        data,
+        STATE_TASKS,
+        history=3,
+        future=2,
+        obs_keys={"state": "state"},
+        batch_size=32,
+        val_fraction=0.0,
+        shift_pad=0,
+        task_embedding="onehot",
+    )
     spec = NetworkSpec(latent_dim=16, depth=1, heads=2, code_dim=8, decoder_hidden=32)
-    trainer = pl.Trainer(max_steps=4, accelerator="cpu", logger=False, default_root_dir=root, enable_progress_bar=False,
-                         callbacks=[ModelCheckpoint(dirpath=root / "checkpoints", save_last=True),
-                                    SkillTokenization(vocab_size=12, min_frequency=2)])  # fmt: skip
+    trainer = pl.Trainer(
+        max_steps=4,
+        accelerator="cpu",
+        logger=False,
+        default_root_dir=root,
+        enable_progress_bar=False,
+        callbacks=[
+            ModelCheckpoint(dirpath=root / "checkpoints", save_last=True),
+            SkillTokenization(vocab_size=12, min_frequency=2),
+        ],
+    )
     trainer.fit(PrisePretraining(spec, data_spec=dm.data_spec), datamodule=dm, ckpt_path=ckpt_path)
     return trainer
 

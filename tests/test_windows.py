@@ -49,8 +49,14 @@ def test_out_of_range_step_and_bad_sizes() -> None:
 
 
 def test_dataset_windows_hold_the_right_data(state_data: Path) -> None:
-    dm = DemoDataModule(state_data, ["reach-v3", "drawer-close-v3"], history=3, future=2, val_fraction=0.0,
-                        task_embedding="onehot")  # fmt: skip
+    dm = DemoDataModule(
+        state_data,
+        ["reach-v3", "drawer-close-v3"],
+        history=3,
+        future=2,
+        val_fraction=0.0,
+        task_embedding="onehot",
+    )
     dm.setup()
     ds = dm.windows("train")
     assert len(ds) == sum(int(r.lengths.sum()) for r in dm.readers)

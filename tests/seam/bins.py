@@ -31,8 +31,9 @@ class BinsRepresentation(ActionRepresentation):
 
     name = "bins"
 
-    def __init__(self, action_dim: int, bins: int = 2, low: list[float] | None = None,
-                 high: list[float] | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, action_dim: int, bins: int = 2, low: list[float] | None = None, high: list[float] | None = None
+    ) -> None:
         super().__init__()
         self.action_dim, self.bins, self.fitted = action_dim, bins, low is not None
         self.register_buffer("low", torch.tensor(low if low is not None else [0.0] * action_dim))
@@ -40,8 +41,9 @@ class BinsRepresentation(ActionRepresentation):
         self.vocabulary = SkillTokenizer.codes_only(bins**action_dim)
 
     @classmethod
-    def build(cls, stage1: nn.Module, record: Mapping[str, Any], vocabulary: str,
-              state: Mapping[str, Any] | None) -> BinsRepresentation:  # fmt: skip
+    def build(
+        cls, stage1: nn.Module, record: Mapping[str, Any], vocabulary: str, state: Mapping[str, Any] | None
+    ) -> BinsRepresentation:
         return cls(int(record["data_spec"]["action_dim"]), **dict(state or {}))
 
     @property

@@ -19,8 +19,17 @@ def main(args: list[str]) -> int:
     opts = dict(a.removeprefix("--").split("=", 1) for a in args if a.startswith("--") and "=" in a)
     pretraining = folder.parent.name == "pretrain"
     with Path(os.environ["FAKE_FIT_RECORD"]).open("a") as record:
-        record.write(json.dumps({"run": folder.name, "root": str(folder.parent), "resumed": opts.get("ckpt_path") == "last",
-                                 "args": args}) + "\n")  # fmt: skip
+        record.write(
+            json.dumps(
+                {
+                    "run": folder.name,
+                    "root": str(folder.parent),
+                    "resumed": opts.get("ckpt_path") == "last",
+                    "args": args,
+                }
+            )
+            + "\n"
+        )
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
     (folder / "checkpoints" / "last.ckpt").write_text("training")
     time.sleep(float(os.environ.get("FAKE_FIT_SECONDS", "0")))

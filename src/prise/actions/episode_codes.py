@@ -34,8 +34,9 @@ def encode_episodes(
     latents: bool = False,
 ) -> Iterator[tuple[dict[str, Any], np.ndarray, np.ndarray | None]]:
     """``(episode, codes (L,), z (L, D) or None)`` for every episode in order: ``z`` from the state
-    encoder, codes from ``coder``, both in eval mode (restored after). ``episodes`` is a `DemoEpisodeDataset` (or any sequence of its
-    items); ``latents`` also returns each step's ``z_t``."""
+    encoder, codes from ``coder``, both in eval mode (restored after). ``episodes`` is a
+    `DemoEpisodeDataset` (or any sequence of its items); ``latents`` also returns each step's
+    ``z_t``."""
     modes = [(m, m.training) for m in (encoder, coder)]
     for m, _ in modes:
         m.train(False)

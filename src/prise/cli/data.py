@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=["mt45"],
         help="task names (reach-v3 or reach) or sets: mt50, mt45 (MT50 without the held-out five), "
-        "heldout5 (hand-insert, box-close, disassemble, stick-pull, pick-place-wall); comma or space separated",
+        "heldout5 (hand-insert, box-close, disassemble, stick-pull, pick-place-wall); "
+        "comma or space separated",
     )
     mw.add_argument("--demos", type=int, default=100, help="successful demonstrations per task")
     mw.add_argument(
@@ -96,9 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     mw.add_argument("--out", type=Path, default=Path("data/metaworld"), help="output folder")
     mw.add_argument(
-        "--overwrite", action="store_true",
+        "--overwrite",
+        action="store_true",
         help="replace files made with other settings (by default the run stops and names them)",
-    )  # fmt: skip
+    )
 
     insp = sub.add_parser(
         "inspect", help="validate demo files and print what they hold; exits 1 on a malformed file"

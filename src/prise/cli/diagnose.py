@@ -25,10 +25,16 @@ from prise.policies.prise.diagnosis_report import diagnose_checkpoint, figure, m
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="prise diagnose", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    parser.add_argument("--ckpt_path", nargs="+", required=True, type=Path,
-                        help="few-shot SkillPolicy checkpoints written by `prise fit`")  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="prise diagnose", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--ckpt_path",
+        nargs="+",
+        required=True,
+        type=Path,
+        help="few-shot SkillPolicy checkpoints written by `prise fit`",
+    )
     parser.add_argument(
         "--episodes", type=int, default=10, help="rollout episodes per task (0: none; default: 10)"
     )
@@ -40,8 +46,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--num_envs", type=int, default=10, help="environments stepped together (default: 10)"
     )
     parser.add_argument("--max_steps", type=int, help="episode step limit (default: the environment's)")
-    parser.add_argument("--max_open_loop", type=int,
-                        help="play at most this many codes of a token before re-planning (default: whole token)")  # fmt: skip
+    parser.add_argument(
+        "--max_open_loop",
+        type=int,
+        help="play at most this many codes of a token before re-planning (default: whole token)",
+    )
     parser.add_argument("--data_dir", help="where the demos are now (default: as in the checkpoint)")
     parser.add_argument("--max_demos", type=int, help="demos per task to measure (default: as in training)")
     parser.add_argument("--device", default="cpu", help="where the policy runs (default: cpu)")
@@ -56,10 +65,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     envs = TaskEnvs(args.workers) if args.episodes else None
     try:
         rows = [
-            diagnose_checkpoint(ckpt, args.episodes, args.seed, envs, args.num_envs, args.max_steps,
-                                args.max_open_loop, args.data_dir, args.max_demos, args.device)
+            diagnose_checkpoint(
+                ckpt,
+                args.episodes,
+                args.seed,
+                envs,
+                args.num_envs,
+                args.max_steps,
+                args.max_open_loop,
+                args.data_dir,
+                args.max_demos,
+                args.device,
+            )
             for ckpt in args.ckpt_path
-        ]  # fmt: skip
+        ]
     except (FileNotFoundError, ValueError) as err:
         print(f"prise diagnose: error: {err}", file=sys.stderr)
         return 1

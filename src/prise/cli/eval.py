@@ -4,7 +4,8 @@ The checkpoint rebuilds its module (network spec, weights, vocabulary) and names
 environments, so no config and no demo file is needed. The result goes to a new file beside the
 run's ``eval/results.json`` (never over it) and is printed as a table.
 
-    prise eval --ckpt_path runs/metaworld_fewshot_state/prise-metaworld-hand-insert-s0/checkpoints/last.ckpt \\
+    prise eval \\
+        --ckpt_path runs/metaworld_fewshot_state/prise-metaworld-hand-insert-s0/checkpoints/last.ckpt \\
         --episodes 40 --workers 1
 """
 
@@ -35,8 +36,9 @@ def table(result: Evaluation) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="prise eval", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="prise eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--ckpt_path", required=True, help="a checkpoint written by `prise fit`")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per task (default: 10)")
     parser.add_argument("--workers", type=int, default=None, help="env worker processes (default: cores - 1)")
@@ -61,8 +63,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"tasks {missing or names} are not in the checkpoint; it has {list(known)}")
         envs = TaskEnvs(args.workers)
         try:
-            rollouts = evaluate(policy, [known[t] for t in names], list(range(args.episodes)), args.seed, envs,
-                                args.num_envs, args.max_steps, _agent_options(args))  # fmt: skip
+            rollouts = evaluate(
+                policy,
+                [known[t] for t in names],
+                list(range(args.episodes)),
+                args.seed,
+                envs,
+                args.num_envs,
+                args.max_steps,
+                _agent_options(args),
+            )
         finally:
             envs.close()
     except (FileNotFoundError, ValueError, NotImplementedError) as err:

@@ -75,9 +75,11 @@ class PriseCLI(LightningCLI):
 
     def add_arguments_to_parser(self, parser: LightningArgumentParser) -> None:
         parser.add_argument(
-            "--experiment", type=str, default="default",
+            "--experiment",
+            type=str,
+            default="default",
             help="runs go to <logger save_dir>/<experiment>/<run name> (see --trainer.default_root_dir)",
-        )  # fmt: skip
+        )
         parser.link_arguments(
             "data", "model.init_args.data_spec", compute_fn=_data_spec, apply_on="instantiate"
         )
@@ -128,8 +130,14 @@ class PriseCLI(LightningCLI):
         others = [lg for lg in loggers if lg is not csv]
         # fit appends to metrics.csv (a resume continues it); validate/test write files of their own
         suffix = "" if self.subcommand == "fit" else f"_{self.subcommand}"
-        flush = next((int(lg.init_args.get("flush_logs_every_n_steps") or 100) for lg in cfg.trainer.logger or []
-                      if isinstance(lg, Namespace) and str(lg.get("class_path", "")).endswith("CSVLogger")), 100)  # fmt: skip
+        flush = next(
+            (
+                int(lg.init_args.get("flush_logs_every_n_steps") or 100)
+                for lg in cfg.trainer.logger or []
+                if isinstance(lg, Namespace) and str(lg.get("class_path", "")).endswith("CSVLogger")
+            ),
+            100,
+        )
         new_csv = RunCSVLogger(folder, f"metrics{suffix}.csv", f"hparams{suffix}.yaml", flush)
         if rank_zero_only.rank == 0:  # only rank 0 logs to wandb
             others = [
@@ -175,9 +183,13 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
 # Mistakes a user can fix (a path, a file, a setting): one line naming the culprit, no traceback
 # (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
 EXPECTED_ERRORS = (
-    DemoFileError, FileNotFoundError, CheckpointFileError, NonFiniteLossError, ResultsError,
+    DemoFileError,
+    FileNotFoundError,
+    CheckpointFileError,
+    NonFiniteLossError,
+    ResultsError,
     UnknownRepresentationError,
-)  # fmt: skip
+)
 
 
 def _expected_cause(err: BaseException) -> BaseException | None:

@@ -39,9 +39,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--paper", choices=sorted(PAPER), help="add the paper's figure for each method")
     parser.add_argument(
-        "--reps", type=int, default=BOOTSTRAP_REPS,
+        "--reps",
+        type=int,
+        default=BOOTSTRAP_REPS,
         help=f"bootstrap replications of the confidence intervals (default: {BOOTSTRAP_REPS}, rliable's)",
-    )  # fmt: skip
+    )
     args = parser.parse_args(argv)
     if args.reps < 100:
         parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")

@@ -43,36 +43,68 @@ from prise.study.engine import StudyBusy, run
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="prise-study", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    parser.add_argument("scale", choices=[*sorted(SCALES), "libero"],
-                        help="MetaWorld: quickstart, cpu (state) or paper (pixels); libero: both LIBERO protocols")  # fmt: skip
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0],
-                        help="seeds: each pretrains once and trains every run (default: 0; the paper: 0 1 2 3)")  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="prise-study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "scale",
+        choices=[*sorted(SCALES), "libero"],
+        help="MetaWorld: quickstart, cpu (state) or paper (pixels); libero: both LIBERO protocols",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="seeds: each pretrains once and trains every run (default: 0; the paper: 0 1 2 3)",
+    )
     parser.add_argument("--tasks", nargs="+", help="held-out tasks (default: the scale's)")
     parser.add_argument("--methods", nargs="+", help="methods (default: all of the scale's)")
     parser.add_argument("--devices", type=int, default=1, help="devices per run (DDP when > 1)")
-    parser.add_argument("--processes", type=int, default=1,
-                        help="runs at once, each with its share of the cores as threads (default: 1: one run on all)")  # fmt: skip
-    parser.add_argument("--ablation", choices=sorted(ABLATIONS), nargs="+",
-                        help="the paper's ablations instead of the method table (PRISE; act_chunk: ACT; one plan): "
-                        + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()))  # fmt: skip
-    parser.add_argument("--choose", choices=sorted(CHOICES),
-                        help="pick a tuned setting on pretraining tasks' validation data (never the held-out tasks): "
-                        + "; ".join(f"{c.ablation.name}: {c.metric} on {', '.join(c.tasks)}" for c in CHOICES.values()))  # fmt: skip
+    parser.add_argument(
+        "--processes",
+        type=int,
+        default=1,
+        help="runs at once, each with its share of the cores as threads (default: 1: one run on all)",
+    )
+    parser.add_argument(
+        "--ablation",
+        choices=sorted(ABLATIONS),
+        nargs="+",
+        help="the paper's ablations instead of the method table (PRISE; act_chunk: ACT; one plan): "
+        + "; ".join(f"{a.name}: {a.about} (values {', '.join(a.values)})" for a in ABLATIONS.values()),
+    )
+    parser.add_argument(
+        "--choose",
+        choices=sorted(CHOICES),
+        help="pick a tuned setting on pretraining tasks' validation data (never the held-out tasks): "
+        + "; ".join(f"{c.ablation.name}: {c.metric} on {', '.join(c.tasks)}" for c in CHOICES.values()),
+    )
     parser.add_argument(
         "--values", nargs="+", help="the ablation's (or choice's) values (default: the paper's)"
     )
-    parser.add_argument("--data", help="where the demos are (default: the scale's; libero: data/libero, "
-                        "holding LIBERO's libero_90/ and libero_10/)")  # fmt: skip
+    parser.add_argument(
+        "--data",
+        help="where the demos are (default: the scale's; libero: data/libero, "
+        "holding LIBERO's libero_90/ and libero_10/)",
+    )
     parser.add_argument("--root", help="where the runs go (default: the scale's, e.g. runs/metaworld_cpu)")
-    parser.add_argument("--results", metavar="DIR",
-                        help="an archive of the study's results without checkpoints, to commit (prise.study.archive): "
-                        "restored into the root first (its runs count as finished), each finished run copied into it")  # fmt: skip
-    parser.add_argument("--dry-run", action="store_true",
-                        help="list every job that would run and why (Snakemake's -n), start nothing")  # fmt: skip
-    parser.add_argument("--status", action="store_true",
-                        help="Snakemake's summary: every job's output, its state and date, start nothing")  # fmt: skip
+    parser.add_argument(
+        "--results",
+        metavar="DIR",
+        help="an archive of the study's results without checkpoints, to commit (prise.study.archive): "
+        "restored into the root first (its runs count as finished), each finished run copied into it",
+    )
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="list every job that would run and why (Snakemake's -n), start nothing",
+    )
+    parser.add_argument(
+        "--status",
+        action="store_true",
+        help="Snakemake's summary: every job's output, its state and date, start nothing",
+    )
     parser.epilog = "Options after -- go to Snakemake as they are (--executor slurm, --jobs N, ...)."
     return parser
 
@@ -139,7 +171,8 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
         return 1
     if code == 0 and not (args.dry_run or args.status):
         print(
-            f"\nstudy done: {plan.root} (tables: report*.md, ablations/, choices/; wall times: .study/benchmarks/)"
+            f"\nstudy done: {plan.root} (tables: report*.md, ablations/, choices/; "
+            "wall times: .study/benchmarks/)"
         )
         print(
             "upload the offline wandb runs later with:  wandb sync " + f"{plan.root}/*/*/wandb/offline-run-*"

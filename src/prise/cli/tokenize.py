@@ -22,8 +22,9 @@ from prise.training.tokenize_checkpoint import tokenize
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="prise tokenize", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="prise tokenize", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--ckpt_path", required=True, help="a stage-I checkpoint (PrisePretraining)")
     parser.add_argument(
         "--vocab_size", type=int, required=True, help="|V|, including the C codes (paper: 200)"
@@ -43,11 +44,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--device", default="cpu", help="where to encode the trajectories (default: cpu)")
     args = parser.parse_args(argv)
     try:
-        target, stats = tokenize(args.ckpt_path, args.vocab_size, args.min_frequency, args.max_token_length,
-                                 args.data_dir, args.out, args.device)  # fmt: skip
+        target, stats = tokenize(
+            args.ckpt_path,
+            args.vocab_size,
+            args.min_frequency,
+            args.max_token_length,
+            args.data_dir,
+            args.out,
+            args.device,
+        )
     except (FileNotFoundError, ValueError) as err:
         print(f"prise tokenize: error: {err}", file=sys.stderr)
         return 1
-    print(f"{stats['vocab_size']} tokens (longest {stats['max_token_length']} codes), "
-          f"{stats['compression_ratio']:.2f} codes per token -> {target}")  # fmt: skip
+    print(
+        f"{stats['vocab_size']} tokens (longest {stats['max_token_length']} codes), "
+        f"{stats['compression_ratio']:.2f} codes per token -> {target}"
+    )
     return 0

@@ -40,6 +40,8 @@ class EvalTask:
     def from_dict(d: dict[str, Any]) -> EvalTask:
         emb = d.get("task_emb")
         return EvalTask(
-            str(d["name"]), dict(d["env_args"]), {k: list(v) for k, v in d["obs_keys"].items()},
+            str(d["name"]),
+            dict(d["env_args"]),
+            {k: list(v) for k, v in d["obs_keys"].items()},
             None if emb is None else tuple(float(x) for x in emb),
-        )  # fmt: skip
+        )

@@ -30,7 +30,8 @@ class WindowAugmentation(nn.Module):
         self.pad, self.color_jitter = pad, color_jitter
 
     def forward(self, frames: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """Augment ``frames`` of shape ``(B, L, H, W, C)`` (uint8 or float); returns the same shape and dtype."""
+        """Augment ``frames`` of shape ``(B, L, H, W, C)`` (uint8 or float); returns the same shape
+        and dtype."""
         if frames.ndim != 5:
             raise ValueError(f"expected frames (B, L, H, W, C), got shape {tuple(frames.shape)}")
         out = frames

@@ -157,7 +157,8 @@ class DemoReader:
         return self._actions[episode]
 
     def obs(self, episode: int, key: str, steps: np.ndarray | None = None) -> np.ndarray:
-        """Observation ``key`` of one episode at ``steps`` (any order, repeats allowed); all steps if ``None``."""
+        """Observation ``key`` of one episode at ``steps`` (any order, repeats allowed); all steps
+        if ``None``."""
         cached = self._cache[key]
         if cached:
             return cached[episode] if steps is None else cached[episode][steps]

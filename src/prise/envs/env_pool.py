@@ -84,8 +84,10 @@ class StepBatch:
         first = parts[0][1]
         out = StepBatch(
             {key: np.empty((k, *v.shape[1:]), v.dtype) for key, v in first.obs.items()},
-            np.empty(k, np.float32), np.empty(k, bool), np.empty(k, bool),
-        )  # fmt: skip
+            np.empty(k, np.float32),
+            np.empty(k, bool),
+            np.empty(k, bool),
+        )
         for pos, part in parts:
             for key, v in part.obs.items():
                 out.obs[key][pos] = v

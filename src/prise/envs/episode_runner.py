@@ -63,9 +63,13 @@ class EpisodesInterrupted(RuntimeError):
 
 
 def play_all(
-    pool: EnvPool, agent: BatchAgent, episodes: Sequence[Episode], limit: int, groups: int = 2,
+    pool: EnvPool,
+    agent: BatchAgent,
+    episodes: Sequence[Episode],
+    limit: int,
+    groups: int = 2,
     log: Callable[[str], None] = print,
-) -> tuple[list[EpisodeResult], int]:  # fmt: skip
+) -> tuple[list[EpisodeResult], int]:
     """`run_episodes`, surviving worker deaths: the dead worker is spawned again with its
     environments and the episodes that did not finish are played again (an episode's outcome
     depends only on its reset arguments and the policy, so a re-play is the same episode)."""
@@ -123,10 +127,14 @@ def run_episodes(
         requests = []
         for j, s in enumerate(idx):
             nxt = plan[s][at[s] + 1] if at[s] + 1 < len(plan[s]) else None
-            requests.append(StepRequest(
-                actions[j], last=steps[s] + 1 >= limit,
-                reset=None if nxt is None else episodes[nxt].reset, render=s in frames,
-            ))  # fmt: skip
+            requests.append(
+                StepRequest(
+                    actions[j],
+                    last=steps[s] + 1 >= limit,
+                    reset=None if nxt is None else episodes[nxt].reset,
+                    render=s in frames,
+                )
+            )
         pool.step_async(requests, idx)
 
     size = -(-n // max(1, min(groups, n)))

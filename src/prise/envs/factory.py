@@ -54,8 +54,14 @@ def make_selected_env(
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
 
 
-def _metaworld(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, max_steps: int | None,
-               obs_needed: set[str] | None) -> Any:  # fmt: skip
+def _metaworld(
+    task: str,
+    env_args: Mapping[str, Any],
+    seed: int,
+    renderable: bool,
+    max_steps: int | None,
+    obs_needed: set[str] | None,
+) -> Any:
     from prise.envs.metaworld import MetaWorldEnv
 
     if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH:
@@ -73,8 +79,14 @@ def _metaworld(task: str, env_args: Mapping[str, Any], seed: int, renderable: bo
     )
 
 
-def _libero(task: str, env_args: Mapping[str, Any], seed: int, renderable: bool, max_steps: int | None,
-            obs_needed: set[str] | None) -> Any:  # fmt: skip
+def _libero(
+    task: str,
+    env_args: Mapping[str, Any],
+    seed: int,
+    renderable: bool,
+    max_steps: int | None,
+    obs_needed: set[str] | None,
+) -> Any:
     from prise.envs.libero import CAMERA_OF_KEY, VIDEO_KEY, LiberoEnv, find_task
 
     try:

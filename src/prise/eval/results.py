@@ -71,8 +71,13 @@ class Evaluation:
         return Evaluation(int(e["epoch"]), int(e["step"]), tasks, str(e.get("source", "fit")))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"epoch": self.epoch, "step": self.step, "source": self.source, "mean_success": self.mean_success,
-                "tasks": {k: asdict(v) for k, v in self.tasks.items()}}  # fmt: skip
+        return {
+            "epoch": self.epoch,
+            "step": self.step,
+            "source": self.source,
+            "mean_success": self.mean_success,
+            "tasks": {k: asdict(v) for k, v in self.tasks.items()},
+        }
 
 
 @dataclass
@@ -115,9 +120,14 @@ class ResultsFile:
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
-            "version": self.version, "method": self.method, "seed": self.seed, "tasks": self.tasks,
-            "episodes_per_task": self.episodes_per_task, "eval_seed": self.eval_seed, "finished": self.finished,
-        }  # fmt: skip
+            "version": self.version,
+            "method": self.method,
+            "seed": self.seed,
+            "tasks": self.tasks,
+            "episodes_per_task": self.episodes_per_task,
+            "eval_seed": self.eval_seed,
+            "finished": self.finished,
+        }
         if self.evaluations:
             out["final_mean_success"] = self.final().mean_success
             out["best_mean_success"] = self.best().mean_success
@@ -154,7 +164,11 @@ class ResultsFile:
         if not evaluations:
             raise ValueError("no evaluations")
         return ResultsFile(
-            method=str(data["method"]), seed=int(data["seed"]), episodes_per_task=int(data["episodes_per_task"]),
-            eval_seed=int(data["eval_seed"]), finished=bool(data.get("finished", False)),
-            evaluations=evaluations, version=version,
-        )  # fmt: skip
+            method=str(data["method"]),
+            seed=int(data["seed"]),
+            episodes_per_task=int(data["episodes_per_task"]),
+            eval_seed=int(data["eval_seed"]),
+            finished=bool(data.get("finished", False)),
+            evaluations=evaluations,
+            version=version,
+        )

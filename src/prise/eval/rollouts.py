@@ -53,10 +53,17 @@ class TaskEnvs:
         if self.key != (task.name, record, max_steps):
             env_seed = task_seed(seed, task.name)
             factories = [
-                functools.partial(make_selected_env, task.name, task.env_args, env_seed, record and j == 0,
-                                  task.obs_keys, max_steps)
+                functools.partial(
+                    make_selected_env,
+                    task.name,
+                    task.env_args,
+                    env_seed,
+                    record and j == 0,
+                    task.obs_keys,
+                    max_steps,
+                )
                 for j in range(size)
-            ]  # fmt: skip
+            ]
             self.limit, self.key = self.pool.make(factories), (task.name, record, max_steps)
         return self.pool, self.limit
 

@@ -73,32 +73,66 @@ def _frozen(value: str) -> str:
 ABLATIONS: dict[str, Ablation] = {
     a.name: a
     for a in (
-        Ablation("vocab_size", ("100", "200", "300"), "200", vocab_size=True,
-                 about="|V|, the BPE vocabulary size (stage II only, via prise tokenize)"),
-        Ablation("num_codes", ("10", "20", "40"), "10",
-                 pretrain=lambda v: [f"--model.init_args.network.num_codes={int(v)}"],
-                 about="C, the codebook size of stage I"),
-        Ablation("dynamics", ("on", "off"), "on",
-                 pretrain=lambda v: [f"--model.init_args.dynamics={_bool(v)}"],
-                 about="stage I with or without the forward-dynamics loss loss_dyn (compare zeta)"),
-        Ablation("demos", ("25", "50", "100"), "100",
-                 pretrain=lambda v: [f"--data.init_args.max_demos_per_task={int(v)}"],
-                 about="N, pretraining demos per task"),
-        Ablation("horizon", ("1", "3", "5"), "3",
-                 pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
-                 fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
-                 about="K, the dynamics steps of stage I and the decoder horizon of stage III"),
-        Ablation("bc_encoder", ("finetuned", "frozen"), "finetuned", method="bc_pretrained",
-                 run_method=lambda v: "bc_pretrained_frozen" if _frozen(v) == "true" else "bc_pretrained",
-                 fewshot=lambda v: [f"--model.init_args.freeze_encoder={_frozen(v)}"],
-                 about="BC pretrained's stage-I encoder fine-tuned (the table's) or frozen as PRISE's is; "
-                 "a diagnostic: does PRISE lose to BC pretrained by its frozen encoder or by its codes?"),
-        Ablation("act_chunk", ("3", "5", "8", "10", "15"), "10", method="act",
-                 fewshot=lambda v: [f"--model.init_args.chunk_size={int(v)}", f"--data.init_args.future={int(v) - 1}"],
-                 config_key="model.init_args.chunk_size",
-                 about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})"),
+        Ablation(
+            "vocab_size",
+            ("100", "200", "300"),
+            "200",
+            vocab_size=True,
+            about="|V|, the BPE vocabulary size (stage II only, via prise tokenize)",
+        ),
+        Ablation(
+            "num_codes",
+            ("10", "20", "40"),
+            "10",
+            pretrain=lambda v: [f"--model.init_args.network.num_codes={int(v)}"],
+            about="C, the codebook size of stage I",
+        ),
+        Ablation(
+            "dynamics",
+            ("on", "off"),
+            "on",
+            pretrain=lambda v: [f"--model.init_args.dynamics={_bool(v)}"],
+            about="stage I with or without the forward-dynamics loss loss_dyn (compare zeta)",
+        ),
+        Ablation(
+            "demos",
+            ("25", "50", "100"),
+            "100",
+            pretrain=lambda v: [f"--data.init_args.max_demos_per_task={int(v)}"],
+            about="N, pretraining demos per task",
+        ),
+        Ablation(
+            "horizon",
+            ("1", "3", "5"),
+            "3",
+            pretrain=lambda v: [f"--data.init_args.future={int(v)}"],
+            fewshot=lambda v: [f"--data.init_args.future={int(v)}", f"--model.init_args.horizon={int(v)}"],
+            about="K, the dynamics steps of stage I and the decoder horizon of stage III",
+        ),
+        Ablation(
+            "bc_encoder",
+            ("finetuned", "frozen"),
+            "finetuned",
+            method="bc_pretrained",
+            run_method=lambda v: "bc_pretrained_frozen" if _frozen(v) == "true" else "bc_pretrained",
+            fewshot=lambda v: [f"--model.init_args.freeze_encoder={_frozen(v)}"],
+            about="BC pretrained's stage-I encoder fine-tuned (the table's) or frozen as PRISE's is; "
+            "a diagnostic: does PRISE lose to BC pretrained by its frozen encoder or by its codes?",
+        ),
+        Ablation(
+            "act_chunk",
+            ("3", "5", "8", "10", "15"),
+            "10",
+            method="act",
+            fewshot=lambda v: [
+                f"--model.init_args.chunk_size={int(v)}",
+                f"--data.init_args.future={int(v) - 1}",
+            ],
+            config_key="model.init_args.chunk_size",
+            about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})",
+        ),
     )
-}  # fmt: skip
+}
 
 
 def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
@@ -112,7 +146,8 @@ def check_values(ablation: Ablation, values: Sequence[str]) -> list[str]:
                 raise ValueError
         except ValueError as err:
             raise ValueError(
-                f"--values {v!r} is not a valid {ablation.name} ({ablation.about}){': ' + str(err) if str(err) else ''}"
+                f"--values {v!r} is not a valid {ablation.name} ({ablation.about})"
+                + (f": {err}" if str(err) else "")
             ) from err
         out.append(v)
     return out
@@ -130,8 +165,15 @@ def ablation_table(
     tasks with its 95% stratified bootstrap interval (`prise.report.statistics`), best and final, and
     with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds); then, for
     up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds)."""
-    head = [name, "mean success % (best / final)", "IQM best [95% CI]", "IQM final [95% CI]",
-            *(["zeta (stage I)"] if zetas is not None else []), "seeds", "runs"]  # fmt: skip
+    head = [
+        name,
+        "mean success % (best / final)",
+        "IQM best [95% CI]",
+        "IQM final [95% CI]",
+        *(["zeta (stage I)"] if zetas is not None else []),
+        "seeds",
+        "runs",
+    ]
     lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
     for value, folders in rows.items():
@@ -152,8 +194,11 @@ def ablation_table(
         )
     tasks = sorted({t for by_task in per_task.values() for t in by_task if t != "mean"})
     if tasks and len(tasks) <= MAX_TASK_COLUMNS:
-        lines += ["", "| " + " | ".join([name, *(t.removesuffix("-v3") for t in tasks)]) + " |",
-                  "|" + "---|" * (len(tasks) + 1)]  # fmt: skip
+        lines += [
+            "",
+            "| " + " | ".join([name, *(t.removesuffix("-v3") for t in tasks)]) + " |",
+            "|" + "---|" * (len(tasks) + 1),
+        ]
         for value, by_task in per_task.items():
             cells = [
                 " / ".join(seed_cell(by_task[t][p]) if t in by_task else "-" for p in PROTOCOLS)

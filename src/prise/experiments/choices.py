@@ -99,8 +99,10 @@ def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]
         if all(done) and got:
             means[value] = sum(g[1] for g in got if g is not None) / len(got)
         # a run still training shows its last value and step, and leaves its row out of the choice
-        cells = [("-" if g is None else f"{g[1]:.4f}" if d else f"({g[1]:.4f} at step {g[0]})")
-                 for g, d in zip(got, done, strict=True)]  # fmt: skip
+        cells = [
+            ("-" if g is None else f"{g[1]:.4f}" if d else f"({g[1]:.4f} at step {g[0]})")
+            for g, d in zip(got, done, strict=True)
+        ]
         lines.append(
             f"| {value} | {' | '.join(cells)} | {f'{means[value]:.4f}' if value in means else '-'} |"
         )

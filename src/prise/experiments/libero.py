@@ -18,8 +18,11 @@ DOWNLOAD_HINT = (
 def _libero_methods(kind: str) -> list[Method]:
     c = "configs/libero"
     if kind == "multitask":
-        return [Method("bc_scratch", f"{c}/libero90_bc.yaml", False), Method("act", f"{c}/libero90_act.yaml", False),
-                Method("prise", f"{c}/libero90_multitask.yaml", True)]  # fmt: skip
+        return [
+            Method("bc_scratch", f"{c}/libero90_bc.yaml", False),
+            Method("act", f"{c}/libero90_act.yaml", False),
+            Method("prise", f"{c}/libero90_multitask.yaml", True),
+        ]
     return fewshot_methods(f"{c}/libero10_bc.yaml", f"{c}/libero10_act.yaml", f"{c}/libero10_fewshot.yaml")
 
 
@@ -37,7 +40,14 @@ class LiberoScale(Scale):
 
 
 LIBERO = LiberoScale(
-    root="runs/libero", data_dir="data/libero", obs="pixels", pretrain_tasks=("libero_90",),
-    pretrain_demos=50, fewshot_tasks=LIBERO10_FEWSHOT8, pretrain_config="configs/libero/libero90_pretrain.yaml",
-    methods=_libero_methods("fewshot"), paper="libero10", benchmark="libero",
-)  # fmt: skip
+    root="runs/libero",
+    data_dir="data/libero",
+    obs="pixels",
+    pretrain_tasks=("libero_90",),
+    pretrain_demos=50,
+    fewshot_tasks=LIBERO10_FEWSHOT8,
+    pretrain_config="configs/libero/libero90_pretrain.yaml",
+    methods=_libero_methods("fewshot"),
+    paper="libero10",
+    benchmark="libero",
+)

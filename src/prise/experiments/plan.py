@@ -101,8 +101,15 @@ class Plan:
         return next(j for j in self.jobs if j.id == job_id)
 
     def to_json(self) -> str:
-        data = {"root": str(self.root), "cwd": str(self.cwd), "jobs": [asdict(j) for j in self.jobs],
-                "archive": str(self.archive) if self.archive else None, "extra": self.extra, "done": self.done, "commands": self.commands}  # fmt: skip
+        data = {
+            "root": str(self.root),
+            "cwd": str(self.cwd),
+            "jobs": [asdict(j) for j in self.jobs],
+            "archive": str(self.archive) if self.archive else None,
+            "extra": self.extra,
+            "done": self.done,
+            "commands": self.commands,
+        }
         return json.dumps(data, indent=1)
 
     @staticmethod
@@ -125,8 +132,16 @@ class Plan:
         )
 
 
-def _fit(job_id: str, config: str, data_dir: str, overrides: Sequence[str], group: str, needs: Sequence[str],
-         stage1_of: str | None = None, pretraining: bool = False) -> Job:  # fmt: skip
+def _fit(
+    job_id: str,
+    config: str,
+    data_dir: str,
+    overrides: Sequence[str],
+    group: str,
+    needs: Sequence[str],
+    stage1_of: str | None = None,
+    pretraining: bool = False,
+) -> Job:
     args = ("--config", config, f"--data.init_args.data_dir={data_dir}", *overrides)
     if stage1_of is not None:
         args += (f"--model.init_args.pretrained={STAGE1}",)
@@ -158,8 +173,14 @@ class PlanBuilder:
         cwd: where the scale's configs are (the repository).
     """
 
-    def __init__(self, scale: Scale, seeds: Sequence[int], tasks: Sequence[str] | None = None,
-                 methods: Sequence[str] | None = None, cwd: Path = Path(".")) -> None:  # fmt: skip
+    def __init__(
+        self,
+        scale: Scale,
+        seeds: Sequence[int],
+        tasks: Sequence[str] | None = None,
+        methods: Sequence[str] | None = None,
+        cwd: Path = Path("."),
+    ) -> None:
         self.scale, self.seeds, self.cwd = scale, list(seeds), cwd
         self.tasks = list(tasks or scale.fewshot_tasks)
         every = [*scale.methods, *(scale.multitask_methods if isinstance(scale, LiberoScale) else [])]
@@ -177,11 +198,28 @@ class PlanBuilder:
         if isinstance(s, LiberoScale):
             return []
         return [
-            Job(f"demos/{part}", "demos", ("metaworld", "--tasks", *tasks, "--demos", str(n), "--obs", s.obs,
-                                           "--out", s.data_dir, *s.generate_args), group="demos")
-            for part, tasks, n in (("pretrain", s.pretrain_tasks, s.pretrain_demos),
-                                   ("fewshot", s.fewshot_tasks, s.fewshot_demos))
-        ]  # fmt: skip
+            Job(
+                f"demos/{part}",
+                "demos",
+                (
+                    "metaworld",
+                    "--tasks",
+                    *tasks,
+                    "--demos",
+                    str(n),
+                    "--obs",
+                    s.obs,
+                    "--out",
+                    s.data_dir,
+                    *s.generate_args,
+                ),
+                group="demos",
+            )
+            for part, tasks, n in (
+                ("pretrain", s.pretrain_tasks, s.pretrain_demos),
+                ("fewshot", s.fewshot_tasks, s.fewshot_demos),
+            )
+        ]
 
     def _demos(self, part: str) -> tuple[str, ...]:
         return () if isinstance(self.scale, LiberoScale) else (f"demos/{part}",)
@@ -201,11 +239,26 @@ class PlanBuilder:
             "--data.init_args.tasks=[" + ",".join(s.pretrain_tasks) + "]",
             *overrides,
         ]
-        return _fit(self.pretrain_id(seed, base), s.pretrain_config, s.data_dir, args, "pretrain",
-                    self._demos("pretrain"), pretraining=True)  # fmt: skip
+        return _fit(
+            self.pretrain_id(seed, base),
+            s.pretrain_config,
+            s.data_dir,
+            args,
+            "pretrain",
+            self._demos("pretrain"),
+            pretraining=True,
+        )
 
-    def fewshot(self, method: Method, task: str, seed: int, base: str = "", overrides: Sequence[str] = (),
-                stage1_of: str | None = None, experiment: str = "fewshot") -> Job:  # fmt: skip
+    def fewshot(
+        self,
+        method: Method,
+        task: str,
+        seed: int,
+        base: str = "",
+        overrides: Sequence[str] = (),
+        stage1_of: str | None = None,
+        experiment: str = "fewshot",
+    ) -> Job:
         """One few-shot run of ``method`` on ``task`` with training seed ``seed``."""
         run = RunName(method.name, self.scale.benchmark, task_set_label([task]), seed)
         args = [
@@ -215,8 +268,15 @@ class PlanBuilder:
             *overrides,
         ]
         stage1 = (stage1_of or self.pretrain_id(seed)) if method.pretrained else None
-        return _fit(_prefix(base, f"{experiment}/{run.name}"), method.config, self.scale.data_dir, args, method.name,
-                    self._demos("fewshot"), stage1)  # fmt: skip
+        return _fit(
+            _prefix(base, f"{experiment}/{run.name}"),
+            method.config,
+            self.scale.data_dir,
+            args,
+            method.name,
+            self._demos("fewshot"),
+            stage1,
+        )
 
     def multitask_run(self, method: Method, seed: int) -> Job:
         """One LIBERO-90 multitask run of ``method`` with training seed ``seed``."""
@@ -228,8 +288,15 @@ class PlanBuilder:
             "--data.init_args.tasks=[" + ",".join(tasks) + "]",
             *method.overrides,
         ]
-        return _fit(f"multitask/{run.name}", method.config, self.scale.data_dir, args, method.name, (),
-                    self.pretrain_id(seed) if method.pretrained else None)  # fmt: skip
+        return _fit(
+            f"multitask/{run.name}",
+            method.config,
+            self.scale.data_dir,
+            args,
+            method.name,
+            (),
+            self.pretrain_id(seed) if method.pretrained else None,
+        )
 
     @staticmethod
     def report(job_id: str, runs: Sequence[Job], out: str, paper: str | None) -> Job:
@@ -248,8 +315,12 @@ class PlanBuilder:
         if not isinstance(self.scale, LiberoScale):
             return [*jobs, self.report("tables/report", runs, "report.md", self.scale.paper)]
         multitask = [self.multitask_run(m, seed) for seed in self.seeds for m in self.multitask]
-        return [*jobs, *multitask, self.report("tables/report_libero90", multitask, "report_libero90.md", "libero90"),
-                self.report("tables/report_libero10", runs, "report_libero10.md", "libero10")]  # fmt: skip
+        return [
+            *jobs,
+            *multitask,
+            self.report("tables/report_libero90", multitask, "report_libero90.md", "libero90"),
+            self.report("tables/report_libero10", runs, "report_libero10.md", "libero10"),
+        ]
 
     def main_value(self, name: str) -> str:
         """The value of an ablated setting that the main study runs (its runs are that row): what
@@ -273,8 +344,10 @@ class PlanBuilder:
         values = check_values(ablation, values or ablation.values)
         method = next((m for m in self.scale.methods if m.name == ablation.method), None)
         if method is None:
-            raise ValueError(f"this scale has no {ablation.method} method to ablate; it has "
-                             f"{[m.name for m in self.scale.methods]}")  # fmt: skip
+            raise ValueError(
+                f"this scale has no {ablation.method} method to ablate; it has "
+                f"{[m.name for m in self.scale.methods]}"
+            )
         default = self.main_value(name)
         jobs, rows = self.demos(), {}
         for value in values:
@@ -291,8 +364,14 @@ class PlanBuilder:
                 )
                 jobs.append(stage)
                 if ablation.vocab_size and base:
-                    vocab = Job(f"{base}/stage1-s{seed}-vocab{value}", "tokenize", (value,), (stage1,),
-                                "tokenize", stage1_of=stage1)  # fmt: skip
+                    vocab = Job(
+                        f"{base}/stage1-s{seed}-vocab{value}",
+                        "tokenize",
+                        (value,),
+                        (stage1,),
+                        "tokenize",
+                        stage1_of=stage1,
+                    )
                     jobs.append(vocab)
                     stage1 = vocab.id
                 for task in self.tasks:
@@ -301,10 +380,23 @@ class PlanBuilder:
                     rows[value].append(run.id)
         by_id = {j.id: j for j in jobs}  # stage Is shared by values, once
         jobs = list(by_id.values())
-        table = {"type": "ablation", "name": name, "rows": rows, "method": ablation.method,
-                 "zeta_of": {v: sorted({_stage_one(by_id, r) for r in ids} - {None}) for v, ids in rows.items()}}  # fmt: skip
-        return [*jobs, Job(f"tables/ablation-{name}", "table", needs=tuple(r for ids in rows.values() for r in ids),
-                           group="tables", table=table)]  # fmt: skip
+        table = {
+            "type": "ablation",
+            "name": name,
+            "rows": rows,
+            "method": ablation.method,
+            "zeta_of": {v: sorted({_stage_one(by_id, r) for r in ids} - {None}) for v, ids in rows.items()},
+        }
+        return [
+            *jobs,
+            Job(
+                f"tables/ablation-{name}",
+                "table",
+                needs=tuple(r for ids in rows.values() for r in ids),
+                group="tables",
+                table=table,
+            ),
+        ]
 
     def choice(self, name: str, values: Sequence[str] | None = None) -> list[Job]:
         """A tuned setting picked on pretraining tasks' validation data, never on held-out tasks."""
@@ -333,5 +425,13 @@ class PlanBuilder:
                     rows[value].append(run.id)
         jobs = list({j.id: j for j in jobs}.values())
         table = {"type": "choice", "name": name, "rows": rows}
-        return [*jobs, Job(f"tables/choice-{name}", "table", needs=tuple(r for ids in rows.values() for r in ids),
-                           group="tables", table=table)]  # fmt: skip
+        return [
+            *jobs,
+            Job(
+                f"tables/choice-{name}",
+                "table",
+                needs=tuple(r for ids in rows.values() for r in ids),
+                group="tables",
+                table=table,
+            ),
+        ]

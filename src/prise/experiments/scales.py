@@ -9,9 +9,17 @@ from dataclasses import dataclass, field
 from prise.core.suites import HELDOUT5
 
 QUICKSTART_PRETRAIN_TASKS = (
-    "reach-v3", "push-v3", "pick-place-v3", "push-wall-v3", "stick-push-v3",
-    "pick-out-of-hole-v3", "shelf-place-v3", "sweep-v3", "coffee-push-v3", "door-open-v3",
-)  # fmt: skip
+    "reach-v3",
+    "push-v3",
+    "pick-place-v3",
+    "push-wall-v3",
+    "stick-push-v3",
+    "pick-out-of-hole-v3",
+    "shelf-place-v3",
+    "sweep-v3",
+    "coffee-push-v3",
+    "door-open-v3",
+)
 
 
 @dataclass(frozen=True)
@@ -67,25 +75,39 @@ def _methods(folder: str, suffix: str) -> list[Method]:
 
 SCALES: dict[str, Scale] = {
     "quickstart": Scale(
-        root="runs/quickstart", data_dir="data/quickstart", obs="state",
-        pretrain_tasks=QUICKSTART_PRETRAIN_TASKS, pretrain_demos=20,
+        root="runs/quickstart",
+        data_dir="data/quickstart",
+        obs="state",
+        pretrain_tasks=QUICKSTART_PRETRAIN_TASKS,
+        pretrain_demos=20,
         fewshot_tasks=("stick-pull-v3", "pick-place-wall-v3"),
         pretrain_config="configs/quickstart/pretrain.yaml",
-        methods=[Method("bc_scratch", "configs/quickstart/bc.yaml", False),
-                 Method("prise", "configs/quickstart/fewshot.yaml", True)],
+        methods=[
+            Method("bc_scratch", "configs/quickstart/bc.yaml", False),
+            Method("prise", "configs/quickstart/fewshot.yaml", True),
+        ],
     ),
     "cpu": Scale(
-        root="runs/metaworld_cpu", data_dir="data/metaworld_state", obs="state",
-        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
-        pretrain_config="configs/metaworld/pretrain_state.yaml", methods=_methods("configs/metaworld", "_state"),
+        root="runs/metaworld_cpu",
+        data_dir="data/metaworld_state",
+        obs="state",
+        pretrain_tasks=("mt45",),
+        pretrain_demos=100,
+        fewshot_tasks=HELDOUT5,
+        pretrain_config="configs/metaworld/pretrain_state.yaml",
+        methods=_methods("configs/metaworld", "_state"),
         paper="metaworld",
-
     ),
     "paper": Scale(
-        root="runs/metaworld_paper", data_dir="data/metaworld", obs="pixels",
-        pretrain_tasks=("mt45",), pretrain_demos=100, fewshot_tasks=HELDOUT5,
+        root="runs/metaworld_paper",
+        data_dir="data/metaworld",
+        obs="pixels",
+        pretrain_tasks=("mt45",),
+        pretrain_demos=100,
+        fewshot_tasks=HELDOUT5,
         pretrain_config="configs/metaworld/pretrain.yaml",
         methods=_methods("configs/metaworld", ""),
-        generate_args=["--compression", "lzf"], paper="metaworld",
+        generate_args=["--compression", "lzf"],
+        paper="metaworld",
     ),
-}  # fmt: skip
+}

@@ -22,8 +22,14 @@ from prise.core.class_paths import current_class_paths
 SETTINGS_FILE = "study_settings.json"
 # where a run is written and on how many devices, not what it is: never a difference; and the
 # stage-I checkpoint's path, which the plan names by the job that makes it
-IGNORED = ("trainer.default_root_dir", "ckpt_path", "experiment", "trainer.devices", "trainer.strategy",
-           "model.init_args.pretrained")  # fmt: skip
+IGNORED = (
+    "trainer.default_root_dir",
+    "ckpt_path",
+    "experiment",
+    "trainer.devices",
+    "trainer.strategy",
+    "model.init_args.pretrained",
+)
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -65,7 +65,8 @@ class ObservationEncoder(nn.Module):
         obs_shapes: per-step shape of every observation key the model uses.
         task_emb_dim: width of ``task_emb`` (0: no task token).
         embed_dim: token width ``D``.
-        encoders: key -> ``drq``, ``resnet_film``, ``mlp`` or ``linear``; keys left out get a default by shape.
+        encoders: key -> ``drq``, ``resnet_film``, ``mlp`` or ``linear``; keys left out get a
+            default by shape.
     """
 
     def __init__(
@@ -80,7 +81,8 @@ class ObservationEncoder(nn.Module):
         unknown = set(encoders) - set(obs_shapes)
         if unknown:
             raise ValueError(
-                f"encoders name keys the data does not have: {sorted(unknown)}; data keys: {sorted(obs_shapes)}"
+                f"encoders name keys the data does not have: {sorted(unknown)}; "
+                f"data keys: {sorted(obs_shapes)}"
             )
         self.keys = list(obs_shapes)
         self.encoders = nn.ModuleDict()
@@ -91,7 +93,8 @@ class ObservationEncoder(nn.Module):
             if kind == "drq":
                 self.encoders[key] = DrQEncoder(tuple(shape), embed_dim)  # type: ignore[arg-type]
             elif kind == "resnet_film":
-                self.encoders[key] = ResNetFiLMEncoder(tuple(shape), task_emb_dim, embed_dim)  # type: ignore[arg-type]
+                image_shape: tuple[int, int, int] = tuple(shape)  # type: ignore[assignment]
+                self.encoders[key] = ResNetFiLMEncoder(image_shape, task_emb_dim, embed_dim)
             elif kind == "mlp":
                 self.encoders[key] = LowDimEncoder(int(torch.Size(shape).numel()), embed_dim)
             elif kind == "linear":

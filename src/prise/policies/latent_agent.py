@@ -68,16 +68,28 @@ class LatentPolicy(Protocol):
     def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor: ...
 
 
-def _window(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
-            idx: Sequence[int], task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+def _window(
+    policy: LatentPolicy,
+    history: TokenHistory,
+    obs: Mapping[str, np.ndarray],
+    idx: Sequence[int],
+    task_emb: torch.Tensor | None,
+    device: torch.device,
+) -> torch.Tensor:
     """Encode one step of environments ``idx`` into tokens, push them; their ``T``-step windows."""
     new = {k: torch.as_tensor(np.asarray(v), device=device)[:, None] for k, v in obs.items()}
     emb = None if task_emb is None else task_emb[None].expand(len(idx), -1)
     return history.push(policy.step_tokens(new, emb), idx)
 
 
-def _latent(policy: LatentPolicy, history: TokenHistory, obs: Mapping[str, np.ndarray],
-            idx: Sequence[int], task_emb: torch.Tensor | None, device: torch.device) -> torch.Tensor:  # fmt: skip
+def _latent(
+    policy: LatentPolicy,
+    history: TokenHistory,
+    obs: Mapping[str, np.ndarray],
+    idx: Sequence[int],
+    task_emb: torch.Tensor | None,
+    device: torch.device,
+) -> torch.Tensor:
     """``z_t`` of environments ``idx`` after pushing this step (see `_window`)."""
     return policy.latent_from_tokens(_window(policy, history, obs, idx, task_emb, device))
 

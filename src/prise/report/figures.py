@@ -42,8 +42,15 @@ def bar_chart(
     ax = fig.subplots()
     for k, proto in enumerate(PROTOCOLS):
         vals = [100 * np.asarray(means(m, proto)) for m in methods]
-        ax.bar(x + (k - 0.5) * 0.38, [v.mean() for v in vals], 0.38, yerr=[v.std() for v in vals],
-               capsize=3, color=COLORS[proto], label=f"{proto} checkpoint")  # fmt: skip
+        ax.bar(
+            x + (k - 0.5) * 0.38,
+            [v.mean() for v in vals],
+            0.38,
+            yerr=[v.std() for v in vals],
+            capsize=3,
+            color=COLORS[proto],
+            label=f"{proto} checkpoint",
+        )
     ax.set_xticks(x, [labels.get(m, m) for m in methods])
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 100)
@@ -70,14 +77,27 @@ def interval_plot(
             offset = 0.15 - 0.3 * k
             for yi, m in zip(y, methods, strict=True):
                 iv = agg[proto][m][name]
-                ax.barh(yi + offset, 100 * (iv.high - iv.low), left=100 * iv.low, height=0.26,
-                        color=COLORS[proto], alpha=0.75, label=f"{proto} checkpoint" if yi == y[0] else None)  # fmt: skip
+                ax.barh(
+                    yi + offset,
+                    100 * (iv.high - iv.low),
+                    left=100 * iv.low,
+                    height=0.26,
+                    color=COLORS[proto],
+                    alpha=0.75,
+                    label=f"{proto} checkpoint" if yi == y[0] else None,
+                )
                 ax.plot([100 * iv.point] * 2, [yi + offset - 0.13, yi + offset + 0.13], color="k", lw=1.5)
         if name == "mean" and paper:
             marked = [(yi, paper[m]) for yi, m in zip(y, methods, strict=True) if m in paper]
             if marked:
-                ax.scatter([v for _, v in marked], [yi for yi, _ in marked], marker="x", color="k",
-                           zorder=3, label="paper")  # fmt: skip
+                ax.scatter(
+                    [v for _, v in marked],
+                    [yi for yi, _ in marked],
+                    marker="x",
+                    color="k",
+                    zorder=3,
+                    label="paper",
+                )
         ax.set_title({"mean": "mean", "iqm": "IQM"}[name])
         ax.set_xlabel("success rate (%)")
         ax.set_xlim(0, 100)
@@ -105,8 +125,15 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     for ax, proto in zip(axes, PROTOCOLS, strict=True):
         for i, m in enumerate(methods):
             s = 100 * grid.scores[proto][m]
-            ax.bar(x - 0.4 + (i + 0.5) * width, s.mean(0), width, yerr=s.std(0), capsize=2,
-                   color=cmap(i % 10), label=labels.get(m, m))  # fmt: skip
+            ax.bar(
+                x - 0.4 + (i + 0.5) * width,
+                s.mean(0),
+                width,
+                yerr=s.std(0),
+                capsize=2,
+                color=cmap(i % 10),
+                label=labels.get(m, m),
+            )
         ax.set_ylabel(f"success % ({proto})")
         ax.set_ylim(0, 100)
         ax.grid(axis="y", alpha=0.3)

@@ -46,8 +46,13 @@ def load_run(path: Path) -> RunResult:
     results = ResultsFile.read(path)
     best, final = results.best(), results.final()
     return RunResult(
-        path=path, method=results.method, seed=results.seed, episodes_per_task=results.episodes_per_task,
-        finished=results.finished, eval_seed=results.eval_seed,
-        evaluations=len(results.training_evaluations()), best={t: r.success_rate for t, r in best.tasks.items()},
+        path=path,
+        method=results.method,
+        seed=results.seed,
+        episodes_per_task=results.episodes_per_task,
+        finished=results.finished,
+        eval_seed=results.eval_seed,
+        evaluations=len(results.training_evaluations()),
+        best={t: r.success_rate for t, r in best.tasks.items()},
         final={t: r.success_rate for t, r in final.tasks.items()},
-    )  # fmt: skip
+    )

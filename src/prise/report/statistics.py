@@ -165,8 +165,15 @@ def statistics_markdown(
     run on every task."""
     if not grid.methods:
         return ""
-    head = ["method", "mean (best)", "IQM (best)", "mean (final)", "IQM (final)", "seeds",
-            *(["paper"] if paper is not None else [])]  # fmt: skip
+    head = [
+        "method",
+        "mean (best)",
+        "IQM (best)",
+        "mean (final)",
+        "IQM (final)",
+        "seeds",
+        *(["paper"] if paper is not None else []),
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in grid.methods:
         cells = [agg[p][m][k].percent() for p in PROTOCOLS for k in ("mean", "iqm")]
@@ -177,7 +184,8 @@ def statistics_markdown(
     few = [m for m in grid.methods if len(grid.seeds[m]) < 2]
     notes = [
         f"Success %, point estimate [95% stratified bootstrap CI] over seeds x {len(grid.tasks)} tasks "
-        f"({', '.join(t.removesuffix('-v3') for t in grid.tasks)}), finished runs only; rliable's definitions, {reps} bootstrap replications."
+        f"({', '.join(t.removesuffix('-v3') for t in grid.tasks)}), finished runs only; "
+        f"rliable's definitions, {reps} bootstrap replications."
     ]
     if few:
         notes.append(

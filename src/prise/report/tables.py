@@ -28,12 +28,24 @@ METHOD_LABELS = {
 METHOD_ORDER = list(METHOD_LABELS)
 # The paper's figures (Zheng et al., 2024; success %, 4 seeds, best of 10 checkpoints), by benchmark.
 PAPER: dict[str, dict[str, float]] = {
-    "metaworld": {"bc_scratch": 17.3, "bc_pretrained": 57.9, "act": 55.0, "act_pretrained": 59.3,
-                  "prise_nobpe": 60.1, "prise": 66.8},
+    "metaworld": {
+        "bc_scratch": 17.3,
+        "bc_pretrained": 57.9,
+        "act": 55.0,
+        "act_pretrained": 59.3,
+        "prise_nobpe": 60.1,
+        "prise": 66.8,
+    },
     "libero90": {"bc_scratch": 16.7, "act": 47.7, "prise": 54.2},
-    "libero10": {"bc_scratch": 40.4, "bc_pretrained": 39.0, "act": 41.5, "act_pretrained": 42.0,
-                 "prise_nobpe": 43.5, "prise": 52.7},
-}  # fmt: skip
+    "libero10": {
+        "bc_scratch": 40.4,
+        "bc_pretrained": 39.0,
+        "act": 41.5,
+        "act_pretrained": 42.0,
+        "prise_nobpe": 43.5,
+        "prise": 52.7,
+    },
+}
 
 
 def seed_cell(values: Sequence[float]) -> str:

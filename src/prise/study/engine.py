@@ -102,12 +102,27 @@ def snakemake_command(plan_file: Path, root: Path, processes: int, args: Sequenc
     them all, as `prise fit` does); ``args``: Snakemake's own options."""
     threads = max(1, (os.cpu_count() or 1) // processes)
     return [
-        sys.executable, "-m", "snakemake", "--snakefile", str(SNAKEFILE), "--directory", str(root),
-        "--config", f"plan={plan_file}", f"python={sys.executable}", f"threads={threads}",
-        "--cores", str(threads * processes),
-        "--rerun-incomplete", "--rerun-triggers", "mtime", "params", "--printshellcmds",
-        "--nocolor", *args,
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--snakefile",
+        str(SNAKEFILE),
+        "--directory",
+        str(root),
+        "--config",
+        f"plan={plan_file}",
+        f"python={sys.executable}",
+        f"threads={threads}",
+        "--cores",
+        str(threads * processes),
+        "--rerun-incomplete",
+        "--rerun-triggers",
+        "mtime",
+        "params",
+        "--printshellcmds",
+        "--nocolor",
+        *args,
+    ]
 
 
 def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:

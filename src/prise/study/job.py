@@ -121,8 +121,11 @@ def run(plan: Plan, job_id: str) -> None:
     if job.kind == "fit":
         run_fit(plan, job)
     elif job.kind == "demos":
-        _call([*plan.commands["data"], *job.args], plan.cwd,
-              plan.root / "logs" / f"{job.id.replace('/', '-')}.log")  # fmt: skip
+        _call(
+            [*plan.commands["data"], *job.args],
+            plan.cwd,
+            plan.root / "logs" / f"{job.id.replace('/', '-')}.log",
+        )
     elif job.kind == "tokenize":
         run_tokenize(plan, job)
     else:

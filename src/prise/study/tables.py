@@ -36,8 +36,13 @@ def write_table(plan: Plan, job: Job) -> str:
             v: [z for s in stages for z in _zeta(folder_of(plan, s))]
             for v, stages in table["zeta_of"].items()
         }
-        text = ablation_table(table["name"], ablation.about, rows, table["method"],
-                              zetas if table["method"] == "prise" else None)  # fmt: skip
+        text = ablation_table(
+            table["name"],
+            ablation.about,
+            rows,
+            table["method"],
+            zetas if table["method"] == "prise" else None,
+        )
         out = plan.root / "ablations" / f"{table['name']}.md"
         write_text_atomic(out, text + "\n")
     else:

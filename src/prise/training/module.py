@@ -85,8 +85,13 @@ class PriseLightningModule(pl.LightningModule):
             if step % max(1, trainer.log_every_n_steps) and step != trainer.max_steps:
                 return
         for name, value in values.items():
-            self.log(f"{split}/{name}", value, batch_size=batch_size, prog_bar=name == prog_bar,
-                     sync_dist=split == "val")  # fmt: skip
+            self.log(
+                f"{split}/{name}",
+                value,
+                batch_size=batch_size,
+                prog_bar=name == prog_bar,
+                sync_dist=split == "val",
+            )
 
     def validation_step(self, batch: dict[str, Any], batch_idx: int) -> None:
         self._step(batch, "val")

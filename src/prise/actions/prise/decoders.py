@@ -91,7 +91,8 @@ class GMMDecoder(nn.Module):
         return self._nll(self.params(z, e), action)
 
     def loss_per_code(self, z: torch.Tensor, codebook: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """``loss(z, e_c, a)`` for every code ``c``: ``(..., D)``, ``(C, E)``, ``(..., A)`` -> ``(..., C)``."""
+        """``loss(z, e_c, a)`` for every code ``c``: ``(..., D)``, ``(C, E)``, ``(..., A)`` ->
+        ``(..., C)``."""
         params = self._split(pairwise_forward(self.net, z, codebook).float())
         return self._nll(params, action[..., None, :])
 

@@ -87,9 +87,17 @@ class ActPolicy(PriseLightningModule):
         self.history = int(data_spec["history"])
         token_dim = self.obs_encoder.embed_dim
         self.act_net = ActNetwork(
-            token_dim, int(data_spec["action_dim"]), chunk_size, self.obs_encoder.num_modalities + 1,
-            hidden_dim, style_dim, encoder_layers, decoder_layers, heads, dropout,
-        )  # fmt: skip
+            token_dim,
+            int(data_spec["action_dim"]),
+            chunk_size,
+            self.obs_encoder.num_modalities + 1,
+            hidden_dim,
+            style_dim,
+            encoder_layers,
+            decoder_layers,
+            heads,
+            dropout,
+        )
 
     @property
     def method_name(self) -> str:  # type: ignore[override]

@@ -72,8 +72,16 @@ def diagnose_checkpoint(
     }
     if episodes and envs is not None:
         recorder = TokenRecorder(policy)
-        played = evaluate(recorder, policy.eval_tasks, list(range(episodes)), seed, envs, num_envs, max_steps,
-                          {"max_open_loop": max_open_loop} if max_open_loop else None)  # fmt: skip
+        played = evaluate(
+            recorder,
+            policy.eval_tasks,
+            list(range(episodes)),
+            seed,
+            envs,
+            num_envs,
+            max_steps,
+            {"max_open_loop": max_open_loop} if max_open_loop else None,
+        )
         outcomes = [[bool(r[1]) for r in played.episodes[t.name]] for t in policy.eval_tasks]
         lengths = policy.tokenizer.token_lengths
         if max_open_loop:
@@ -107,26 +115,39 @@ def _mean_length(hist: dict[Any, int] | None) -> float | None:
 
 def markdown(rows: list[dict[str, Any]], command: str) -> str:
     """The three tables of a diagnosis: demos vs vocabulary, the policy's choices, decoder error."""
-    out = ["# Skill-token diagnosis", "", f"`{command}`", "", "## The demos against the pretraining vocabulary", "",
-           "| run | method | \\|V\\| | K | demos | steps | mean target length | single-code steps % "
-           "| BPE codes/token (demos) | (pretraining) |",
-           "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    out = [
+        "# Skill-token diagnosis",
+        "",
+        f"`{command}`",
+        "",
+        "## The demos against the pretraining vocabulary",
+        "",
+        "| run | method | \\|V\\| | K | demos | steps | mean target length | single-code steps % "
+        "| BPE codes/token (demos) | (pretraining) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         d = r["demos"]
         out.append(
-            f"| {r['run']} | {r['method']} | {r['vocab_size']} | {r['horizon']} | {d['episodes']} | {d['steps']} "
+            f"| {r['run']} | {r['method']} | {r['vocab_size']} | {r['horizon']} | {d['episodes']} "
+            f"| {d['steps']} "
             f"| {_num(_mean_length(d['target_lengths']))} | {_pct(d['single_code_share'])} "
             f"| {_num(d['bpe_codes_per_token'])} | {_num(r['pretraining_codes_per_token'])} |"
         )
-    out += ["", "## What pi picks", "",
-            "Relabel accuracy: argmax pi(z_t) is the target token; first code: its first code is the demo's; "
-            "prefix: its codes are a prefix of the demo's. Played: tokens played to their end through "
-            "the demos (demo states) or in rollouts; beyond K: share of played steps at a position >= K "
-            "within their token (codes the few-shot decoder loss never covered).", "",
-            "| run | relabel acc % | first code % | prefix % | played length (demos) | beyond K % (demos) "
-            "| rollouts (open loop) | success % | picked length (rollouts) | beyond K % (rollouts) "
-            "| picked length: successes / failures | picks per episode: successes / failures |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    out += [
+        "",
+        "## What pi picks",
+        "",
+        "Relabel accuracy: argmax pi(z_t) is the target token; first code: its first code is the demo's; "
+        "prefix: its codes are a prefix of the demo's. Played: tokens played to their end through "
+        "the demos (demo states) or in rollouts; beyond K: share of played steps at a position >= K "
+        "within their token (codes the few-shot decoder loss never covered).",
+        "",
+        "| run | relabel acc % | first code % | prefix % | played length (demos) | beyond K % (demos) "
+        "| rollouts (open loop) | success % | picked length (rollouts) | beyond K % (rollouts) "
+        "| picked length: successes / failures | picks per episode: successes / failures |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         d, ro = r["demos"], r["rollouts"] or {}
         out.append(
@@ -135,12 +156,17 @@ def markdown(rows: list[dict[str, Any]], command: str) -> str:
             f"| {_pct(d['beyond_horizon_share'])} | {_episodes(ro)} | {_pct(ro.get('success_rate'))} "
             f"| {_num(_mean_length(ro.get('picked_lengths')))} | {_pct(ro.get('beyond_horizon_share'))} "
             f"| {_num(ro.get('mean_length_successes'))} / {_num(ro.get('mean_length_failures'))} "
-            f"| {_num(ro.get('picks_per_episode_successes'), 1)} / {_num(ro.get('picks_per_episode_failures'), 1)} |"
+            f"| {_num(ro.get('picks_per_episode_successes'), 1)} "
+            f"/ {_num(ro.get('picks_per_episode_failures'), 1)} |"
         )
     width = min(POSITIONS_SHOWN, max((len(r["demos"]["decoder_l1_by_position"]) for r in rows), default=0))
-    out += ["", "## Decoder error by position within pi's token (mean L1 per action dimension, demo states)", "",
-            "| run | own code | " + " | ".join(f"pos {i}" for i in range(width)) + " |",
-            "|---|---|" + "---|" * width]  # fmt: skip
+    out += [
+        "",
+        "## Decoder error by position within pi's token (mean L1 per action dimension, demo states)",
+        "",
+        "| run | own code | " + " | ".join(f"pos {i}" for i in range(width)) + " |",
+        "|---|---|" + "---|" * width,
+    ]
     for r in rows:
         d = r["demos"]
         cells = [_num(v, 3) for v in d["decoder_l1_by_position"][:width]]
@@ -156,13 +182,21 @@ def figure(rows: list[dict[str, Any]], path: Path) -> Path:
     left, right = fig.subplots(1, 2)
     for k, r in enumerate(rows):
         color = f"C{k % 10}"
-        for hist, style, what in ((r["demos"]["target_lengths"], "-", "demo targets"),
-                                  ((r["rollouts"] or {}).get("picked_lengths"), "--", "rollout picks")):  # fmt: skip
+        for hist, style, what in (
+            (r["demos"]["target_lengths"], "-", "demo targets"),
+            ((r["rollouts"] or {}).get("picked_lengths"), "--", "rollout picks"),
+        ):
             if hist:
                 lengths = np.array([int(n) for n in hist])
                 weights = np.array(list(hist.values()), dtype=float) * lengths  # steps, not tokens
-                left.plot(lengths, weights / weights.sum(), style, color=color, marker=".",
-                          label=f"{r['run']} {what}")  # fmt: skip
+                left.plot(
+                    lengths,
+                    weights / weights.sum(),
+                    style,
+                    color=color,
+                    marker=".",
+                    label=f"{r['run']} {what}",
+                )
         errors = r["demos"]["decoder_l1_by_position"]
         right.plot(range(len(errors)), errors, "-o", color=color, markersize=3, label=r["run"])
     if rows:

@@ -168,10 +168,18 @@ class SkillPolicy(PriseLightningModule):
         readers = dm.readers
         self.future = int(dm.future)
         self.demos = DemoLatents.build(
-            self.encoder, self.actions, [dm.episodes("train"), dm.episodes("val")], len(readers),
-            max(r.num_episodes for r in readers), self.tokenizer, self.hparams.relabel, self.device,
-            cache_latents, rank, world,
-        )  # fmt: skip
+            self.encoder,
+            self.actions,
+            [dm.episodes("train"), dm.episodes("val")],
+            len(readers),
+            max(r.num_episodes for r in readers),
+            self.tokenizer,
+            self.hparams.relabel,
+            self.device,
+            cache_latents,
+            rank,
+            world,
+        )
 
     def target_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
         assert self.demos is not None, "relabel_demos has not run"
@@ -203,16 +211,22 @@ class SkillPolicy(PriseLightningModule):
     def ft_decoder_loss(
         self, z: torch.Tensor, logits: torch.Tensor, actions: torch.Tensor, valid: torch.Tensor
     ) -> torch.Tensor:
-        """loss_ft_decoder (Eq. 6): E_{xi ~ pi}[ sum_{i < min(K, L_xi)} w * L_act(psi(sg(z_{t+i}), xi[i]), a_{t+i}) ].
+        """loss_ft_decoder (Eq. 6):
+        E_{xi ~ pi}[ sum_{i < min(K, L_xi)} w * L_act(psi(sg(z_{t+i}), xi[i]), a_{t+i}) ].
 
         Every candidate token is decoded against the next steps' actions (each code once per step,
         then gathered per token); the per-token losses are averaged under pi's probabilities, so
         both pi and psi get gradients. ``w`` is ``decoder_weight``.
         """
         per_token = per_code_decoder_loss(
-            self.actions.code_losses, z, actions, valid,
-            self.codes_table, self.token_lengths, self.hparams.horizon,
-        )  # fmt: skip
+            self.actions.code_losses,
+            z,
+            actions,
+            valid,
+            self.codes_table,
+            self.token_lengths,
+            self.hparams.horizon,
+        )
         per_token = per_token * self.decoder_weight
         return (torch.softmax(logits.float(), -1) * per_token).sum(-1).mean()
 
@@ -227,7 +241,9 @@ class SkillPolicy(PriseLightningModule):
         self.actions.eval()
 
     # --- acting (used by the rollout agent) ------------------------------------------------------
-    def make_agent(self, task_emb: np.ndarray | None, max_open_loop: int | None = None) -> SkillAgent:  # type: ignore[override]
+    def make_agent(  # type: ignore[override]
+        self, task_emb: np.ndarray | None, max_open_loop: int | None = None
+    ) -> SkillAgent:
         """Plays tokens code by code, re-planning when a token is used up (or after ``max_open_loop``)."""
         return SkillAgent(self, task_emb, self.encoder.history, max_open_loop, self.device)
 

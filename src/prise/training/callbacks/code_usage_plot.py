@@ -34,18 +34,29 @@ class CodeUsagePlot(pl.Callback):
             return
         counts = pl_module.model.quantizer.counts.cpu()  # this epoch's assignments
         share = (counts / counts.sum().clamp(min=1)).numpy()
-        self.history.append({
-            "epoch": trainer.current_epoch, "step": trainer.global_step,
-            "codes_in_use": codes_used(counts), "perplexity": float(perplexity(counts)),
-        })  # fmt: skip
+        self.history.append(
+            {
+                "epoch": trainer.current_epoch,
+                "step": trainer.global_step,
+                "codes_in_use": codes_used(counts),
+                "perplexity": float(perplexity(counts)),
+            }
+        )
         folder = run_dir(trainer) / "plots"
-        path = bar_plot(folder / "code_usage.png", list(range(len(share))), share.tolist(),
-                        f"Codebook usage, epoch {trainer.current_epoch}", "code", "share of steps")  # fmt: skip
+        path = bar_plot(
+            folder / "code_usage.png",
+            list(range(len(share))),
+            share.tolist(),
+            f"Codebook usage, epoch {trainer.current_epoch}",
+            "code",
+            "share of steps",
+        )
         log_image(trainer, "stage1/code_usage", path)
         epochs = [h["epoch"] for h in self.history]
         series = {k: (epochs, [h[k] for h in self.history]) for k in ("codes_in_use", "perplexity")}
-        path = line_plot(folder / "code_usage_over_training.png", series, "Codebook usage over training",
-                         "epoch", "codes")  # fmt: skip
+        path = line_plot(
+            folder / "code_usage_over_training.png", series, "Codebook usage over training", "epoch", "codes"
+        )
         log_image(trainer, "stage1/code_usage_over_training", path)
 
     def state_dict(self) -> dict[str, Any]:

@@ -152,10 +152,18 @@ class RolloutEvaluation(pl.Callback):
             # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
             with trainer.precision_plugin.forward_context():
                 rollouts = evaluate(
-                    pl_module, [known[t] for t in names], list(range(self.episodes_per_task))[rank::world],
-                    self.seed, self.envs, self.num_envs, self.max_steps, self.agent_options,
-                    video=self.video and rank == 0 and (len(self.history) + 1) % self.video_every_n_evals == 0,
-                )  # fmt: skip
+                    pl_module,
+                    [known[t] for t in names],
+                    list(range(self.episodes_per_task))[rank::world],
+                    self.seed,
+                    self.envs,
+                    self.num_envs,
+                    self.max_steps,
+                    self.agent_options,
+                    video=self.video
+                    and rank == 0
+                    and (len(self.history) + 1) % self.video_every_n_evals == 0,
+                )
         except BaseException:
             self.envs.close()
             raise
@@ -228,8 +236,13 @@ class RolloutEvaluation(pl.Callback):
                 steps,
                 [h.tasks[task].success_rate if task in h.tasks else np.nan for h in self.history],
             )
-        path = line_plot(out.parent / "plots" / "success_rate.png", series, "Rollout success rate",
-                         "training step", "success rate")  # fmt: skip
+        path = line_plot(
+            out.parent / "plots" / "success_rate.png",
+            series,
+            "Rollout success rate",
+            "training step",
+            "success rate",
+        )
         log_image(trainer, "plots/success_rate", path)
 
 

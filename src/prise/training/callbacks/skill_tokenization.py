@@ -67,7 +67,8 @@ class SkillTokenization(pl.Callback):
     def encode_corpus(
         self, trainer: pl.Trainer, pl_module: pl.LightningModule, limit: int | None = None
     ) -> list[np.ndarray]:
-        """One code sequence per training trajectory (the first ``limit`` only, if given), in datamodule order."""
+        """One code sequence per training trajectory (the first ``limit`` only, if given), in
+        datamodule order."""
         dm = trainer.datamodule
         if dm is None or not hasattr(dm, "episodes"):
             raise ValueError(
@@ -169,16 +170,25 @@ class SkillTokenization(pl.Callback):
         path = tokenizer.save(out / VOCAB_FILE)
         write_text_atomic(out / "skill_vocabulary_stats.json", json.dumps(self.stats, indent=2))
         labels, counts = histogram(tokenizer.token_lengths)
-        plot = bar_plot(out / "plots" / "token_lengths.png", labels, counts,
-                        f"Skill tokens by length (|V| = {len(tokenizer)})", "codes per token", "tokens")  # fmt: skip
+        plot = bar_plot(
+            out / "plots" / "token_lengths.png",
+            labels,
+            counts,
+            f"Skill tokens by length (|V| = {len(tokenizer)})",
+            "codes per token",
+            "tokens",
+        )
         log_image(trainer, "stage2/token_lengths", plot)
         metrics = {f"stage2/{k}": float(v) for k, v in self.stats.items() if isinstance(v, int | float)}
         for logger in trainer.loggers:
             logger.log_metrics(metrics, step=trainer.global_step)
         log.info(
             "skill vocabulary: %d tokens (longest %d codes), compression %.2f codes/token -> %s",
-            len(tokenizer), self.stats["max_token_length"], self.stats["compression_ratio"], path,
-        )  # fmt: skip
+            len(tokenizer),
+            self.stats["max_token_length"],
+            self.stats["compression_ratio"],
+            path,
+        )
 
     def state_dict(self) -> dict[str, Any]:
         return {"stats": self.stats}

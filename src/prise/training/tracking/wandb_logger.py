@@ -71,9 +71,16 @@ class WandbRunLogger(WandbLogger):
         self.mode = resolve_mode(mode)
         extra: dict[str, Any] = {"mode": self.mode} if self.mode != "offline" else {}
         super().__init__(
-            name=name, save_dir=save_dir, project=project, offline=self.mode == "offline",
-            group=group, entity=entity, tags=tags, id=id, **extra,
-        )  # fmt: skip
+            name=name,
+            save_dir=save_dir,
+            project=project,
+            offline=self.mode == "offline",
+            group=group,
+            entity=entity,
+            tags=tags,
+            id=id,
+            **extra,
+        )
 
     def for_run(self, name: str, group: str, folder: Path) -> WandbRunLogger:
         """This logger's settings for one run: named ``name`` in ``group`` (unless set explicitly),
@@ -84,6 +91,12 @@ class WandbRunLogger(WandbLogger):
         run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:8]
         write_text_atomic(id_file, run_id)
         return WandbRunLogger(
-            project=self.project, mode=self.requested_mode, name=self.name_given or name,
-            group=self.group_given or group, save_dir=str(folder), entity=self.entity, tags=self.tags, id=run_id,
-        )  # fmt: skip
+            project=self.project,
+            mode=self.requested_mode,
+            name=self.name_given or name,
+            group=self.group_given or group,
+            save_dir=str(folder),
+            entity=self.entity,
+            tags=self.tags,
+            id=run_id,
+        )
