@@ -6,16 +6,16 @@ from pathlib import Path
 
 import numpy as np
 
+from prise.core.atomic_write import atomic_path
+
 
 def save_gif(path: Path, frames: list[np.ndarray], fps: int = 20) -> Path:
     """Write ``frames`` (``(H, W, 3)`` uint8) to ``path`` as a looping GIF, atomically."""
     from PIL import Image
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(f) for f in frames]
-    tmp = path.with_name(f".{path.name}.tmp")
-    images[0].save(
-        tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0
-    )
-    tmp.replace(path)
+    with atomic_path(path) as tmp:  # named as the stale-temp cleaner knows them
+        images[0].save(
+            tmp, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0
+        )
     return path

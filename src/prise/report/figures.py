@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from prise.core.atomic_write import temp_path_for
+from prise.core.atomic_write import atomic_path
 from prise.report.statistics import PROTOCOLS, Interval, ScoreGrid
 
 COLORS = {"best": "#4C72B0", "final": "#DD8452"}
@@ -18,10 +18,8 @@ COLORS = {"best": "#4C72B0", "final": "#DD8452"}
 
 def save_figure(fig: Any, path: Path) -> Path:
     """Write atomically (a reader never sees half a PNG)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path_for(path)
-    fig.savefig(tmp, dpi=110, format="png")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     return path
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from prise.core.atomic_write import temp_path_for
+from prise.core.atomic_write import atomic_path
 from prise.experiments.settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
@@ -45,10 +45,8 @@ def _copy(src: Path, dst: Path, replace: bool = False) -> bool:
                 f"{dst} differs from {src}: two results of one run; keep one (move the other away) "
                 "or restore into another root"
             )
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_path_for(dst)
-    shutil.copyfile(src, tmp)
-    tmp.replace(dst)
+    with atomic_path(dst) as tmp:
+        shutil.copyfile(src, tmp)
     return True
 
 

@@ -6,7 +6,6 @@ line; a vocabulary-size ablation is one stage-I run and one `tokenize` per size.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +14,7 @@ import torch
 from prise.actions.episode_codes import encode_episodes
 from prise.actions.prise.pretraining import VOCAB_KEY, build_prise_model
 from prise.actions.prise.stage1_record import load_stage1_checkpoint, stage1_of
-from prise.core.atomic_write import free_path, temp_path_for, write_text_atomic
+from prise.core.atomic_write import atomic_path, free_path, write_text_atomic
 from prise.data.checkpoint_data import datamodule_of
 from prise.training.callbacks.skill_tokenization import SkillTokenization
 
@@ -51,9 +50,8 @@ def tokenize(
     }
     checkpoint[VOCAB_KEY] = tokenizer.to_dict()
     target = free_path(Path(out) if out else path.with_name(f"prise_stage1-vocab{vocab_size}.ckpt"))
-    tmp = temp_path_for(target)
-    torch.save(checkpoint, tmp)
-    os.replace(tmp, target)
+    with atomic_path(target) as tmp:
+        torch.save(checkpoint, tmp)
     run = path.parent.parent  # <run>/checkpoints/<file>
     tokenizer.save(free_path(run / f"skill_vocabulary-vocab{vocab_size}.json"))
     write_text_atomic(
