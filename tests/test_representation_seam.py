@@ -15,15 +15,14 @@ import torch
 from lightning.pytorch.loggers import CSVLogger
 
 from prise.actions.registry import UnknownRepresentationError
-from prise.data.datamodule import DemoDataModule
 from prise.policies.loading import load_policy
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 
 from .conftest import PRETRAIN_TASKS
 from .seam.bins import CLASS_PATH, BinsRepresentation, codes_of
-
-TASK = "reach-v3"
+from .test_skill_policy import FEWSHOT_TASK as TASK
+from .test_skill_policy import _dm
 
 
 def _stage1(stage1_run) -> str:
@@ -52,18 +51,7 @@ def test_a_second_representation_trains_rolls_out_and_reloads(
     assert np.allclose(policy.actions.low.numpy(), low, atol=1e-5)
     assert np.allclose(policy.actions.high.numpy(), high, atol=1e-5)
 
-    dm = DemoDataModule(
-        pretrain_data,
-        [TASK],
-        history=4,
-        future=3,
-        obs_keys={"state": "state"},
-        batch_size=32,
-        val_fraction=0.0,
-        shift_pad=0,
-        task_embedding="minilm",
-        max_demos_per_task=5,
-    )
+    dm = _dm(pretrain_data)  # 5 demos of reach-v3, as the skill policy's own tests
     head_before = policy.head.net[0].weight.detach().clone()
     evaluation = RolloutEvaluation(episodes_per_task=1, every_n_epochs=1, num_envs=1, workers=0, max_steps=30)
     trainer = pl.Trainer(
