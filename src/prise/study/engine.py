@@ -127,10 +127,9 @@ def snakemake_command(plan_file: Path, root: Path, processes: int, args: Sequenc
 
 def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:
     """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
-    options, e.g. ``-n``); returns
-    its exit status. ``capture``: print Snakemake's output from this process (a dry run's, a
-    summary's: so that ``| head`` ends this process quietly). Raises `StudyBusy` while another
-    `prise-study` runs this study."""
+    options, e.g. ``-n``); returns its exit status. ``capture``: print Snakemake's output from
+    this process (a dry run's, a summary's: so that ``| head`` ends this process quietly).
+    Raises `StudyBusy` while another `prise-study` runs this study."""
     plan.root.mkdir(parents=True, exist_ok=True)
     lock = FileLock(plan.root / ".study.lock")
     try:
