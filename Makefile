@@ -57,7 +57,7 @@ reproduce-ablations: setup
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.
 reproduce-libero: setup
-	$(BIN)/prise-study libero --data $(DATA) --seeds $(SEEDS) --devices $(DEVICES)
+	$(BIN)/prise-study libero --data_dir $(DATA) --seeds $(SEEDS) --devices $(DEVICES)
 
 lint: setup
 	$(BIN)/ruff check src tests bench

@@ -123,37 +123,24 @@ def stage1_run(pretrain_data: Path, tmp_path_factory: pytest.TempPathFactory):
 
     from prise.actions.prise.network import NetworkSpec
     from prise.actions.prise.pretraining import PrisePretraining
-    from prise.data.datamodule import DemoDataModule
     from prise.training.callbacks.code_usage_plot import CodeUsagePlot
     from prise.training.callbacks.skill_tokenization import SkillTokenization
+    from tests.builders import quiet_trainer, state_datamodule
 
     root = tmp_path_factory.mktemp("pretrain_run")
     pl.seed_everything(0)
-    dm = DemoDataModule(
-        pretrain_data,
-        PRETRAIN_TASKS,
-        history=4,
-        future=3,
-        obs_keys={"state": "state"},
-        batch_size=64,
-        val_fraction=0.0,
-        shift_pad=0,
-        task_embedding="minilm",
-    )
+    dm = state_datamodule(pretrain_data, PRETRAIN_TASKS, setup=False, batch_size=64, max_demos_per_task=None)
     model = PrisePretraining(
         NetworkSpec(latent_dim=64, depth=1, heads=2, dropout=0.0, code_dim=16, decoder_hidden=64),
         lr=1e-3,
         data_spec=dm.data_spec,
     )
-    trainer = pl.Trainer(
+    trainer = quiet_trainer(
+        root,
         max_steps=300,
-        accelerator="cpu",
         logger=CSVLogger(root, name="run"),
         log_every_n_steps=5,
         callbacks=[CodeUsagePlot(), SkillTokenization(vocab_size=40, min_frequency=2, max_token_length=10)],
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        default_root_dir=root,
     )
     trainer.fit(model, datamodule=dm)
     return trainer, model

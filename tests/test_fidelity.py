@@ -18,10 +18,7 @@ from prise.data.datamodule import DemoDataModule
 from prise.policies.prise.demo_latents import DemoLatents
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.policies.prise.token_decoder_loss import per_code_decoder_loss, per_token_decoder_loss
-
-from .test_skill_policy import _dm
-
-FEWSHOT_TASK = "reach-v3"
+from tests.builders import FEWSHOT_TASK, quiet_trainer, stage1_checkpoint, state_datamodule
 
 
 def test_l1_decoder_loss_sums_over_action_dimensions() -> None:
@@ -97,15 +94,13 @@ def test_gmm_finetuning_keeps_the_stage1_beta() -> None:
 
 
 def _fewshot_dm(data: Path, **kw: Any) -> DemoDataModule:
-    return _dm(data, **{"batch_size": 16, **kw})
+    return state_datamodule(data, **{"batch_size": 16, **kw})
 
 
 def test_cached_latents_give_the_same_losses(stage1_run, pretrain_data: Path) -> None:
     """Training on cached z_t (step-index batches) == re-encoding each observation window."""
     trainer, _ = stage1_run
-    policy = SkillPolicy(
-        str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt"), mode="fewshot"
-    ).eval()
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot").eval()
     dm = _fewshot_dm(pretrain_data)
     policy.relabel_demos(dm, cache_latents=True)
     batch = next(iter(dm.train_dataloader()))
@@ -138,7 +133,7 @@ def test_relabeling_is_sharded_across_ranks_then_shared(
     """Under DDP each rank encodes every other episode; after the exchange every rank holds the
     same tables as a single process."""
     trainer, _ = stage1_run
-    ckpt = str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt")
+    ckpt = stage1_checkpoint(stage1_run)
     single = SkillPolicy(ckpt, mode="fewshot")
     single.relabel_demos(_fewshot_dm(pretrain_data), cache_latents=True)
     out = str(tmp_path / "tables")
@@ -153,7 +148,7 @@ def test_relabeling_is_sharded_across_ranks_then_shared(
 def test_a_share_encodes_only_its_episodes(stage1_run, pretrain_data: Path) -> None:
     """Without a process group, rank 1 of 2 keeps only its own episodes: the work is split."""
     trainer, _ = stage1_run
-    policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt"), mode="fewshot")
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
     dm = _fewshot_dm(pretrain_data)
     tok = SkillTokenizer.codes_only(10)
     whole = DemoLatents.build(
@@ -242,24 +237,14 @@ def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path)
     """The paper's schedule: an evaluation every N optimizer steps (here 3 of 6), not per epoch."""
     import json
 
-    import lightning.pytorch as pl
-
     from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 
     trainer, _ = stage1_run
-    policy = SkillPolicy(str(Path(trainer.log_dir) / "checkpoints" / "prise_stage1.ckpt"), mode="fewshot")
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
     evaluation = RolloutEvaluation(
         episodes_per_task=1, every_n_steps=3, num_envs=1, workers=0, max_steps=5, video=False
     )
-    fit = pl.Trainer(
-        max_steps=6,
-        accelerator="cpu",
-        logger=False,
-        callbacks=[evaluation],
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        default_root_dir=tmp_path,
-    )
+    fit = quiet_trainer(tmp_path, max_steps=6, callbacks=[evaluation], enable_checkpointing=False)
     fit.fit(policy, datamodule=_fewshot_dm(pretrain_data, batch_size=64))  # a few steps per epoch
     results = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert [e["step"] for e in results["evaluations"]] == [3, 6] and results["finished"]

@@ -14,8 +14,7 @@ from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import DEMO_SUFFIX
 from prise.experiments.plan import Plan
 from prise.study.engine import run
-
-from .conftest import write_libero_file
+from tests.conftest import write_libero_file
 
 LIBERO90 = ["KITCHEN_SCENE10_close_the_top_drawer_of_the_cabinet", "KITCHEN_SCENE3_turn_on_the_stove"]
 LIBERO10 = "KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it"
@@ -62,7 +61,7 @@ ROOT = Path(__file__).parents[1]
 
 def _tiny_plan(data: Path, root: Path) -> Plan:
     """The study of PRISE on one LIBERO-LONG task, at tiny sizes on the CPU."""
-    args = ["libero", "--data", str(data), "--root", str(root), "--tasks", LIBERO10, "--methods", "prise"]
+    args = ["libero", "--data_dir", str(data), "--root", str(root), "--tasks", LIBERO10, "--methods", "prise"]
     plan = plan_of(build_parser().parse_args(args), ROOT)
     plan.extra = {
         "pretrain": [
@@ -112,7 +111,8 @@ def test_dry_run_checks_the_data_and_lists_every_job(
     tmp_path: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
     data = _libero_download(tmp_path / "libero")
-    args = ["libero", "--data", str(data), "--root", str(tmp_path / "runs"), "--tasks", LIBERO10, "--dry-run"]
+    where = ["--data_dir", str(data), "--root", str(tmp_path / "runs")]
+    args = ["libero", *where, "--tasks", LIBERO10, "--dry_run"]
     assert main(args, ROOT) == 0
     out = capfd.readouterr().out
     planned = [line.split("job=", 1)[1].strip() for line in out.splitlines() if "wildcards: job=" in line]
@@ -126,10 +126,11 @@ def test_missing_libero_folders_name_the_download_command(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     write_libero_file(tmp_path / "libero" / "libero_90" / f"{LIBERO90[0]}{DEMO_SUFFIX}", lengths=[5])
+    # the earlier spellings (--data, Snakemake's --dry-run) work too
     assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"], ROOT) == 1
     err = capsys.readouterr().err
     assert "libero_10: no LIBERO demo files" in err and "download_libero_datasets.py" in err
     (tmp_path / "libero" / "libero_10").mkdir()
     write_libero_file(tmp_path / "libero" / "libero_10" / f"{LIBERO10}{DEMO_SUFFIX}", lengths=[5])
-    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry-run"], ROOT) == 1  # 7 of the 8 missing
+    assert main(["libero", "--data", str(tmp_path / "libero"), "--dry_run"], ROOT) == 1  # 7 of the 8 missing
     assert "no demo file for ['LIVING_ROOM_SCENE2" in capsys.readouterr().err

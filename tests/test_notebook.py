@@ -13,8 +13,7 @@ from nbclient import NotebookClient
 from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.report.tables import report
-
-from .test_skill_policy import _ckpt, _fit_with_rollouts
+from tests.builders import fit_with_rollouts, stage1_checkpoint
 
 NOTEBOOK = Path(__file__).parents[1] / "notebooks" / "skills.ipynb"
 
@@ -23,8 +22,8 @@ NOTEBOOK = Path(__file__).parents[1] / "notebooks" / "skills.ipynb"
 def test_skills_notebook_executes_on_a_finished_run(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
     trainer, _ = stage1_run
     run = Path(trainer.log_dir)
-    fewshot = _fit_with_rollouts(
-        SkillPolicy(_ckpt(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
+    fewshot = fit_with_rollouts(
+        SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
     )
     nb = nbformat.read(NOTEBOOK, as_version=4)
     # an ablation's other value: the run copied there (the notebook reads, never trains)

@@ -114,9 +114,11 @@ class PriseCLI(LightningCLI):
         cfg = self.config[self.subcommand]
         ckpt, seed = cfg.get("ckpt_path"), cfg.get("seed_everything")
         tasks = list(getattr(self.datamodule, "tasks", []) or [])
+        eval_tasks = getattr(self.datamodule, "eval_tasks", None)
+        env_args = [t.env_args for t in eval_tasks()] if callable(eval_tasks) else []
         run = RunName(
             method=str(getattr(self.model, "method_name", type(self.model).__name__.lower())),
-            suite=suite_of(tasks, getattr(self.datamodule, "data_dir", "")),
+            suite=suite_of(env_args, getattr(self.datamodule, "data_dir", "")),
             tasks=task_set_label(tasks),
             seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
         )

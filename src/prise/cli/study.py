@@ -15,11 +15,11 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
 
     prise-study quickstart
     prise-study cpu --seeds 0 1 2 3 --processes 2 --results results/cpu
-    prise-study cpu --seeds 0 1 2 3 --dry-run           # every planned job, and why it would run
+    prise-study cpu --seeds 0 1 2 3 --dry_run           # every planned job, and why it would run
     prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary of every output
     prise-study cpu --ablation vocab_size --seeds 0 1    # one of the paper's ablations
     prise-study cpu --choose act_chunk                   # ACT's k, on pretraining tasks only
-    prise-study libero --data data/libero --devices 8
+    prise-study libero --data_dir data/libero --devices 8
     prise-study cpu --seeds 0 1 2 3 -- --executor slurm --jobs 100   # Snakemake's own options
 """
 
@@ -84,7 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--values", nargs="+", help="the ablation's (or choice's) values (default: the paper's)"
     )
     parser.add_argument(
-        "--data",
+        "--data_dir",
+        "--data",  # the earlier spelling; every tool spells it --data_dir
+        dest="data",
+        metavar="DIR",
         help="where the demos are (default: the scale's; libero: data/libero, "
         "holding LIBERO's libero_90/ and libero_10/)",
     )
@@ -96,7 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
         "restored into the root first (its runs count as finished), each finished run copied into it",
     )
     parser.add_argument(
-        "--dry-run",
+        "--dry_run",
+        "--dry-run",  # Snakemake's spelling, kept as a synonym
+        dest="dry_run",
         action="store_true",
         help="list every job that would run and why (Snakemake's -n), start nothing",
     )

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from prise.core.benchmark import benchmark_of
 from prise.core.obs_keys import select_obs
 
 
@@ -106,12 +107,6 @@ def _libero(
 # files carry LIBERO's env_args, whose "type" is robosuite's env type (a number): they are LIBERO's.
 # Adding a benchmark: one entry, and its generator writes its name as env_args["type"].
 ENVS: dict[str, Callable[..., Any]] = {"metaworld": _metaworld, "libero": _libero}
-
-
-def benchmark_of(env_args: Mapping[str, Any]) -> str:
-    """The benchmark a demo file was recorded in, from its ``env_args``."""
-    kind = env_args.get("type")
-    return kind if isinstance(kind, str) else "libero"
 
 
 def make_env(

@@ -7,7 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from prise.core.suites import LIBERO10_FEWSHOT8
-from prise.experiments.scales import Method, Scale, fewshot_methods
+from prise.experiments.methods import FEWSHOT_TABLE, Method, methods
+from prise.experiments.scales import Scale
 
 DOWNLOAD_HINT = (
     "download LIBERO-90 and LIBERO-10 with LIBERO's `python benchmark_scripts/download_libero_datasets.py "
@@ -18,12 +19,18 @@ DOWNLOAD_HINT = (
 def _libero_methods(kind: str) -> list[Method]:
     c = "configs/libero"
     if kind == "multitask":
-        return [
-            Method("bc_scratch", f"{c}/libero90_bc.yaml", False),
-            Method("act", f"{c}/libero90_act.yaml", False),
-            Method("prise", f"{c}/libero90_multitask.yaml", True),
-        ]
-    return fewshot_methods(f"{c}/libero10_bc.yaml", f"{c}/libero10_act.yaml", f"{c}/libero10_fewshot.yaml")
+        configs = {
+            "bc": f"{c}/libero90_bc.yaml",
+            "act": f"{c}/libero90_act.yaml",
+            "prise": f"{c}/libero90_multitask.yaml",
+        }
+        return methods(("bc_scratch", "act", "prise"), configs)
+    configs = {
+        "bc": f"{c}/libero10_bc.yaml",
+        "act": f"{c}/libero10_act.yaml",
+        "prise": f"{c}/libero10_fewshot.yaml",
+    }
+    return methods(FEWSHOT_TABLE, configs)
 
 
 @dataclass

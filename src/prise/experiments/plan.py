@@ -22,7 +22,8 @@ from typing import Any, Literal
 from prise.experiments.ablations import ABLATIONS, Ablation, check_values
 from prise.experiments.choices import CHOICES
 from prise.experiments.libero import LiberoScale
-from prise.experiments.scales import Method, Scale
+from prise.experiments.methods import Method
+from prise.experiments.scales import Scale
 from prise.experiments.settings import run_settings
 from prise.training.tracking.run_naming import RunName, task_set_label
 

@@ -12,20 +12,11 @@ import numpy as np
 
 from prise.core.atomic_write import write_text_atomic
 from prise.eval.results import RESULTS_FILE
+from prise.experiments.methods import method_labels
 from prise.report.figures import bar_chart, interval_plot, per_task_plot
 from prise.report.runs import RunResult, find_results, load_run
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
-METHOD_LABELS = {
-    "bc_scratch": "BC scratch",
-    "bc_pretrained": "BC pretrained",
-    "bc_pretrained_frozen": "BC pretrained (frozen)",
-    "act": "ACT",
-    "act_pretrained": "ACT pretrained",
-    "prise_nobpe": "PRISE w/o BPE",
-    "prise": "PRISE",
-}
-METHOD_ORDER = list(METHOD_LABELS)
 # The paper's figures (Zheng et al., 2024; success %, 4 seeds, best of 10 checkpoints), by benchmark.
 PAPER: dict[str, dict[str, float]] = {
     "metaworld": {
@@ -58,7 +49,7 @@ def seed_cell(values: Sequence[float]) -> str:
 def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
     """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``."""
     tasks = sorted({t for r in runs for t in r.best})
-    methods = sorted({r.method for r in runs}, key=lambda m: (METHOD_ORDER + [m]).index(m))
+    methods = sorted({r.method for r in runs}, key=lambda m: [*method_labels(), m].index(m))
     stats: dict = {m: defaultdict(lambda: {"best": [], "final": []}) for m in methods}
     per_seed: dict = defaultdict(lambda: defaultdict(dict))  # (method, seed) -> protocol -> task -> v
     for r in runs:
@@ -101,7 +92,7 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
             cells[-1] += f" ({len(ran)} of {len(tasks)} tasks)"
         figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
         lines.append(
-            f"| {METHOD_LABELS.get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
+            f"| {method_labels().get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
         )
     return "\n".join(lines) + legend
 
@@ -203,15 +194,16 @@ def report(
     grid = ScoreGrid.of(runs, methods)
     figure = PAPER[paper] if paper else None
     agg = aggregates(grid, reps) if grid.methods else {}
-    statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), METHOD_LABELS, figure, reps)
+    labels = method_labels()
+    statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), labels, figure, reps)
     if statistics:
         text += "\n\n" + statistics
     if out is not None:
         bars, intervals, tasks = _figure_paths(out)
-        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], METHOD_LABELS, bars)]
+        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], labels, bars)]
         if statistics:
-            figures.append(interval_plot(agg, METHOD_LABELS, intervals, figure))
-            figures.append(per_task_plot(grid, METHOD_LABELS, tasks))
+            figures.append(interval_plot(agg, labels, intervals, figure))
+            figures.append(per_task_plot(grid, labels, tasks))
         images = "\n".join(map(_image_link, figures))
         write_text_atomic(out, text + f"\n\n{images}\n")
     return text

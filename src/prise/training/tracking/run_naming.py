@@ -7,11 +7,13 @@ gets the next free folder (``...-s0-1``) instead of overwriting one.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from prise.core.suites import LIBERO_SUITES, METAWORLD_SUITES, MT50
+from prise.core.benchmark import benchmark_of
+from prise.core.suites import LIBERO_SUITES, METAWORLD_SUITES
 
 STAGE1_CKPT = "prise_stage1.ckpt"  # <run>/checkpoints/: the finished stage-I checkpoint, vocabulary inside
 
@@ -45,13 +47,11 @@ def task_set_label(tasks: Sequence[str]) -> str:
     return f"{len(tasks)}tasks"
 
 
-def suite_of(tasks: Sequence[str], data_dir: str | Path) -> str:
-    """``metaworld`` or ``libero`` from the task names, else the data folder's name."""
-    if all(t in METAWORLD_SUITES or t in MT50 for t in tasks):
-        return "metaworld"
-    if any("libero" in t.lower() for t in (*tasks, str(data_dir))):
-        return "libero"
-    return Path(data_dir).name
+def suite_of(env_args: Sequence[Mapping[str, Any]], data_dir: str | Path) -> str:
+    """The benchmark the demo files were recorded in (`benchmark_of` their ``env_args``; files
+    of several benchmarks join their names with ``+``), else the data folder's name."""
+    benchmarks = sorted({benchmark_of(a) for a in env_args})
+    return "+".join(benchmarks) if benchmarks else Path(data_dir).name
 
 
 # What a run writes before its first training step; a folder holding only these is a run that

@@ -1,0 +1,181 @@
+"""Stage III: relabeling, the few-shot loss's gradients, rollouts and results.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from lightning.pytorch.loggers import CSVLogger
+from PIL import Image
+
+from prise.actions.prise.network import NetworkSpec
+from prise.policies.bc.policy import BCPolicy
+from prise.policies.prise.skill_policy import SkillPolicy
+from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
+from tests.builders import FEWSHOT_TASK, fit_with_rollouts, quiet_trainer, stage1_checkpoint, state_datamodule
+
+
+def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path) -> None:
+    for vocabulary in ("bpe", "codes"):
+        policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="multitask", vocabulary=vocabulary)
+        dm = state_datamodule(pretrain_data)
+        policy.relabel_demos(dm)
+        ep = dm.episodes("train")[2]
+        z = policy.encoder.episode_latents(ep["obs"], ep["task_emb"])
+        codes = policy.actions.step_codes(z, ep["actions"]).numpy()
+        expected = policy.tokenizer.relabel(codes, "greedy") if vocabulary == "bpe" else codes
+        batch = {
+            "task_id": torch.zeros(len(codes), dtype=torch.long),
+            "episode": torch.full((len(codes),), ep["episode"]),
+            "step": torch.arange(len(codes)),
+        }
+        assert policy.target_tokens(batch).tolist() == expected.tolist()
+
+
+def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> None:
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
+    dm = state_datamodule(pretrain_data)
+    policy.relabel_demos(dm)
+    batch = next(iter(dm.train_dataloader()))
+    out = policy.losses(batch)
+    assert set(out) == {"loss_ce", "loss_ft_decoder", "accuracy"}
+    out["loss_ft_decoder"].backward()  # the expectation under pi alone reaches both
+    assert policy.head.net[0].weight.grad.abs().sum() > 0
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in policy.actions.decoder.parameters())
+    assert all(p.grad is None for p in policy.encoder.obs_encoder.parameters())  # the encoder is frozen
+    assert all(not p.requires_grad for p in policy.actions.quantizer.parameters())
+
+
+def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:
+    """With single-code tokens, the decoder loss covers one step whatever K is: only a_t counts."""
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", vocabulary="codes", horizon=3)
+    dm = state_datamodule(pretrain_data)
+    policy.relabel_demos(dm)
+    assert len(policy.tokenizer) == 10 and policy.token_lengths.max() == 1
+    batch = next(iter(dm.train_dataloader()))
+    z = policy.encoder.window_latents(batch["obs"], batch["task_emb"])
+    logits = policy.head(z[:, 0])
+    base = policy.ft_decoder_loss(z, logits, batch["actions"], batch["valid"])
+    later = batch["actions"].clone()
+    later[:, 1:] = -later[:, 1:]  # a_{t+1}, a_{t+2}, a_{t+3} changed: no effect
+    assert torch.equal(policy.ft_decoder_loss(z, logits, later, batch["valid"]), base)
+    first = batch["actions"].clone()
+    first[:, 0] = -first[:, 0]  # a_t changed: the loss moves
+    assert not torch.allclose(policy.ft_decoder_loss(z, logits, first, batch["valid"]), base)
+    # with BPE, tokens longer than one code reach a_{t+1}
+    bpe = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", vocabulary="bpe", horizon=3)
+    bpe.encoder.load_state_dict(policy.encoder.state_dict())
+    bpe.actions.load_state_dict(policy.actions.state_dict())
+    z, logits = bpe.encoder.window_latents(batch["obs"], batch["task_emb"]), bpe.head(z[:, 0])
+    assert not torch.allclose(
+        bpe.ft_decoder_loss(z, logits, later, batch["valid"]),
+        bpe.ft_decoder_loss(z, logits, batch["actions"], batch["valid"]),
+    )
+
+
+def test_multitask_trains_only_the_token_head(stage1_run) -> None:
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="multitask")
+    trainable = {n for n, p in policy.named_parameters() if p.requires_grad}
+    assert trainable and all(n.startswith("head.") for n in trainable)
+
+
+def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> None:
+    with pytest.raises(
+        ValueError, match="does not match the stage-I checkpoint.*history: checkpoint 4, data 6"
+    ):
+        SkillPolicy(
+            stage1_checkpoint(stage1_run), data_spec=state_datamodule(pretrain_data, history=6).data_spec
+        )
+
+
+def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
+    trainer = fit_with_rollouts(
+        SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
+    )
+    run = Path(trainer.log_dir)
+    results = json.loads((run / "eval" / "results.json").read_text())
+    assert results["method"] == "prise" and results["seed"] == 0 and results["episodes_per_task"] == 1
+    (evaluation,) = results["evaluations"]  # after epoch 1 = the end: evaluated once
+    assert evaluation["step"] == trainer.global_step and evaluation["epoch"] == 0
+    task = evaluation["tasks"][FEWSHOT_TASK]
+    assert task["episodes"] == 1 and task["success_rate"] in (0.0, 1.0) and 1 <= task["mean_length"] <= 40
+    assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
+    assert results["best_mean_success"] >= results["final_mean_success"]
+    gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))
+    # the first frame, then one after every step
+    assert gif.n_frames == 1 + (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)
+    frame = np.asarray(gif.convert("RGB"))
+    assert frame.std() > 10  # a real picture of the scene
+
+    # `validate` of a checkpoint in a new Trainer (as `prise validate --ckpt_path` does) runs the
+    # same evaluation, appends it under the checkpoint's step, and keeps the run marked finished.
+    ckpt = trainer.checkpoint_callback.best_model_path
+    evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=40)
+    fresh = quiet_trainer(logger=CSVLogger(tmp_path, name="fs", version=run.name), callbacks=[evaluation])
+    fresh.validate(trainer.lightning_module, datamodule=trainer.datamodule, ckpt_path=ckpt, verbose=False)
+    after = json.loads((run / "eval" / "results.json").read_text())
+    assert [e["step"] for e in after["evaluations"]] == [trainer.global_step] * 2 and after["finished"]
+
+
+def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:
+    model = BCPolicy(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
+        lr=1e-3,
+        data_spec=state_datamodule(pretrain_data).data_spec,
+    )
+    trainer = fit_with_rollouts(model, pretrain_data, tmp_path)
+    results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
+    task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
+    assert results["method"] == "bc_scratch" and task["episodes"] == 1
+    # an episode ends at success or at max_steps: a failure plays all 40 steps
+    assert task["success_rate"] in (0.0, 1.0) and task["successes"] == int(task["success_rate"])
+    assert (1 <= task["mean_length"] < 40) if task["success_rate"] else task["mean_length"] == 40
+    assert results["final_mean_success"] == task["success_rate"]
+
+
+class _AutocastRecorder(BCPolicy):
+    """Notes, at every act of its agents, whether bf16 autocast is on."""
+
+    def make_agent(self, task_emb):
+        agent = super().make_agent(task_emb)
+        act = agent.act
+
+        def recording_act(obs, idx=None):
+            self.autocast.append(torch.is_autocast_enabled("cpu"))
+            return act(obs, idx)
+
+        agent.act = recording_act
+        return agent
+
+
+@pytest.mark.parametrize(("precision", "autocast"), [("32-true", False), ("bf16-mixed", True)])
+def test_rollouts_act_at_the_trainers_precision(
+    pretrain_data: Path, tmp_path: Path, precision: str, autocast: bool
+) -> None:
+    dm = state_datamodule(pretrain_data)
+    model = _AutocastRecorder(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
+        data_spec=dm.data_spec,
+    )
+    model.autocast = []
+    evaluation = RolloutEvaluation(episodes_per_task=1, num_envs=1, workers=0, max_steps=5, video=False)
+    trainer = quiet_trainer(tmp_path, precision=precision, callbacks=[evaluation])
+    trainer.validate(model, datamodule=dm, verbose=False)
+    assert len(model.autocast) == 5 and set(model.autocast) == {autocast}
+
+
+def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path: Path) -> None:
+    junk = tmp_path / "fs" / "run" / "eval" / "results.json"
+    junk.parent.mkdir(parents=True)
+    junk.write_text("{ not json")
+    model = BCPolicy(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
+        data_spec=state_datamodule(pretrain_data).data_spec,
+    )
+    trainer = fit_with_rollouts(model, pretrain_data, tmp_path, version="run")
+    assert Path(trainer.log_dir) == junk.parent.parent
+    assert (junk.parent / "results.unreadable.json").read_text() == "{ not json"  # the user's file, kept
+    assert json.loads(junk.read_text())["method"] == "bc_scratch"

@@ -1,0 +1,82 @@
+"""`prise-study --results`: a study's results without checkpoints, archived as runs finish and
+restored on a fresh clone, where the restored runs count as finished (tests/test_study.py runs a
+restored archive through the engine)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from prise.experiments.plan import Job
+from prise.experiments.settings import SETTINGS_FILE
+from prise.study.archive import restore_results, save_results
+from prise.study.job import finished
+from prise.training.tracking.run_naming import STAGE1_CKPT
+from tests.report.test_report import _results
+
+RUN = "fewshot/prise-metaworld-hand-insert-s0"
+BENCHMARK = "s\th:m:s\n480.0\t0:08:00\n"  # Snakemake's benchmark file, abridged
+
+
+def _study_root(root: Path) -> None:
+    """A study with one finished few-shot run, one finished pretraining, a job's time and a table."""
+    run = root / "fewshot" / "prise-metaworld-hand-insert-s0"
+    _results(run, "prise", 0, [{"hand-insert-v3": 0.5}])
+    (run / SETTINGS_FILE).write_text('{"seed_everything": 0}')
+    (run / "checkpoints").mkdir()
+    (run / "checkpoints" / "last.ckpt").write_bytes(b"x" * 1000)
+    stage = root / "pretrain" / "pretrain-metaworld-mt45-s0"
+    (stage / "checkpoints").mkdir(parents=True)
+    (stage / "checkpoints" / STAGE1_CKPT).write_bytes(b"x" * 1000)
+    (stage / SETTINGS_FILE).write_text("{}")
+    (stage / "skill_vocabulary_stats.json").write_text('{"zeta": 0.4}')
+    (root / ".study" / "benchmarks" / "fewshot").mkdir(parents=True)
+    (root / ".study" / "benchmarks" / f"{RUN}.tsv").write_text(BENCHMARK)
+    (root / "ablations").mkdir()
+    (root / "ablations" / "dynamics.md").write_text("| table |\n")
+    unfinished = root / "fewshot" / "bc_scratch-metaworld-hand-insert-s0"
+    (unfinished / "checkpoints").mkdir(parents=True)
+
+
+def test_the_archive_holds_results_not_checkpoints_and_restores_finished_runs(tmp_path: Path) -> None:
+    root, archive, fresh = tmp_path / "study", tmp_path / "results", tmp_path / "clone"
+    _study_root(root)
+    written = save_results(root, archive)
+    files = sorted(p.relative_to(archive).as_posix() for p in archive.rglob("*") if p.is_file())
+    assert files == [
+        "ablations/dynamics.md",
+        f"benchmarks/{RUN}.tsv",
+        "fewshot/prise-metaworld-hand-insert-s0/eval/results.json",
+        f"fewshot/prise-metaworld-hand-insert-s0/{SETTINGS_FILE}",
+        "pretrain/pretrain-metaworld-mt45-s0/skill_vocabulary_stats.json",
+        f"pretrain/pretrain-metaworld-mt45-s0/{SETTINGS_FILE}",
+    ]
+    assert len(written) == len(files) and save_results(root, archive) == []  # up to date: nothing written
+
+    restore_results(archive, fresh)
+    run = fresh / "fewshot" / "prise-metaworld-hand-insert-s0"
+    assert finished(run, Job(RUN, "fit"))  # the study skips it
+    assert not (fresh / "ablations").exists()  # tables are the study's to remake
+    assert not (fresh / "benchmarks").exists()  # and its jobs' times
+
+
+def test_a_runs_results_are_never_overwritten(tmp_path: Path) -> None:
+    root, archive = tmp_path / "study", tmp_path / "results"
+    _study_root(root)
+    save_results(root, archive)
+    archived = archive / "fewshot" / "prise-metaworld-hand-insert-s0" / "eval" / "results.json"
+    archived.write_text(archived.read_text().replace('"seed": 0', '"seed": 7'))  # another result of that run
+    with pytest.raises(ValueError, match="results.json differs from .*two results of one run"):
+        save_results(root, archive)
+    assert '"seed": 7' in archived.read_text()  # left as it was
+
+
+def test_restoring_over_an_unfinished_run_of_that_name_is_refused(tmp_path: Path) -> None:
+    root, archive, fresh = tmp_path / "study", tmp_path / "results", tmp_path / "clone"
+    _study_root(root)
+    save_results(root, archive)
+    (fresh / RUN / "checkpoints").mkdir(parents=True)  # training here
+    with pytest.raises(ValueError, match="an unfinished run of the same name is there"):
+        restore_results(archive, fresh)
+    assert not (fresh / "fewshot" / "prise-metaworld-hand-insert-s0" / "eval").exists()
