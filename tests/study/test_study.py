@@ -84,7 +84,9 @@ def _wait_for(predicate, seconds: float = 120.0) -> None:
         time.sleep(0.2)
 
 
-def test_each_run_trains_once_and_a_second_start_trains_nothing(tmp_path: Path, record: Path) -> None:
+def test_each_run_trains_once_and_a_second_start_trains_nothing(
+    tmp_path: Path, record: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     plan = _plan(tmp_path)
     assert run(plan, processes=2) == 0
     calls = _calls(record)
@@ -107,6 +109,19 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(tmp_path: Path, 
     ).stat().st_mtime_ns > written  # the report is remade from the runs
     benchmarks = list((tmp_path / "runs" / ".study" / "benchmarks").rglob("*.tsv"))
     assert len(benchmarks) >= QUICKSTART_RUNS  # Snakemake timed every job
+    capsys.readouterr()
+    assert run(plan, args=["--summary"], capture=True) == 0  # what `prise-study --status` shows
+    out = capsys.readouterr().out
+    rows = [line.split("\t") for line in out.splitlines() if line.startswith(".study/")]
+    state = {row[0].removeprefix(".study/done/").removesuffix(".done"): row[4] for row in rows}
+    assert list(state) == [job.id for job in plan.jobs]  # every job, in the plan's order
+    assert {s for j, s in state.items() if not j.startswith("tables/")} == {"finished"}
+    # and the wall time by phase, from Snakemake's benchmark files (the demos were there already)
+    assert (
+        "| pretrain | 1 / 1 | 1 |" in out
+        and "| prise | 2 / 2 | 2 |" in out
+        and "| demos | 2 / 2 | 0 |" in out
+    )
 
 
 def test_a_killed_study_resumes_only_what_is_unfinished(

@@ -30,6 +30,8 @@ from prise.core.atomic_write import write_text_atomic
 from prise.data.task_files import resolve_task_files
 from prise.experiments.plan import Job, Plan
 from prise.study.job import is_done, marker, settings, stage1_checkpoint
+from prise.study.layout import MARKERS
+from prise.study.wall_time import wall_time_table
 
 SNAKEFILE = Path(__file__).with_name("Snakefile")
 
@@ -125,6 +127,30 @@ def snakemake_command(plan_file: Path, root: Path, processes: int, args: Sequenc
     ]
 
 
+def complete_summary(text: str, plan: Plan) -> str:
+    """Snakemake's ``--summary`` with every job of the plan, in the plan's order. A finished job
+    has no inputs (so that what it was made from is never rebuilt), which Snakemake reads as "set
+    of input files changed", and jobs only finished ones needed are not in its DAG: both are
+    ``finished`` here."""
+    lines = text.splitlines()
+    head = next((i for i, line in enumerate(lines) if line.startswith("output_file\t")), None)
+    if head is None:
+        return text
+    columns = lines[head].split("\t")
+    status, action = columns.index("status"), columns.index("plan")
+    rows: dict[str, list[str]] = {}
+    end = head + 1
+    while end < len(lines) and len(cells := lines[end].split("\t")) == len(columns):
+        rows[cells[0].removeprefix(f"{MARKERS}/").removesuffix(".done")] = cells
+        end += 1
+    for job_id in plan.done:
+        cells = rows.setdefault(job_id, [f"{MARKERS}/{job_id}.done", *["-"] * (len(columns) - 1)])
+        cells[status], cells[action] = "finished", "no update"
+    order = {job.id: i for i, job in enumerate(plan.jobs)}
+    body = ["\t".join(rows[j]) for j in sorted(rows, key=lambda j: order.get(j, len(order)))]
+    return "\n".join([*lines[:head], lines[head], *body, *lines[end:]]) + "\n"
+
+
 def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:
     """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
     options, e.g. ``-n``); returns its exit status. ``capture``: print Snakemake's output from
@@ -147,7 +173,10 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
         if not capture:
             return subprocess.run([*base, *args], check=False).returncode
         done = subprocess.run([*base, *args], check=False, capture_output=True, text=True)
-        print(done.stdout + done.stderr, end="", flush=True)
+        out = done.stdout
+        if "--summary" in args:
+            out = complete_summary(out, plan) + "\nwall time by phase:\n\n" + wall_time_table(plan)
+        print(out + done.stderr, end="", flush=True)
         return done.returncode
     finally:
         lock.release()
