@@ -32,6 +32,22 @@ STATE_WINDOWS: dict[str, Any] = {
 QUICK_ROLLOUTS = ["--episodes", "2", "--num_envs", "2", "--workers", "0"]
 
 
+def fit_args(config: Path, data: Path, root: Path, *more: str, tasks: str = f"[{FEWSHOT_TASK}]") -> list[str]:
+    """``prise fit`` arguments for a 2-step run of ``config`` on ``data`` (one-hot task embedding,
+    so no model download), its runs under ``root``; ``more`` are appended (later ones win)."""
+    return [
+        "fit",
+        "--config",
+        str(config),
+        f"--data.init_args.data_dir={data}",
+        f"--data.init_args.tasks={tasks}",
+        "--data.init_args.task_embedding=onehot",
+        f"--trainer.default_root_dir={root}",
+        "--trainer.max_steps=2",
+        *more,
+    ]
+
+
 def stage1_checkpoint(stage1_run: tuple[pl.Trainer, pl.LightningModule]) -> str:
     """The finished stage-I checkpoint (vocabulary inside) of a `stage1_run`."""
     trainer, _ = stage1_run

@@ -46,7 +46,8 @@ def _prise(
 ) -> tuple[int, str]:
     monkeypatch.setattr(sys, "argv", ["prise", *args])
     code = prise_main()
-    return code, capsys.readouterr().err.strip().splitlines()[-1]
+    lines = capsys.readouterr().err.strip().splitlines()
+    return code, lines[-1] if lines else ""
 
 
 def _edit(path: Path, fn: Callable[[h5py.File], None]) -> None:

@@ -35,6 +35,16 @@ def test_a_new_run_never_reuses_a_folder_and_resume_takes_the_newest(tmp_path: P
     assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-2"
 
 
+def test_a_resume_takes_the_newest_run_with_a_last_checkpoint(tmp_path: Path) -> None:
+    _ran(tmp_path / "r")
+    (tmp_path / "r" / "checkpoints").mkdir()
+    (tmp_path / "r" / "checkpoints" / "last.ckpt").write_bytes(b"ckpt")
+    (tmp_path / "r-1").mkdir()
+    (tmp_path / "r-1" / "config.yaml").write_text("x: 1")  # a failed start after it
+    assert run_folder(tmp_path, "r", resume=True) == tmp_path / "r"  # not the stub
+    assert run_folder(tmp_path, "r", resume=False) == tmp_path / "r-1"  # the stub, taken over
+
+
 def test_a_run_that_failed_at_its_start_does_not_move_the_next(tmp_path: Path) -> None:
     stub = tmp_path / "r"
     stub.mkdir()

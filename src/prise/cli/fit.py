@@ -15,9 +15,12 @@ of its data (``data_spec``) is linked from the datamodule. Every run gets a `Mod
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
@@ -42,12 +45,23 @@ import prise.training.callbacks.rollout_evaluation  # noqa: E402,F401
 import prise.training.callbacks.skill_tokenization  # noqa: E402,F401
 from prise.actions.prise.stage1_record import read_stage1  # noqa: E402
 from prise.actions.registry import UnknownRepresentationError  # noqa: E402
+from prise.cli.parse_error import short_parse_error  # noqa: E402
+from prise.core.config_error import ConfigError  # noqa: E402
+from prise.core.user_warning import warn_user  # noqa: E402
 from prise.data.demo_file import DemoFileError  # noqa: E402
+from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
+from prise.training.atomic_checkpoint_io import AtomicCheckpointIO, CheckpointWriteError  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError  # noqa: E402
 from prise.training.module import NonFiniteLossError  # noqa: E402
 from prise.training.tracking.csv_logger import RunCSVLogger  # noqa: E402
-from prise.training.tracking.run_naming import RunName, run_folder, suite_of, task_set_label  # noqa: E402
+from prise.training.tracking.run_naming import (  # noqa: E402
+    RunBusyError,
+    RunName,
+    claim_run_folder,
+    suite_of,
+    task_set_label,
+)
 from prise.training.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 
 RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
@@ -86,6 +100,22 @@ class PriseCLI(LightningCLI):
         parser.add_lightning_class_args(ModelCheckpoint, "checkpoint")
         parser.set_defaults({"checkpoint.save_last": True})
 
+    def parse_arguments(self, parser: LightningArgumentParser, args: Any) -> None:
+        """jsonargparse's report of a bad key or value, cut to one ``prise: error:`` line (all of it
+        with ``PRISE_DEBUG=1``)."""
+        if os.environ.get("PRISE_DEBUG"):
+            super().parse_arguments(parser, args)
+            return
+        report = io.StringIO()
+        try:
+            with contextlib.redirect_stderr(report):
+                super().parse_arguments(parser, args)
+        except SystemExit as exit:
+            line = short_parse_error(report.getvalue()) if exit.code else None
+            sys.stderr.write(f"prise: error: {line}\n" if line else report.getvalue())
+            raise
+        sys.stderr.write(report.getvalue())
+
     def before_instantiate_classes(self) -> None:
         """Check what the user named before anything is built (so an error names it plainly,
         not inside jsonargparse's report), and keep dry runs from writing checkpoints."""
@@ -93,8 +123,19 @@ class PriseCLI(LightningCLI):
         init = cfg.model.get("init_args") if cfg.get("model") else None
         if init is not None and init.get("pretrained") and not init.get("stage1"):
             read_stage1(init.pretrained)  # raises with the path and what was expected
+        max_steps = cfg.trainer.get("max_steps")
+        if isinstance(max_steps, int) and max_steps < -1:
+            raise ConfigError(f"trainer.max_steps={max_steps}: expected a step count >= 0 (or -1: no limit)")
         if cfg.trainer.get("fast_dev_run"):
             cfg.checkpoint.save_last = False  # Lightning still writes last.ckpt in a dry run otherwise
+
+    def _run_subcommand(self, subcommand: str) -> None:
+        try:
+            super()._run_subcommand(subcommand)
+        finally:  # the run folder is free again once its run ends (in-process callers run several)
+            lock = getattr(self, "run_lock", None)
+            if lock is not None:
+                lock.release()
 
     def before_fit(self) -> None:
         self.name_run()
@@ -106,6 +147,10 @@ class PriseCLI(LightningCLI):
         self.name_run()
 
     def name_run(self) -> None:
+        self.trainer.strategy.checkpoint_io = AtomicCheckpointIO()  # never a truncated checkpoint
+        self._name_run()
+
+    def _name_run(self) -> None:
         """Choose the run folder and point the CSV and wandb loggers at it (new logger objects,
         built with their public arguments, replace the configured ones).
 
@@ -158,7 +203,13 @@ class PriseCLI(LightningCLI):
         owner, _, inherited = os.environ.get(RUN_FOLDER_ENV, "").partition(":")
         if inherited and owner == str(os.getppid()) and int(os.environ.get("LOCAL_RANK", "0") or 0) > 0:
             return Path(inherited)
-        folder = run_folder(root, name, resume=ckpt == "last")
+        folder, self.run_lock = claim_run_folder(root, name, resume=ckpt == "last")
+        if folder.name != name and not (ckpt == "last" and (folder / "checkpoints").is_dir()):
+            # configs that name the run's folder (a stage-I checkpoint's path) still read the earlier one
+            warn_user(
+                f"{root / name} holds an earlier run; this one writes to {folder} (configs that name "
+                f"{root / name}/... keep reading the earlier run's files)"
+            )
         os.environ[RUN_FOLDER_ENV] = f"{os.getpid()}:{folder}"
         return folder
 
@@ -185,11 +236,15 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
 # Mistakes a user can fix (a path, a file, a setting): one line naming the culprit, no traceback
 # (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
 EXPECTED_ERRORS = (
+    ConfigError,
     DemoFileError,
     FileNotFoundError,
     CheckpointFileError,
+    CheckpointWriteError,
     NonFiniteLossError,
+    RunBusyError,
     ResultsError,
+    TaskListError,
     UnknownRepresentationError,
 )
 

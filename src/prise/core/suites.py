@@ -72,6 +72,7 @@ MT45: tuple[str, ...] = tuple(t for t in MT50 if t not in HELDOUT5)
 
 METAWORLD_SUITES: dict[str, tuple[str, ...]] = {"mt50": MT50, "mt45": MT45, "heldout5": HELDOUT5}
 LIBERO_SUITES: tuple[str, ...] = ("libero_90", "libero_10")
+LIBERO_SUITE_SIZES: dict[str, int] = {"libero_90": 90, "libero_10": 10}  # task files per suite
 # The LIBERO-LONG tasks of the paper's 5-shot table (Zheng et al., 2024, Table 3): the first 8 of libero_10.
 LIBERO10_FEWSHOT8: tuple[str, ...] = (
     "LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket",

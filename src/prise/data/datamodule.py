@@ -10,6 +10,7 @@ import lightning.pytorch as pl
 import numpy as np
 from torch.utils.data import DataLoader
 
+from prise.core.config_error import ConfigError
 from prise.core.eval_task import EvalTask
 from prise.core.seeding import task_rng
 from prise.data.augmentation import WindowAugmentation
@@ -35,6 +36,28 @@ def split_episodes(
     order = task_rng(seed, task).permutation(num_episodes)
     n_val = min(int(round(val_fraction * num_episodes)), num_episodes - 1)
     return sorted(order[n_val:].tolist()), sorted(order[:n_val].tolist())
+
+
+def _check_settings(
+    batch_size: int, history: int, future: int, val_fraction: float, max_demos: int | None, workers: int
+) -> None:
+    """Refuse settings that cannot work, naming the option, before any file is opened."""
+    bad = [
+        ("batch_size", batch_size, batch_size >= 1, "an integer >= 1"),
+        ("history", history, history >= 1, "an integer >= 1 (the paper's 10)"),
+        ("future", future, future >= 0, "an integer >= 0 (the paper's K = 3)"),
+        (
+            "val_fraction",
+            val_fraction,
+            0.0 <= val_fraction < 1.0,
+            "a fraction in [0, 1): some demos must train",
+        ),
+        ("max_demos_per_task", max_demos, max_demos is None or max_demos >= 1, "null or an integer >= 1"),
+        ("num_workers", workers, workers >= 0, "an integer >= 0"),
+    ]
+    for name, value, ok, expected in bad:
+        if not ok:
+            raise ConfigError(f"data.init_args.{name}={value}: expected {expected}")
 
 
 class DemoDataModule(pl.LightningDataModule):
@@ -86,6 +109,7 @@ class DemoDataModule(pl.LightningDataModule):
         pin_memory: bool = False,
     ) -> None:
         super().__init__()
+        _check_settings(batch_size, history, future, val_fraction, max_demos_per_task, num_workers)
         # Plain types only in hyperparameters: checkpoints must load with torch's weights_only.
         data_dir = str(data_dir)
         tasks = [tasks] if isinstance(tasks, str) else list(tasks)

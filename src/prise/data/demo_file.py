@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -23,10 +23,12 @@ from typing import Any
 
 import h5py
 import numpy as np
+from filelock import FileLock
 
 from prise.core.atomic_write import temp_path_for
+from prise.core.benchmark import benchmark_of
 from prise.core.image_convention import LIBERO_DEFAULT, UPRIGHT
-from prise.core.suites import task_name_of
+from prise.core.suites import DEMO_SUFFIX, task_name_of
 
 REQUIRED_DEMO_KEYS = ("actions", "obs")
 
@@ -122,6 +124,23 @@ def check_finite(path: Path, demo: str, key: str, arr: np.ndarray) -> None:
         raise DemoFileError(path, f"{bad} NaN/inf value(s); expected finite numbers", demo, key)
 
 
+def check_named_task(path: str | Path, env_args: Mapping[str, Any]) -> None:
+    """Refuse a generated file whose name and contents disagree (``push-v3_demo.hdf5`` holding
+    reach demos would train as push and roll out reach). LIBERO's own files name their env type,
+    not the task, in ``env_args``: only files whose env_args name the task are checked."""
+    recorded = env_args.get("env_name")
+    if benchmark_of(env_args) != "metaworld" or not isinstance(recorded, str):
+        return
+    named = task_name_of(path)
+    if recorded != named:
+        raise DemoFileError(
+            path,
+            f"holds {recorded!r} demos but is named for {named!r}; rename it {recorded}{DEMO_SUFFIX} "
+            "or generate the task it is named for",
+            key="data.attrs[env_args].env_name",
+        )
+
+
 def inspect_demo_file(path: str | Path) -> DemoFileSummary:
     """Validate a demo file fully and summarize it; raises :class:`DemoFileError` on any defect.
 
@@ -145,6 +164,7 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
         grp = f["data"]
         problem_info = read_json_attr(path, grp.attrs, "problem_info")
         env_args = read_json_attr(path, grp.attrs, "env_args")
+        check_named_task(path, env_args)
         demos = sorted((k for k in grp if isinstance(grp[k], h5py.Group)), key=demo_sort_key)
         if not demos:
             raise DemoFileError(path, "no demos; expected groups data/demo_<i>", key="data")
@@ -257,6 +277,10 @@ class DemoFileWriter:
         compression: h5py compression of low-dim datasets (``"gzip"``, ``"lzf"`` or ``None``).
         image_compression: h5py compression of image datasets. ``None`` (the default) loads training
             windows fastest (about twice lzf's rate); ``"lzf"`` makes files ~2.2x smaller.
+        before_replace: called with ``path`` just before the rename, under a lock of ``path``
+            (``.<name>.lock`` beside it) that every writer of ``path`` takes: a check that what is
+            there now may be replaced (another process may have written it meanwhile). If it
+            raises, the temp file is removed and ``path`` stays as it is.
     """
 
     def __init__(
@@ -267,8 +291,10 @@ class DemoFileWriter:
         image_convention: str = UPRIGHT,
         compression: str | None = "gzip",
         image_compression: str | None = None,
+        before_replace: Callable[[Path], None] | None = None,
     ) -> None:
         self.path = Path(path)
+        self.before_replace = before_replace
         self.tmp_path = temp_path_for(self.path)
         self.problem_info, self.env_args = dict(problem_info), dict(env_args)
         self.image_convention, self.compression = image_convention, compression
@@ -318,9 +344,15 @@ class DemoFileWriter:
                 self._file["data"].attrs["total"] = self.total
         finally:
             self._file.close()
-        if exc_type is None:
-            os.replace(self.tmp_path, self.path)
-        else:
+        if exc_type is not None:
+            self.tmp_path.unlink(missing_ok=True)
+            return
+        try:
+            with FileLock(self.path.with_name(f".{self.path.name}.lock")):
+                if self.before_replace is not None:
+                    self.before_replace(self.path)
+                os.replace(self.tmp_path, self.path)
+        finally:
             self.tmp_path.unlink(missing_ok=True)
 
 

@@ -20,6 +20,7 @@ from prise.core.suites import task_name_of
 from prise.data.demo_file import (
     DemoFileError,
     check_finite,
+    check_named_task,
     demo_sort_key,
     is_image,
     language_of,
@@ -61,6 +62,7 @@ class DemoReader:
             grp = f["data"]
             self.problem_info: dict[str, Any] = read_json_attr(self.path, grp.attrs, "problem_info")
             self.env_args: dict[str, Any] = read_json_attr(self.path, grp.attrs, "env_args")
+            check_named_task(self.path, self.env_args)
             self.language: str = language_of(self.path, self.problem_info)
             conv = grp.attrs.get("macros_image_convention", LIBERO_DEFAULT)
             self.image_convention: str = conv.decode() if isinstance(conv, bytes) else str(conv)

@@ -5,14 +5,26 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from prise.core.suites import DEMO_SUFFIX, LIBERO_SUITES, METAWORLD_SUITES
+from prise.core.suites import DEMO_SUFFIX, LIBERO_SUITE_SIZES, LIBERO_SUITES, METAWORLD_SUITES, task_name_of
+from prise.core.user_warning import warn_user
+
+
+class TaskListError(ValueError):
+    """A ``tasks`` list that names a task twice, or a task whose file is found twice."""
 
 
 def _libero_suite_files(suite: str, data_dir: Path) -> list[Path]:
     """Files of a LIBERO suite: LIBERO's download puts each suite in a folder of its own name."""
     folder = data_dir / suite
     if folder.is_dir():
-        return sorted(folder.glob(f"*{DEMO_SUFFIX}"))
+        files = sorted(folder.glob(f"*{DEMO_SUFFIX}"))
+        size = LIBERO_SUITE_SIZES.get(suite)
+        if size is not None and len(files) < size:
+            warn_user(
+                f"{folder}: {len(files)} of {suite}'s {size} task files; the run trains on these "
+                f"{len(files)} only (download the rest with LIBERO's download_libero_datasets.py)"
+            )
+        return files
     try:  # files copied flat into data_dir: pick them by the benchmark's task names
         from libero.libero import benchmark
     except ImportError as err:
@@ -34,6 +46,7 @@ def resolve_task_files(tasks: Sequence[str], data_dir: str | Path) -> list[Path]
     """
     root = Path(data_dir)
     files: list[Path] = []
+    named_by: dict[Path, str] = {}
     for name in tasks:
         if name in LIBERO_SUITES:
             found = _libero_suite_files(name, root)
@@ -41,9 +54,19 @@ def resolve_task_files(tasks: Sequence[str], data_dir: str | Path) -> list[Path]
             found = [root / f"{t}{DEMO_SUFFIX}" for t in METAWORLD_SUITES[name.lower()]]
         else:
             direct = root / f"{name}{DEMO_SUFFIX}"
-            nested = sorted(root.glob(f"*/{name}{DEMO_SUFFIX}"))
-            found = [direct if direct.exists() or not nested else nested[0]]
-        files.extend(f for f in found if f not in files)
+            candidates = [p for p in (direct, *sorted(root.glob(f"*/{name}{DEMO_SUFFIX}"))) if p.exists()]
+            if len(candidates) > 1:
+                raise TaskListError(
+                    f"task {name!r}: {len(candidates)} demo files under {root}: "
+                    f"{[str(p) for p in candidates]}; keep one, or point data_dir at one folder"
+                )
+            found = candidates or [direct]
+        for f in found:
+            if f in named_by:
+                again = "twice" if named_by[f] == name else f"as {name!r} and in {named_by[f]!r}"
+                raise TaskListError(f"tasks: {task_name_of(f)} is named {again}; name each task once")
+            named_by[f] = name
+            files.append(f)
     missing = [str(f) for f in files if not f.exists()]
     if missing:
         raise FileNotFoundError(

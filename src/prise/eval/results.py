@@ -68,6 +68,13 @@ class Evaluation:
             )
             for t, r in e["tasks"].items()
         }
+        for t, r in tasks.items():  # a rate above 1 would be reported as e.g. 750%
+            if not (0.0 <= r.success_rate <= 1.0 and 0 <= r.successes <= r.episodes):
+                raise ValueError(
+                    f"evaluations[step {e['step']}].tasks[{t}]: success_rate {r.success_rate} for "
+                    f"{r.successes} of {r.episodes} episodes; expected a rate in [0, 1] and "
+                    "0 <= successes <= episodes"
+                )
         return Evaluation(int(e["epoch"]), int(e["step"]), tasks, str(e.get("source", "fit")))
 
     def to_dict(self) -> dict[str, Any]:
@@ -151,8 +158,9 @@ class ResultsFile:
         try:
             return ResultsFile.from_dict(data)
         except (KeyError, TypeError, ValueError) as err:
+            detail = f"missing key {err}" if isinstance(err, KeyError) else str(err)
             raise ResultsError(
-                f"{path}: not a results file of schema version {SCHEMA_VERSION} ({err!r})"
+                f"{path}: not a results file of schema version {SCHEMA_VERSION} ({detail})"
             ) from err
 
     @staticmethod

@@ -4,6 +4,7 @@ rliable's statistics and the figures, from runs' ``eval/results.json`` files. `p
 
 from __future__ import annotations
 
+import contextlib
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -141,23 +142,23 @@ def _image_link(figure: Path) -> str:
 def check_out_is_ours(out: Path) -> None:
     """Refuse an ``out`` that would overwrite something `report` did not write: an existing file
     that is not a report (a report links its bar chart, ``![<stem>](<stem>.png)``), or, where there
-    is no report yet, an existing file of a figure's name. A report of ours is remade in place."""
+    is no report yet, an existing file of a figure's name that the report does not link. A report
+    of ours is remade in place, with the figures it links."""
     if out.is_dir():
         raise ValueError(
             f"--out {out}: is a folder; give the markdown file to write, e.g. {out / 'report.md'}"
         )
+    text = ""
     if out.exists():
-        try:
-            ours = _image_link(_figure_paths(out)[0]) in out.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            ours = False
-        if not ours:
+        with contextlib.suppress(OSError, UnicodeDecodeError):  # unreadable: not a report of ours
+            text = out.read_text(encoding="utf-8")
+        if _image_link(_figure_paths(out)[0]) not in text:
             raise ValueError(
                 f"--out {out}: exists and is not a prise-report report; refusing to overwrite it "
                 "(choose another --out, or move it away)"
             )
-        return
-    taken = [str(f) for f in _figure_paths(out) if f.exists()]
+    # a figure of ours is one the report there links; any other file of a figure's name is someone's
+    taken = [str(f) for f in _figure_paths(out) if f.exists() and _image_link(f) not in text]
     if taken:
         raise ValueError(
             f"--out {out}: its figures would overwrite {', '.join(taken)}, which no report links; "

@@ -87,15 +87,18 @@ class ExistingDataError(RuntimeError):
     the file and the settings that differ."""
 
 
-def check_replaceable(path: Path, cfg: GenerationConfig) -> None:
-    """Refuse to replace a file made with other settings (or unreadable): it is someone's data."""
+def check_replaceable(path: Path, cfg: GenerationConfig, meanwhile: bool = False) -> None:
+    """Refuse to replace a file made with other settings (or unreadable): it is someone's data.
+    ``meanwhile``: the check at the rename, of a file another process wrote during this one's run."""
+    when = " (written by another process while this one generated; this one's demos are dropped)"
+    when = when if meanwhile else ""
     if not path.exists():
         return
     recorded = read_generation_settings(path)
     if recorded is None:
         raise ExistingDataError(
-            f"{path}: exists but is not a generated demo file this can read; refusing to replace it "
-            "(move it away, or pass --overwrite)"
+            f"{path}: exists but is not a generated demo file this can read{when}; refusing to replace "
+            "it (move it away, or pass --overwrite)"
         )
     _, have = recorded
     want = {k: v for k, v in asdict(cfg).items() if k not in ("demos", "compression")}
@@ -103,7 +106,7 @@ def check_replaceable(path: Path, cfg: GenerationConfig) -> None:
     if diff:
         said = ", ".join(f"{k}: file {a!r}, asked {b!r}" for k, (a, b) in diff.items())
         raise ExistingDataError(
-            f"{path}: made with other settings ({said}); refusing to replace it "
+            f"{path}: made with other settings ({said}){when}; refusing to replace it "
             "(use another --out, or pass --overwrite)"
         )
 
@@ -160,8 +163,10 @@ def generate_task(
     max_attempts = 3 * cfg.demos + 20
     try:
         image_compression = None if cfg.compression == "none" else cfg.compression
+        # another generator may write this file meanwhile: checked again at the rename, under its lock
+        recheck = None if overwrite else (lambda existing: check_replaceable(existing, cfg, meanwhile=True))
         with DemoFileWriter(
-            path, problem_info, env_args, UPRIGHT, image_compression=image_compression
+            path, problem_info, env_args, UPRIGHT, image_compression=image_compression, before_replace=recheck
         ) as writer:
             while successes < cfg.demos and successes + failures < max_attempts:
                 episode = _rollout(env, policy, rng, cfg)

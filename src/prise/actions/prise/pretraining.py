@@ -13,6 +13,7 @@ import torch
 
 from prise.actions.prise.network import PAPER_NETWORK, NetworkSpec, PriseModel
 from prise.actions.prise.quantizer import codes_used, perplexity
+from prise.core.config_error import ConfigError
 from prise.training.module import PriseLightningModule, require_data_spec
 
 VOCAB_KEY = "skill_vocabulary"
@@ -58,6 +59,12 @@ class PrisePretraining(PriseLightningModule):
         super().__init__()
         spec = NetworkSpec.of(network)
         data_spec = require_data_spec(data_spec, "PrisePretraining")
+        if dynamics and int(data_spec.get("future", 1)) < 1:
+            raise ConfigError(
+                "data.init_args.future=0 with model.init_args.dynamics=true: loss_dyn (Eq. 2) has no "
+                "future step to predict and stays 0; set future >= 1 (the paper's K = 3), or "
+                "dynamics=false for the ablation without forward dynamics"
+            )
         self.save_hyperparameters()
         self.hparams["network"] = spec.to_dict()  # plain types in checkpoints
         self.model = build_prise_model(spec, data_spec)

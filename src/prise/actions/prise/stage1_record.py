@@ -15,6 +15,7 @@ import torch
 
 from prise.actions.prise.network import PriseModel
 from prise.actions.prise.pretraining import VOCAB_KEY, build_prise_model
+from prise.core.config_error import ConfigError
 from prise.nn.observation_encoder import ObservationEncoder
 from prise.nn.state_encoder import EncoderSpec, encoder_parts
 from prise.nn.temporal_transformer import TemporalTransformer
@@ -115,7 +116,7 @@ def check_data(record: dict[str, Any], data_spec: dict[str, Any]) -> None:
     got = {k: {n: list(s) for n, s in v.items()} if k == "obs_shapes" else v for k, v in have.items()}
     diff = [k for k in keys if norm.get(k) != got.get(k)]
     if diff:
-        raise ValueError(
+        raise ConfigError(
             f"the data does not match the stage-I checkpoint {record['path']}: "
             + "; ".join(f"{k}: checkpoint {norm.get(k)}, data {got.get(k)}" for k in diff)
             + " (set data.init_args.obs_keys / history / task_embedding as in pretraining)"

@@ -9,7 +9,6 @@ the stage-I decoder (``stage2/zeta`` and ``skill_vocabulary_stats.json``).
 from __future__ import annotations
 
 import json
-import logging
 from collections import Counter
 from typing import Any
 
@@ -22,11 +21,12 @@ from prise.actions.prise.code_collapse import code_collapse_zeta
 from prise.actions.prise.quantizer import codes_used
 from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.core.atomic_write import write_text_atomic
+from prise.core.config_error import ConfigError
+from prise.core.user_warning import warn_user
 from prise.training.callbacks.plots import bar_plot, histogram, log_image
 from prise.training.callbacks.run_folder import run_dir
+from prise.training.callbacks.vocabulary_health import health_summary, health_warnings
 from prise.training.tracking.run_naming import STAGE1_CKPT
-
-log = logging.getLogger(__name__)
 
 VOCAB_FILE = "skill_vocabulary.json"
 ZETA_STATES = 256  # latent states zeta averages over
@@ -136,6 +136,12 @@ class SkillTokenization(pl.Callback):
 
     def on_fit_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         self._built = False
+        num_codes = pl_module.model.quantizer.num_codes
+        if self.use_bpe and self.vocab_size < num_codes:  # said now, not after stage I has trained
+            raise ConfigError(
+                f"SkillTokenization vocab_size={self.vocab_size} is below num_codes={num_codes}: the "
+                "vocabulary holds every single code; set vocab_size >= num_codes (paper: 200 for C = 10)"
+            )
 
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         self.build_vocabulary(trainer, pl_module)
@@ -158,6 +164,10 @@ class SkillTokenization(pl.Callback):
             tokenizer = self.build(corpus, pl_module.model.quantizer.num_codes)
             vocab = tokenizer.to_dict()
             self.stats = self.describe(tokenizer, corpus) | {"zeta": self.zeta(pl_module)}
+            asked = self.vocab_size if self.use_bpe else None
+            print(health_summary(self.stats, asked), flush=True)
+            for warning in health_warnings(self.stats, asked):
+                warn_user(warning)
             if not dry_run:
                 self._write(trainer, tokenizer)
         vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree
@@ -182,13 +192,7 @@ class SkillTokenization(pl.Callback):
         metrics = {f"stage2/{k}": float(v) for k, v in self.stats.items() if isinstance(v, int | float)}
         for logger in trainer.loggers:
             logger.log_metrics(metrics, step=trainer.global_step)
-        log.info(
-            "skill vocabulary: %d tokens (longest %d codes), compression %.2f codes/token -> %s",
-            len(tokenizer),
-            self.stats["max_token_length"],
-            self.stats["compression_ratio"],
-            path,
-        )
+        print(f"skill vocabulary: {path}", flush=True)
 
     def state_dict(self) -> dict[str, Any]:
         return {"stats": self.stats}

@@ -1,0 +1,76 @@
+"""Checkpoints written so that a full disk or a kill never leaves a truncated one, and a checkpoint
+that cannot be read is named, with the intact ones beside it.
+
+Lightning's own writer stages the file in ``$TMPDIR`` and moves it (fsspec's local transaction):
+across filesystems that move copies over the old file, so a full disk truncates the only
+``last.ckpt``. Here the temp file is the checkpoint's hidden sibling (`atomic_path`), synced, then
+renamed: the old file stays whole until the new one is.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
+from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
+
+from prise.core.atomic_write import atomic_path
+from prise.training.checkpoint_file import CheckpointFileError
+
+
+def _is_local(path: str | Path) -> bool:
+    return "://" not in str(path) or str(path).startswith("file://")
+
+
+class CheckpointWriteError(RuntimeError):
+    """A checkpoint that could not be written (a full disk, a read-only folder); the one that was
+    there is kept whole, and the message says so."""
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """`TorchCheckpointIO` with atomic local writes (temp file beside the checkpoint, fsync,
+    rename) and one-line errors for unreadable checkpoints. Remote paths keep Lightning's writer."""
+
+    def save_checkpoint(
+        self, checkpoint: dict[str, Any], path: Any, storage_options: Any | None = None
+    ) -> None:
+        if storage_options is not None or not _is_local(path):
+            super().save_checkpoint(checkpoint, path, storage_options)
+            return
+        path = Path(str(path).removeprefix("file://"))
+        try:
+            with atomic_path(path) as tmp, tmp.open("wb") as f:
+                torch.save(checkpoint, f)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as err:
+            kept = f"{path.name} as it was is kept" if path.exists() else "nothing was written"
+            raise CheckpointWriteError(
+                f"{path}: could not be written ({err.strerror or err}); {kept}"
+            ) from err
+
+    def load_checkpoint(
+        self,
+        path: Any,
+        map_location: Callable | None = lambda storage, loc: storage,
+        weights_only: bool | None = None,
+    ) -> dict[str, Any]:
+        try:
+            return super().load_checkpoint(path, map_location=map_location, weights_only=weights_only)
+        except FileNotFoundError:
+            raise
+        except Exception as err:  # torch raises several types for a truncated or foreign file
+            if not _is_local(path):
+                raise
+            path = Path(path)
+            others = sorted(p.name for p in path.parent.glob("*.ckpt") if p != path)
+            beside = (
+                f"; checkpoints beside it: {', '.join(others)} (pass one as --ckpt_path)" if others else ""
+            )
+            raise CheckpointFileError(
+                f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}; "
+                f"truncated or not written by `prise fit`){beside if others else ''}"
+            ) from err
