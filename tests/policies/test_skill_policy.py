@@ -91,10 +91,14 @@ def test_mismatched_data_is_a_clear_error(stage1_run, pretrain_data: Path) -> No
         )
 
 
-def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:
+def test_rollout_reports_success_and_video(
+    stage1_run, pretrain_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     trainer = fit_with_rollouts(
         SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", lr=1e-3), pretrain_data, tmp_path
     )
+    said = capsys.readouterr().out  # what runs, then its success rate and time
+    assert f"eval step {trainer.global_step}: rolling out 1 task(s) x 1 episode(s) ..." in said
     run = Path(trainer.log_dir)
     results = json.loads((run / "eval" / "results.json").read_text())
     assert results["method"] == "prise" and results["seed"] == 0 and results["episodes_per_task"] == 1
@@ -104,6 +108,8 @@ def test_rollout_reports_success_and_video(stage1_run, pretrain_data: Path, tmp_
     assert task["episodes"] == 1 and task["success_rate"] in (0.0, 1.0) and 1 <= task["mean_length"] <= 40
     assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
     assert results["best_mean_success"] >= results["final_mean_success"]
+    rate = f"{100 * evaluation['mean_success']:.1f}%"
+    assert f"eval step {trainer.global_step}: mean success {rate} over 1 task(s) (best so far {rate})" in said
     gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))
     # the first frame, then one after every step
     assert gif.n_frames == 1 + (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)

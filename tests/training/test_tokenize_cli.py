@@ -37,6 +37,12 @@ def test_prise_tokenize_writes_a_new_checkpoint_beside(stage1_run, capsys) -> No
     assert len(SkillPolicy(str(new), mode="multitask").tokenizer) == 14
     assert tokenize_main(["--ckpt_path", str(ckpt), "--vocab_size", "14", "--min_frequency", "2"]) == 0
     assert ckpt.with_name("prise_stage1-vocab14-1.ckpt").is_file()
+    capsys.readouterr()
+    # far more tokens asked than the corpus holds: made, and said
+    assert tokenize_main(["--ckpt_path", str(ckpt), "--vocab_size", "1000000", "--min_frequency", "2"]) == 0
+    out = capsys.readouterr()
+    assert "stage I + II: " in out.out and "of 1000000 asked" in out.out
+    assert "prise: warning: the vocabulary reached " in out.err and "of the 1000000 tokens asked" in out.err
 
 
 def test_prise_tokenize_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:

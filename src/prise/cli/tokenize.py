@@ -18,6 +18,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from prise.core.user_warning import warn_user
+from prise.training.callbacks.vocabulary_health import health_summary, health_warnings
 from prise.training.tokenize_checkpoint import tokenize
 
 
@@ -60,4 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"{stats['vocab_size']} tokens (longest {stats['max_token_length']} codes), "
         f"{stats['compression_ratio']:.2f} codes per token -> {target}"
     )
+    print(health_summary(stats, args.vocab_size))
+    for warning in health_warnings(stats, args.vocab_size):
+        warn_user(warning)  # e.g. --vocab_size 1000000 on a corpus that holds a few hundred tokens
     return 0

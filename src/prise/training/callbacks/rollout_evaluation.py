@@ -146,6 +146,12 @@ class RolloutEvaluation(pl.Callback):
             )
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
+        if trainer.is_global_zero:  # rollouts take a while; say what runs (the training bar stands still)
+            print(
+                f"eval step {trainer.global_step}: rolling out {len(names)} task(s) x "
+                f"{self.episodes_per_task} episode(s) ...",
+                flush=True,
+            )
         start = time.perf_counter()
         pl_module.eval()
         try:
@@ -176,6 +182,13 @@ class RolloutEvaluation(pl.Callback):
         result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
         self.last_evaluated_step = trainer.global_step
         self.history.append(result)
+        if trainer.is_global_zero:
+            best = max(e.mean_success for e in self.history)
+            print(
+                f"eval step {step}: mean success {100 * result.mean_success:.1f}% over {len(names)} task(s) "
+                f"(best so far {100 * best:.1f}%), {self._seconds:.0f} s",
+                flush=True,
+            )
         if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
             self._write(trainer, result, rollouts.videos)
         return result
