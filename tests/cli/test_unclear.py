@@ -105,3 +105,24 @@ def test_a_stage1_of_other_observations_is_one_line(stage1_run, pixel_data: Path
         err[-1].startswith("prise: error: the data does not match the stage-I checkpoint")
         and "obs_shapes" in err[-1]
     )
+
+
+def test_the_generators_out_is_checked(tmp_path: Path, monkeypatch, capsys) -> None:
+    from prise.cli.data import main as prise_data
+    from prise.data.demo_file import DemoFileWriter
+
+    taken = tmp_path / "notes.txt"
+    taken.write_text("the user's file")
+    assert prise_data(["metaworld", "--tasks", TASK, "--demos", "1", "--out", str(taken)]) == 2
+    assert f"--out {taken}: is a file; expected a folder" in capsys.readouterr().err
+    assert taken.read_text() == "the user's file"
+
+    def read_only(self: DemoFileWriter) -> None:  # what a read-only folder gives a non-root user
+        raise PermissionError(13, "Permission denied", str(self.tmp_path))
+
+    monkeypatch.setattr(DemoFileWriter, "__enter__", read_only)
+    out = tmp_path / "demos"
+    assert prise_data(["metaworld", "--tasks", TASK, "--demos", "1", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: --out ") and "cannot write (Permission denied)" in err
+    assert not list(out.glob("*"))

@@ -100,11 +100,20 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     with (run / "metrics.csv").open() as f:
         rows = [r for r in csv.DictReader(f) if r.get("train/loss")]
 
-    # the killed run's rows are still there, first, and the resumed run's follow them
+    # the killed run's rows up to its checkpoint are still there, first, and the resumed run's
+    # follow them; the rows it logged after its checkpoint (steps the resumed run logs again) are
+    # set aside in metrics.superseded.csv, not lost: one row per step
     def key(rs: list[dict]) -> list[tuple[str, str]]:
         return [(r["step"], r["train/loss"]) for r in rs]
 
-    assert key(rows[: len(before)]) == key(before) and len(rows) > len(before)
-    steps = [int(r["step"]) for r in rows[len(before) :]]
+    aside = run / "metrics.superseded.csv"
+    superseded = [r for r in csv.DictReader(aside.open())] if aside.is_file() else []
+    superseded = [r for r in superseded if r.get("train/loss")]
+    kept = before[: len(before) - len(superseded)]
+    assert key(kept + superseded) == key(before)  # every row of the killed run: kept or set aside
+    assert key(rows[: len(kept)]) == key(kept) and len(rows) > len(kept)
+    all_steps = [int(r["step"]) for r in rows]
+    assert len(all_steps) == len(set(all_steps))  # one row per step
+    steps = all_steps[len(kept) :]
     assert min(steps) >= stopped_step - 1  # the resumed run went on from its step
     assert max(steps) == final["global_step"] - 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,22 @@ def test_wandb_run_keeps_its_id_in_the_run_folder(monkeypatch: pytest.MonkeyPatc
     assert first.save_dir == str(tmp_path / "run") and first.name == "p" and first.tags == ["a"]
     other = configured.for_run("prise-metaworld-y-s0", "prise-metaworld-y", tmp_path / "run2")
     assert other.version != first.version
+
+
+def test_a_resumed_runs_metrics_have_one_row_per_step_and_lose_none(tmp_path: Path) -> None:
+    from prise.training.tracking.csv_logger import RunCSVLogger
+
+    killed = RunCSVLogger(tmp_path / "run", flush_logs_every_n_steps=1)
+    for step in range(10):  # the killed run logged steps 0-9; its checkpoint was at step 5
+        killed.log_metrics({"train/loss": float(step)}, step=step)
+    killed.save()
+    resumed = RunCSVLogger(tmp_path / "run", flush_logs_every_n_steps=1)
+    for step in range(5, 8):
+        resumed.log_metrics({"train/loss": 100.0 + step}, step=step)
+    resumed.save()
+    with (tmp_path / "run" / "metrics.csv").open() as f:
+        rows = [(int(r["step"]), float(r["train/loss"])) for r in csv.DictReader(f)]
+    assert rows == [(s, float(s)) for s in range(5)] + [(s, 100.0 + s) for s in range(5, 8)]
+    with (tmp_path / "run" / "metrics.superseded.csv").open() as f:
+        aside = [(int(r["step"]), float(r["train/loss"])) for r in csv.DictReader(f)]
+    assert aside == [(s, float(s)) for s in range(5, 10)]  # the killed run's, kept beside

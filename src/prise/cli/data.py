@@ -138,6 +138,12 @@ def run_metaworld(args: argparse.Namespace) -> int:
     except ValueError as err:
         console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
         return 2
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        console.print(
+            f"[red]error:[/red] --out {escape(str(out))}: is a file; expected a folder for the demo files"
+        )
+        return 2
     start = time.perf_counter()
     columns = (
         TextColumn("[bold]{task.description}"),
@@ -156,14 +162,20 @@ def run_metaworld(args: argparse.Namespace) -> int:
                 overall, completed=min(sum(done.values()), len(tasks) * cfg.demos), description=task
             )
 
+        failure: str | None = None
         try:
             results = generate(
                 tasks, args.out, cfg, workers=args.workers, progress=on_progress, overwrite=args.overwrite
             )
         except RuntimeError as err:
-            console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
-            return 1
-        progress.update(overall, completed=len(tasks) * cfg.demos, description=f"{len(tasks)} tasks")
+            failure = str(err)
+        except OSError as err:  # a read-only or full --out: nothing half-written stays (temp files)
+            failure = f"--out {err.filename or out}: cannot write ({err.strerror})"
+        if failure is None:
+            progress.update(overall, completed=len(tasks) * cfg.demos, description=f"{len(tasks)} tasks")
+    if failure is not None:  # after the progress bar's last line: the error is what the user reads last
+        console.print(f"[red]error:[/red] {escape(failure)}", soft_wrap=True)
+        return 1
     elapsed = time.perf_counter() - start
     table = Table(title=f"MetaWorld demos in {args.out} ({args.obs}, {elapsed:.0f} s)")
     for col in ("task", "demos", "failed", "steps", "status"):

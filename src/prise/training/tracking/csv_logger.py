@@ -18,6 +18,8 @@ from lightning.pytorch.loggers import CSVLogger
 from lightning.pytorch.loggers.csv_logs import ExperimentWriter
 from lightning.pytorch.utilities import rank_zero_only
 
+from prise.core.atomic_write import atomic_path
+
 
 class AppendingExperimentWriter(ExperimentWriter):
     """Appends to ``metrics_file`` in ``log_dir`` (creating it if new); never deletes it.
@@ -34,9 +36,39 @@ class AppendingExperimentWriter(ExperimentWriter):
         # instance attributes shadow the class constants the base class builds its paths from
         self.NAME_METRICS_FILE, self.NAME_HPARAMS_FILE = metrics_file, hparams_file
         super().__init__(log_dir)
-        if os.path.isfile(self.metrics_file_path):  # continue its columns, so old rows keep theirs
+        self._resumed = os.path.isfile(self.metrics_file_path)
+        if self._resumed:  # continue its columns, so old rows keep theirs
             with open(self.metrics_file_path, newline="") as f:
                 self.metrics_keys = list(next(csv.reader(f), []))
+
+    def log_metrics(self, metrics_dict: dict[str, float], step: int | None = None) -> None:
+        if self._resumed and step is not None:
+            self._resumed = False
+            self._set_aside_rows_from(step)
+        super().log_metrics(metrics_dict, step)
+
+    def _set_aside_rows_from(self, step: int) -> None:
+        """A run resumed from its checkpoint logs again the steps a killed run had logged after
+        that checkpoint: those old rows move to ``<metrics>.superseded.csv`` (kept, not lost), so
+        each step has the resumed run's row only."""
+        path = Path(self.metrics_file_path)
+        with path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        old = [r for r in rows if (r.get("step") or "").isdigit() and int(r["step"]) >= step]
+        if not old:
+            return
+        aside = path.with_name(f"{path.stem}.superseded.csv")
+        fields = list(dict.fromkeys([*(self.metrics_keys or []), *old[0].keys()]))
+        new_file = not aside.exists()
+        with aside.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+            if new_file:
+                writer.writeheader()
+            writer.writerows(old)
+        with atomic_path(path) as tmp, tmp.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=self.metrics_keys, extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(r for r in rows if r not in old)
 
     def _check_log_dir_exists(self) -> None:
         # Overridden (no public switch exists): the base class deletes the metrics file here.
