@@ -126,3 +126,53 @@ def test_the_generators_out_is_checked(tmp_path: Path, monkeypatch, capsys) -> N
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert err.startswith("error: --out ") and "cannot write (Permission denied)" in err
     assert not list(out.glob("*"))
+
+
+def _widen(path: Path, demo: str, key: str) -> None:
+    import h5py
+    import numpy as np
+
+    with h5py.File(path, "a") as f:
+        group = f[f"data/{demo}"]
+        wide = group[key][()]
+        del group[key]
+        group.create_dataset(key, data=np.concatenate([wide, wide[:, :3]], axis=1))
+
+
+@pytest.mark.parametrize(
+    ("where", "expected"),
+    [
+        ("inside", "reach-v3_demo.hdf5 [demo_1/obs/state]: width (42,); expected (39,) like the first demo"),
+        (
+            "inside_actions",
+            "reach-v3_demo.hdf5 [demo_1/actions]: action width 7; expected 4 like the first demo",
+        ),
+        ("between", "drawer-close-v3_demo.hdf5 [obs/state]: observation 'state' of shape (42,), but"),
+    ],
+)
+def test_widths_that_differ_name_the_file(
+    where: str, expected: str, state_data: Path, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    import shutil
+
+    from tests.cli.test_bad_inputs import _prise
+
+    data = tmp_path / "data"
+    data.mkdir()
+    for task in ("reach-v3", "drawer-close-v3"):
+        shutil.copy(state_data / f"{task}_demo.hdf5", data)
+    if where == "inside":
+        _widen(data / "reach-v3_demo.hdf5", "demo_1", "obs/state")
+    elif where == "inside_actions":
+        _widen(data / "reach-v3_demo.hdf5", "demo_1", "actions")
+    else:
+        for demo in ("demo_0", "demo_1", "demo_2"):
+            _widen(data / "drawer-close-v3_demo.hdf5", demo, "obs/state")
+    before = _hashes(data)
+    code, last = _prise(
+        ["fit", *_bc(data), "--data.init_args.tasks=[reach-v3,drawer-close-v3]"],
+        monkeypatch,
+        capsys,
+    )
+    assert code == 1 and last.startswith("prise: error: ") and expected in last, last
+    assert _hashes(data) == before

@@ -21,7 +21,7 @@ from prise.data.demo_dataset import (
     StepIndexDataset,
     identity_collate,
 )
-from prise.data.demo_file import read_instruction
+from prise.data.demo_file import DemoFileError, read_instruction
 from prise.data.demo_reader import DemoReader
 from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
 from prise.data.task_files import resolve_task_files
@@ -159,11 +159,23 @@ class DemoDataModule(pl.LightningDataModule):
             [r.language for r in self.readers], self.data_dir, self.task_embedding
         )
         first = self.readers[0]
+        first_shapes = first.obs_shapes()
         for r in self.readers[1:]:
             if r.action_dim != first.action_dim:
-                raise ValueError(
-                    f"{r.path}: {r.action_dim}-d actions, but {first.path} has {first.action_dim}-d"
+                raise DemoFileError(
+                    r.path,
+                    f"{r.action_dim}-d actions, but {first.path} has {first.action_dim}-d",
+                    key="actions",
                 )
+            shapes = r.obs_shapes()
+            for key in shapes:
+                if shapes[key] != first_shapes.get(key):
+                    raise DemoFileError(
+                        r.path,
+                        f"observation {key!r} of shape {shapes[key]}, but {first.path} has "
+                        f"{first_shapes.get(key)}; files of one run need one layout",
+                        key=f"obs/{key}",
+                    )
         self.train_episodes, self.val_episodes = [], []
         for i, r in enumerate(self.readers):
             train, val = split_episodes(r.num_episodes, self.val_fraction, self.seed, r.task)

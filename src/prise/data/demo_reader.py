@@ -88,6 +88,7 @@ class DemoReader:
             self.lengths = np.zeros(len(demos), dtype=np.int64)
             self._actions: list[np.ndarray] = []
             self._cache: dict[str, list[np.ndarray]] = {k: [] for k in self.obs_keys}
+            widths: dict[str, tuple[int, ...]] = {}  # each source's per-step shape in the first demo
             for i, demo in enumerate(demos):
                 d = grp[demo]
                 if "actions" not in d:
@@ -99,6 +100,15 @@ class DemoReader:
                     )
                 # checked once here, as the file is opened: NaNs would train into a poisoned checkpoint
                 check_finite(self.path, demo, "actions", actions)
+                width = self._actions[0].shape[1] if self._actions else actions.shape[1]
+                if actions.shape[1] != width:
+                    raise DemoFileError(
+                        self.path,
+                        f"action width {actions.shape[1]}; expected {width} like the first demo",
+                        demo,
+                        "actions",
+                    )
+                self._check_widths(d, demo, widths)
                 self.lengths[i] = actions.shape[0]
                 self._actions.append(actions)
                 for name, sources in self.obs_keys.items():
@@ -106,6 +116,21 @@ class DemoReader:
                         continue
                     self._cache[name].append(self._read_full(d, demo, int(self.lengths[i]), name, sources))
         self.action_dim = int(self._actions[0].shape[1])
+
+    def _check_widths(self, d: h5py.Group, demo: str, widths: dict[str, tuple[int, ...]]) -> None:
+        """Every demo's observations have the first demo's per-step shapes (else batches of two
+        demos would fail in ``torch.stack`` without naming the file)."""
+        for sources in self.obs_keys.values():
+            for src in sources:
+                ds = d.get(f"obs/{src}")
+                if ds is None:
+                    raise DemoFileError(self.path, "missing key", demo, f"obs/{src}")
+                shape = tuple(ds.shape[1:])
+                first = widths.setdefault(src, shape)
+                if shape != first:
+                    raise DemoFileError(
+                        self.path, f"width {shape}; expected {first} like the first demo", demo, f"obs/{src}"
+                    )
 
     def _resolve_keys(self, obs_keys: ObsKeys | None, available: list[str]) -> dict[str, list[str]]:
         if obs_keys is None:
