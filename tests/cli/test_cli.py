@@ -30,6 +30,7 @@ def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert "fast_dev_run" in done.stdout + done.stderr
+    assert "litlogger" not in done.stdout + done.stderr  # Lightning's advertisement is dropped
     # A dry run writes nothing: no checkpoint (Lightning's save_last is turned off for it), no
     # vocabulary, no results.
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())

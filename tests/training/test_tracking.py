@@ -79,6 +79,7 @@ def test_wandb_run_keeps_its_id_in_the_run_folder(monkeypatch: pytest.MonkeyPatc
     assert first.save_dir == str(tmp_path / "run") and first.name == "p" and first.tags == ["a"]
     other = configured.for_run("prise-metaworld-y-s0", "prise-metaworld-y", tmp_path / "run2")
     assert other.version != first.version
+    assert "anonymous" not in first._wandb_init  # wandb warns at every run that it is ignored
 
 
 def test_a_resumed_runs_metrics_have_one_row_per_step_and_lose_none(tmp_path: Path) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import logging
 import os
 import sys
 from pathlib import Path
@@ -65,6 +66,16 @@ from prise.training.tracking.run_naming import (  # noqa: E402
 from prise.training.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 
 RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
+
+
+class _DropAdvertising(logging.Filter):
+    """Lightning's tip to install litlogger, printed at every run, says nothing about the run."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "litlogger" not in record.getMessage()
+
+
+logging.getLogger("lightning.pytorch.utilities.rank_zero").addFilter(_DropAdvertising())
 
 
 class LoggerSaveConfigCallback(SaveConfigCallback):

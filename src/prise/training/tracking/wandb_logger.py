@@ -81,6 +81,8 @@ class WandbRunLogger(WandbLogger):
             id=id,
             **extra,
         )
+        # Lightning always passes `anonymous`, which wandb >= 0.19 warns is ignored at every run
+        self._wandb_init.pop("anonymous", None)
 
     def for_run(self, name: str, group: str, folder: Path) -> WandbRunLogger:
         """This logger's settings for one run: named ``name`` in ``group`` (unless set explicitly),
