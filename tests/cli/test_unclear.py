@@ -124,7 +124,7 @@ def test_the_generators_out_is_checked(tmp_path: Path, monkeypatch, capsys) -> N
     out = tmp_path / "demos"
     assert prise_data(["metaworld", "--tasks", TASK, "--demos", "1", "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert err.startswith("error: --out ") and "cannot write (Permission denied)" in err
+    assert err.startswith("prise: error: --out ") and "cannot write (Permission denied)" in err
     assert not list(out.glob("*"))
 
 
@@ -176,3 +176,23 @@ def test_widths_that_differ_name_the_file(
     )
     assert code == 1 and last.startswith("prise: error: ") and expected in last, last
     assert _hashes(data) == before
+
+
+def test_every_tool_ends_an_error_the_same_way(tmp_path: Path, capsys) -> None:
+    from prise.cli import data, diagnose, report, study, tokenize
+    from prise.cli import eval as evaluate
+
+    missing = str(tmp_path / "nope.ckpt")
+    (tmp_path / "a_file").write_text("x")
+    calls = {
+        "prise eval": lambda: evaluate.main(["--ckpt_path", missing]),
+        "prise tokenize": lambda: tokenize.main(["--ckpt_path", missing, "--vocab_size", "20"]),
+        "prise diagnose": lambda: diagnose.main(["--ckpt_path", missing]),
+        "prise-report": lambda: report.main([str(tmp_path / "no_runs")]),
+        "prise-study": lambda: study.main(["quickstart", "--values", "3"], tmp_path),
+        "prise-data": lambda: data.main(["metaworld", "--tasks", TASK, "--out", str(tmp_path / "a_file")]),
+    }
+    for tool, call in calls.items():
+        code = call()
+        last = capsys.readouterr().err.strip().splitlines()[-1]
+        assert code in (1, 2) and last.startswith("prise: error: "), (tool, last)

@@ -136,12 +136,12 @@ def run_metaworld(args: argparse.Namespace) -> int:
             compression=args.compression,
         )
     except ValueError as err:
-        console.print(f"[red]error:[/red] {escape(str(err))}", soft_wrap=True)
+        console.print(f"[red]prise: error:[/red] {escape(str(err))}", soft_wrap=True)
         return 2
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         console.print(
-            f"[red]error:[/red] --out {escape(str(out))}: is a file; expected a folder for the demo files"
+            f"[red]prise: error:[/red] --out {escape(str(out))}: is a file; expected a folder for demo files"
         )
         return 2
     start = time.perf_counter()
@@ -174,7 +174,7 @@ def run_metaworld(args: argparse.Namespace) -> int:
         if failure is None:
             progress.update(overall, completed=len(tasks) * cfg.demos, description=f"{len(tasks)} tasks")
     if failure is not None:  # after the progress bar's last line: the error is what the user reads last
-        console.print(f"[red]error:[/red] {escape(failure)}", soft_wrap=True)
+        console.print(f"[red]prise: error:[/red] {escape(failure)}", soft_wrap=True)
         return 1
     elapsed = time.perf_counter() - start
     table = Table(title=f"MetaWorld demos in {args.out} ({args.obs}, {elapsed:.0f} s)")
@@ -229,7 +229,7 @@ def print_summary(out: Console, s: DemoFileSummary) -> None:
 def run_inspect(args: argparse.Namespace) -> int:
     files = find_demo_files(args.paths)
     if not files:
-        console.print(f"[red]error:[/red] no .hdf5 files under {', '.join(map(str, args.paths))}")
+        console.print(f"[red]prise: error:[/red] no .hdf5 files under {', '.join(map(str, args.paths))}")
         return 1
     out = unwrapped_console()
     bad = 0

@@ -80,7 +80,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             for ckpt in args.ckpt_path
         ]
     except (FileNotFoundError, ValueError) as err:
-        print(f"prise diagnose: error: {err}", file=sys.stderr)
+        print(f"prise: error: {err}", file=sys.stderr)
         return 1
     finally:
         if envs is not None:

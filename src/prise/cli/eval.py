@@ -76,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         finally:
             envs.close()
     except (FileNotFoundError, ValueError, NotImplementedError) as err:
-        print(f"prise eval: error: {err}", file=sys.stderr)
+        print(f"prise: error: {err}", file=sys.stderr)
         return 1
     step = int(checkpoint.get("global_step", 0))
     result = Evaluation(
@@ -86,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
     out = args.out or free_path(run / "eval" / f"eval-step{step}-{args.episodes}ep-seed{args.seed}.json")
     if out.exists():
-        print(f"prise eval: error: {out} exists; choose another --out", file=sys.stderr)
+        print(f"prise: error: {out} exists; choose another --out", file=sys.stderr)
         return 1
     seed, finished = -1, False  # the training seed and state, as the run's own results say
     try:

@@ -50,7 +50,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         print(report(args.runs, args.out, args.paper, args.reps))
     except (FileNotFoundError, ValueError) as err:
-        print(f"prise-report: error: {err}", file=sys.stderr)
+        print(f"prise: error: {err}", file=sys.stderr)
         return 1
     if args.out is not None:
         print(f"\nwritten: {args.out} and its figures beside it ({args.out.stem}*.png)")

@@ -172,7 +172,7 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
             snakemake += ["--summary"]
         code = run(plan, args.processes, snakemake, capture=args.dry_run or args.status)
     except (StudyBusy, ValueError) as err:
-        print(f"prise-study: error: {err}", file=sys.stderr)
+        print(f"prise: error: {err}", file=sys.stderr)
         return 1
     if code == 0 and not (args.dry_run or args.status):
         print(

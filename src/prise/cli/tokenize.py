@@ -56,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.device,
         )
     except (FileNotFoundError, ValueError) as err:
-        print(f"prise tokenize: error: {err}", file=sys.stderr)
+        print(f"prise: error: {err}", file=sys.stderr)
         return 1
     print(
         f"{stats['vocab_size']} tokens (longest {stats['max_token_length']} codes), "
