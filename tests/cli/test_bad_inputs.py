@@ -26,13 +26,6 @@ CONFIGS = Path(__file__).parents[2] / "configs" / "metaworld"
 TASK = "reach-v3"
 
 
-@pytest.fixture(autouse=True)
-def _offline_wandb(monkeypatch: pytest.MonkeyPatch) -> None:
-    # offline, not "disabled": wandb keeps the first mode it saw for the whole process
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.setenv("WANDB_SILENT", "true")
-
-
 def _hashes(folder: Path) -> dict[str, str]:
     return {
         str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()

@@ -22,12 +22,6 @@ from tests.cli.test_bad_inputs import CONFIGS, TASK, _hashes, _prise
 from tests.report.test_report import _results
 
 
-@pytest.fixture(autouse=True)
-def _offline_wandb(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.setenv("WANDB_SILENT", "true")
-
-
 def test_a_generator_finishing_second_never_replaces_the_first_ones_data(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

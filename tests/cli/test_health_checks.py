@@ -16,12 +16,6 @@ from tests.builders import fit_args
 from tests.cli.test_bad_inputs import CONFIGS
 
 
-@pytest.fixture(autouse=True)
-def _offline_wandb(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.setenv("WANDB_SILENT", "true")
-
-
 def _pretrain(data: Path, root: Path, *more: str, vocab_size: int = 20) -> list[str]:
     tokenization = {
         "class_path": "prise.training.callbacks.skill_tokenization.SkillTokenization",

@@ -19,12 +19,6 @@ from tests.conftest import write_libero_file
 from tests.report.test_report import _results
 
 
-@pytest.fixture(autouse=True)
-def _offline_wandb(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.setenv("WANDB_SILENT", "true")
-
-
 def _fit(data: Path, tasks: str, root: Path) -> list[str]:
     return fit_args(CONFIGS / "bc_state.yaml", data, root, tasks=tasks)
 
