@@ -24,13 +24,15 @@ def test_fast_dev_run_in_subprocess(state_data: Path, tmp_path: Path) -> None:
         "--trainer.fast_dev_run=true",
         f"--data.init_args.data_dir={state_data}",
         f"--data.init_args.tasks=[{','.join(STATE_TASKS)}]",
+        "--data.init_args.val_fraction=0",  # no validation split: Lightning's empty-loader warning
     ]
     done = subprocess.run(
         cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=os.environ.copy()
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert "fast_dev_run" in done.stdout + done.stderr
-    assert "litlogger" not in done.stdout + done.stderr  # Lightning's advertisement is dropped
+    said = done.stdout + done.stderr  # Lightning's noise is dropped (prise.cli.known_noise)
+    assert "litlogger" not in said and "is deprecated" not in said and "across ranks is zero" not in said
     # A dry run writes nothing: no checkpoint (Lightning's save_last is turned off for it), no
     # vocabulary, no results.
     written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import functools
+import io
 import os
 import signal
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pytest
+from rich.console import Console
 
 from prise.envs.env_pool import EnvPool, WorkerDied
 from prise.envs.episode_runner import Episode, play_all, run_episodes
+from prise.eval.rollout_progress import RolloutProgress
 
 
 class CountdownEnv:
@@ -155,8 +158,16 @@ def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(t
         pool.make([CountdownEnv, functools.partial(DyingEnv, str(marker), 2), CountdownEnv, CountdownEnv])
         pid = pool.procs[1].pid
         plays = [Episode({"goal": g}) for g in GOALS]
-        results, _ = play_all(pool, CheckingAgent(), plays, LIMIT, log=messages.append)
+        screen = io.StringIO()
+        bar = RolloutProgress(
+            "eval step 7", len(GOALS), console=Console(file=screen, force_terminal=True, color_system=None)
+        )
+        with bar:
+            results, _ = play_all(pool, CheckingAgent(), plays, LIMIT, log=messages.append, on_episode=bar)
         assert marker.exists() and pool.procs[1].pid != pid  # it did die, and was spawned again
+        # the live bar counted each episode once, the re-played ones included, and was drawn
+        assert (bar.done, bar.successes) == (len(GOALS), sum(g <= LIMIT for g in GOALS))
+        assert f"{len(GOALS)}/{len(GOALS)} episodes, {bar.successes} succeeded" in screen.getvalue()
         assert [r.success for r in results] == [g <= LIMIT for g in GOALS]
         assert [r.length for r in results] == [min(g, LIMIT) for g in GOALS]
         assert len(messages) == 1 and "env worker 1 died (exit code -9)" in messages[0]

@@ -136,6 +136,10 @@ def test_cli_writes_beside_an_earlier_diagnosis(
     (row,) = report["runs"]
     assert row["method"] == "prise" and row["tasks"] == [TASK] and row["demos"]["episodes"] == 3
     assert row["rollouts"]["episodes"] == 2 and row["rollouts"]["picks"] > 0
+    said = capsys.readouterr().out  # one line per evaluation: step, mean success, seconds
+    assert "run step 2: rolling out 1 task(s) x 2 episode(s) ..." in said
+    rate = 100 * row["rollouts"]["success_rate"]
+    assert f"run step 2: mean success {rate:.1f}% over 1 task(s), " in said
     assert (first / "diagnosis.png").stat().st_size > 0
     assert "| run | relabel acc %" in (first / "diagnosis.md").read_text()
     before = (first / "diagnosis.json").read_bytes()

@@ -53,7 +53,7 @@ def _args(data: Path, stage1: Path, root: Path) -> list[str]:
 
 
 def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
-    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch
+    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch, capsys
 ) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")  # not "disabled": wandb keeps the first mode it saw
     monkeypatch.chdir(tmp_path)
@@ -86,9 +86,15 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     assert policy.hparams.stage1["vocabulary"] is not None
 
     argv = ["--ckpt_path", str(ckpt), *QUICK_ROLLOUTS, "--max_steps", "30"]
+    capsys.readouterr()
     assert eval_main(argv) == 0
     (written,) = (run / "eval").glob("eval-step*-2ep-seed1000.json")
-    assert ResultsFile.read(written).final().tasks["reach-v3"] == final
+    evaluated = ResultsFile.read(written).final()
+    assert evaluated.tasks["reach-v3"] == final
+    said = capsys.readouterr().out  # what runs, then one line: step, mean success, seconds
+    step = f"eval step {evaluated.step}"
+    assert f"{step}: rolling out 1 task(s) x 2 episode(s) ..." in said
+    assert f"{step}: mean success {100 * evaluated.mean_success:.1f}% over 1 task(s), " in said
 
 
 def test_bc_pretrained_checkpoint_stands_alone(stage1_run, pretrain_data: Path, tmp_path: Path) -> None:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from prise.core.atomic_write import free_path
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
+from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.policies.loading import load_policy
 
@@ -61,24 +62,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         missing = [t for t in names if t not in known]
         if missing or not names:
             raise ValueError(f"tasks {missing or names} are not in the checkpoint; it has {list(known)}")
+        step = int(checkpoint.get("global_step", 0))
         envs = TaskEnvs(args.workers)
+        progress = RolloutProgress(f"eval step {step}", args.episodes * len(names))
+        print(
+            f"eval step {step}: rolling out {len(names)} task(s) x {args.episodes} episode(s) ...", flush=True
+        )
         try:
-            rollouts = evaluate(
-                policy,
-                [known[t] for t in names],
-                list(range(args.episodes)),
-                args.seed,
-                envs,
-                args.num_envs,
-                args.max_steps,
-                _agent_options(args),
-            )
+            with progress:
+                rollouts = evaluate(
+                    policy,
+                    [known[t] for t in names],
+                    list(range(args.episodes)),
+                    args.seed,
+                    envs,
+                    args.num_envs,
+                    args.max_steps,
+                    _agent_options(args),
+                    progress=progress,
+                )
         finally:
             envs.close()
     except (FileNotFoundError, ValueError, NotImplementedError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1
-    step = int(checkpoint.get("global_step", 0))
     result = Evaluation(
         int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}, "eval"
     )
@@ -95,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ResultsError:
         pass
     ResultsFile(policy.method_name, seed, args.episodes, args.seed, finished, [result]).write(out)
+    print(evaluation_line(f"eval step {step}", result.mean_success, len(names), progress.seconds))
     print(table(result))
     print(f"\nwritten: {out}")
     return 0

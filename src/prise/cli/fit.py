@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import logging
 import os
 import sys
 from pathlib import Path
@@ -46,6 +45,7 @@ import prise.training.callbacks.rollout_evaluation  # noqa: E402,F401
 import prise.training.callbacks.skill_tokenization  # noqa: E402,F401
 from prise.actions.prise.stage1_record import read_stage1  # noqa: E402
 from prise.actions.registry import UnknownRepresentationError  # noqa: E402
+from prise.cli.known_noise import quiet_known_noise  # noqa: E402
 from prise.cli.parse_error import short_parse_error  # noqa: E402
 from prise.core.config_error import ConfigError  # noqa: E402
 from prise.core.user_warning import warn_user  # noqa: E402
@@ -68,14 +68,7 @@ from prise.training.tracking.wandb_logger import WandbRunLogger  # noqa: E402
 RUN_FOLDER_ENV = "PRISE_RUN_FOLDER"
 
 
-class _DropAdvertising(logging.Filter):
-    """Lightning's tip to install litlogger, printed at every run, says nothing about the run."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "litlogger" not in record.getMessage()
-
-
-logging.getLogger("lightning.pytorch.utilities.rank_zero").addFilter(_DropAdvertising())
+quiet_known_noise()
 
 
 class LoggerSaveConfigCallback(SaveConfigCallback):

@@ -69,16 +69,18 @@ def play_all(
     limit: int,
     groups: int = 2,
     log: Callable[[str], None] = print,
+    on_episode: Callable[[EpisodeResult], None] | None = None,
 ) -> tuple[list[EpisodeResult], int]:
     """`run_episodes`, surviving worker deaths: the dead worker is spawned again with its
     environments and the episodes that did not finish are played again (an episode's outcome
-    depends only on its reset arguments and the policy, so a re-play is the same episode)."""
+    depends only on its reset arguments and the policy, so a re-play is the same episode).
+    ``on_episode`` is called with each result as its episode ends (a progress bar)."""
     results: list[EpisodeResult | None] = [None] * len(episodes)
     total = 0
     for attempt in range(MAX_RESTARTS + 1):
         todo = [i for i, r in enumerate(results) if r is None]
         try:
-            done, steps = run_episodes(pool, agent, [episodes[i] for i in todo], limit, groups)
+            done, steps = run_episodes(pool, agent, [episodes[i] for i in todo], limit, groups, on_episode)
         except EpisodesInterrupted as err:
             if attempt == MAX_RESTARTS or pool.in_process:
                 raise err.cause from err
@@ -96,7 +98,12 @@ def play_all(
 
 
 def run_episodes(
-    pool: EnvPool, agent: BatchAgent, episodes: Sequence[Episode], limit: int, groups: int = 2
+    pool: EnvPool,
+    agent: BatchAgent,
+    episodes: Sequence[Episode],
+    limit: int,
+    groups: int = 2,
+    on_episode: Callable[[EpisodeResult], None] | None = None,
 ) -> tuple[list[EpisodeResult], int]:
     """Play ``episodes`` (each at most ``limit`` steps); returns their results, in order, and the
     number of environment steps taken. The environments must yield the agent's observation keys."""
@@ -159,9 +166,10 @@ def run_episodes(
                 if not batch.ended[j]:
                     still.append(s)
                     continue
-                results[plan[s][at[s]]] = EpisodeResult(
-                    bool(batch.success[j]), int(steps[s]), frames.pop(s, [])
-                )
+                result = EpisodeResult(bool(batch.success[j]), int(steps[s]), frames.pop(s, []))
+                results[plan[s][at[s]]] = result
+                if on_episode is not None:
+                    on_episode(result)
                 at[s], steps[s] = at[s] + 1, 0
                 if at[s] < len(plan[s]):  # the worker already reset it for its next episode
                     restarted.append(s)

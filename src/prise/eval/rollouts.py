@@ -22,6 +22,7 @@ from prise.core.seeding import episode_reset, task_seed
 from prise.envs.env_pool import EnvPool
 from prise.envs.episode_runner import Episode, play_all
 from prise.envs.factory import make_selected_env
+from prise.eval.rollout_progress import RolloutProgress
 
 log = logging.getLogger(__name__)
 EpisodeRow = tuple[int, bool, int]  # (episode index, success, length)
@@ -93,6 +94,7 @@ def evaluate(
     max_steps: int | None = None,
     agent_options: Mapping[str, Any] | None = None,
     video: bool = False,
+    progress: RolloutProgress | None = None,
 ) -> Rollouts:
     """Play ``episodes`` (indices) of every task with ``policy.make_agent`` (a PRISE module).
 
@@ -107,6 +109,7 @@ def evaluate(
         agent_options: options of the policy's agent (a skill policy's ``max_open_loop``); one
             its ``make_agent`` does not take is an error naming it.
         video: keep the frames of each task's first episode.
+        progress: told of each episode as it ends (a live bar).
     """
     out = Rollouts()
     options = dict(agent_options or {})
@@ -132,6 +135,7 @@ def evaluate(
             plays,
             min(limit, max_steps or limit),
             log=lambda m, t=task.name: log.warning(f"{t}: {m}"),
+            on_episode=progress,
         )
         out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
         if record:

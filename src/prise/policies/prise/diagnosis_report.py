@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from prise.data.checkpoint_data import datamodule_of
+from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.policies.loading import load_policy
 from prise.policies.prise.diagnosis import RolloutTokens, TokenRecorder, diagnose_demos, histogram_mean
@@ -72,17 +73,26 @@ def diagnose_checkpoint(
     }
     if episodes and envs is not None:
         recorder = TokenRecorder(policy)
-        played = evaluate(
-            recorder,
-            policy.eval_tasks,
-            list(range(episodes)),
-            seed,
-            envs,
-            num_envs,
-            max_steps,
-            {"max_open_loop": max_open_loop} if max_open_loop else None,
+        label = f"{ckpt.parent.parent.name} step {row['step']}"
+        progress = RolloutProgress(label, episodes * len(policy.eval_tasks))
+        print(
+            f"{label}: rolling out {len(policy.eval_tasks)} task(s) x {episodes} episode(s) ...", flush=True
         )
+        with progress:
+            played = evaluate(
+                recorder,
+                policy.eval_tasks,
+                list(range(episodes)),
+                seed,
+                envs,
+                num_envs,
+                max_steps,
+                {"max_open_loop": max_open_loop} if max_open_loop else None,
+                progress=progress,
+            )
         outcomes = [[bool(r[1]) for r in played.episodes[t.name]] for t in policy.eval_tasks]
+        mean = float(np.mean([np.mean(o) for o in outcomes]))
+        print(evaluation_line(label, mean, len(outcomes), progress.seconds), flush=True)
         lengths = policy.tokenizer.token_lengths
         if max_open_loop:
             lengths = np.minimum(lengths, max_open_loop)  # what the agent queues of each token

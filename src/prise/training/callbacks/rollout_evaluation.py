@@ -11,7 +11,6 @@ checkpoint evaluates the same with or without its demo files.
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ from lightning.pytorch.loggers import WandbLogger
 
 from prise.core.atomic_write import free_path
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
+from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
 from prise.eval.videos import save_gif
 from prise.training.callbacks.plots import line_plot, log_image
@@ -146,21 +146,24 @@ class RolloutEvaluation(pl.Callback):
             )
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
-        if trainer.is_global_zero:  # rollouts take a while; say what runs (the training bar stands still)
+        # rollouts take a while and the training bar stands still: a live bar of episodes (rank 0)
+        epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
+        label = f"eval step {step}"
+        mine = list(range(self.episodes_per_task))[rank::world]
+        progress = RolloutProgress(label, len(mine) * len(names), show=trainer.is_global_zero)
+        if trainer.is_global_zero:  # logs get this line; a terminal also gets the bar
             print(
-                f"eval step {trainer.global_step}: rolling out {len(names)} task(s) x "
-                f"{self.episodes_per_task} episode(s) ...",
+                f"{label}: rolling out {len(names)} task(s) x {self.episodes_per_task} episode(s) ...",
                 flush=True,
             )
-        start = time.perf_counter()
         pl_module.eval()
         try:
             # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
-            with trainer.precision_plugin.forward_context():
+            with trainer.precision_plugin.forward_context(), progress:
                 rollouts = evaluate(
                     pl_module,
                     [known[t] for t in names],
-                    list(range(self.episodes_per_task))[rank::world],
+                    mine,
                     self.seed,
                     self.envs,
                     self.num_envs,
@@ -169,26 +172,22 @@ class RolloutEvaluation(pl.Callback):
                     video=self.video
                     and rank == 0
                     and (len(self.history) + 1) % self.video_every_n_evals == 0,
+                    progress=progress,
                 )
         except BaseException:
             self.envs.close()
             raise
         finally:
             pl_module.train(was_training)
-        self._seconds = time.perf_counter() - start
+        self._seconds = progress.seconds
         rows = _gather(rollouts.episodes, world)
-        epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
         source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
         result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
         self.last_evaluated_step = trainer.global_step
         self.history.append(result)
         if trainer.is_global_zero:
             best = max(e.mean_success for e in self.history)
-            print(
-                f"eval step {step}: mean success {100 * result.mean_success:.1f}% over {len(names)} task(s) "
-                f"(best so far {100 * best:.1f}%), {self._seconds:.0f} s",
-                flush=True,
-            )
+            print(evaluation_line(label, result.mean_success, len(names), self._seconds, best), flush=True)
         if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
             self._write(trainer, result, rollouts.videos)
         return result
