@@ -25,6 +25,7 @@ def _prise_fit(*args: str, cwd: Path) -> tuple[int, list[str]]:
         cwd=cwd,
         env={
             "PATH": "/usr/bin:/bin",
+            "HOME": str(cwd),  # without a home, wandb's service logs to stderr at exit
             "WANDB_MODE": "offline",
             "WANDB_SILENT": "true",
             "PYTHONPATH": str(ROOT),
@@ -196,3 +197,124 @@ def test_every_tool_ends_an_error_the_same_way(tmp_path: Path, capsys) -> None:
         code = call()
         last = capsys.readouterr().err.strip().splitlines()[-1]
         assert code in (1, 2) and last.startswith("prise: error: "), (tool, last)
+
+
+def test_a_step_limit_past_metaworlds_is_refused_before_training(state_data: Path, tmp_path: Path) -> None:
+    # it used to fail in the first evaluation, after training, with a traceback
+    code, err = _prise_fit(*_bc(state_data, "--trainer.callbacks.init_args.max_steps=600"), cwd=tmp_path)
+    assert code == 1 and not any("Traceback" in line for line in err), err
+    assert err[-1].startswith("prise: error: RolloutEvaluation max_steps=600 exceeds MetaWorld's path length")
+    assert not list(tmp_path.rglob("*.ckpt"))
+
+
+@pytest.mark.slow  # a pixel stage I (~15 s), then `prise fit` (~15 s)
+def test_cached_latents_of_augmented_images_are_refused_through_the_cli(
+    pixel_data: Path, tmp_path: Path
+) -> None:
+    import lightning.pytorch as pl
+    from lightning.pytorch.loggers import CSVLogger
+
+    from prise.actions.prise.network import NetworkSpec
+    from prise.actions.prise.pretraining import PrisePretraining
+    from prise.data.datamodule import DemoDataModule
+    from prise.training.callbacks.skill_tokenization import SkillTokenization
+    from tests.builders import quiet_trainer
+
+    pixels = {"corner_rgb": "corner_rgb", "proprio": "proprio"}
+    dm = DemoDataModule(pixel_data, [TASK], obs_keys=pixels, batch_size=4, task_embedding="none")
+    dm.setup("fit")
+    spec = NetworkSpec(
+        encoders={"corner_rgb": "drq", "proprio": "linear"}, latent_dim=32, depth=1, heads=2, code_dim=8
+    )
+    trainer = quiet_trainer(
+        tmp_path,
+        max_steps=1,
+        logger=CSVLogger(tmp_path, name="stage1"),
+        callbacks=[SkillTokenization(vocab_size=12, min_frequency=1)],
+    )
+    pl.seed_everything(0)
+    trainer.fit(PrisePretraining(spec, data_spec=dm.data_spec), datamodule=dm)
+    stage1 = stage1_checkpoint((trainer, None))
+    code, err = _prise_fit(
+        "--config",
+        str(CONFIGS / "fewshot_state.yaml"),
+        f"--data.init_args.data_dir={pixel_data}",
+        f"--data.init_args.tasks=[{TASK}]",
+        "--data.init_args.obs_keys={corner_rgb: corner_rgb, proprio: proprio}",
+        "--data.init_args.task_embedding=none",
+        "--data.init_args.shift_pad=4",
+        f"--model.init_args.pretrained={stage1}",
+        "--model.init_args.cache_latents=true",
+        "--trainer.max_steps=2",
+        cwd=tmp_path,
+    )
+    assert code == 1 and len(err) <= 4, err  # Lightning's three start lines, then ours
+    assert err[-1].startswith("prise: error: model.init_args.cache_latents=true needs unaugmented inputs")
+    assert not list((tmp_path / "runs").rglob("*.ckpt"))
+
+
+def test_a_usage_error_is_one_line_in_every_tool(tmp_path: Path, capsys) -> None:
+    from prise.cli import data, diagnose, report, study, tokenize
+    from prise.cli import eval as evaluate
+
+    calls = {  # argparse used to print the whole usage, then `<prog>: error:`
+        "prise eval": (evaluate.main, ["--ckpt_path", "x.ckpt", "--episodes", "ten"], "--episodes"),
+        "prise tokenize": (tokenize.main, ["--ckpt_path", "x.ckpt"], "--vocab_size"),
+        "prise diagnose": (diagnose.main, ["--episodes", "1"], "--ckpt_path"),
+        "prise-report": (report.main, ["--reps", "many", "runs"], "--reps"),
+        "prise-study": (lambda a: study.main(a, tmp_path), ["huge"], "'huge'"),
+        "prise-data metaworld": (data.main, ["metaworld", "--demos", "some"], "--demos"),
+    }
+    for tool, (main, argv, culprit) in calls.items():
+        with pytest.raises(SystemExit) as exit:
+            main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert exit.value.code == 2 and len(err) == 1, (tool, err)
+        assert err[0].startswith("prise: error: ") and culprit in err[0], (tool, err)
+        assert err[0].endswith(f"(`{tool} --help` lists the options)"), (tool, err)
+
+
+def test_a_truncated_checkpoint_given_to_fit_is_one_line(state_data: Path, tmp_path: Path) -> None:
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    (run / "good.ckpt").write_bytes(b"kept as it is")
+    truncated = run / "epoch=3.ckpt"
+    truncated.write_bytes(b"PK\x03\x04" + b"\x00" * 100)  # a zip header, then nothing
+    before = _hashes(run)
+    code, err = _prise_fit(*_bc(state_data, f"--ckpt_path={truncated}"), cwd=tmp_path)
+    assert code == 1 and len(err) <= 3, err  # it was a 20-line OSError from Lightning's parser
+    assert err[-1].startswith(f"prise: error: {truncated}: not a readable checkpoint")
+    assert err[-1].endswith("checkpoints beside it: good.ckpt (pass one as --ckpt_path)")
+    assert _hashes(run) == before
+
+
+def test_a_study_checks_its_configs_and_data_folder_before_snakemake(tmp_path: Path, capsys) -> None:
+    from prise.cli import study
+
+    # from a folder without configs/ (it used to fail inside Snakemake, a traceback per job)
+    assert study.main(["quickstart", "--dry_run"], tmp_path) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith(f"prise: error: {tmp_path}/configs/") and "from the repository's root" in last
+    (tmp_path / "demos").write_text("a file")
+    argv = ["quickstart", "--data_dir", str(tmp_path / "demos"), "--root", str(tmp_path / "s"), "--dry_run"]
+    assert study.main(argv, ROOT) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert (
+        last
+        == f"prise: error: --data_dir {tmp_path / 'demos'}: is a file; expected a folder for the demo files"
+    )
+    # a choice is made on pretraining data: a held-out task is refused through the CLI too
+    argv = [
+        "cpu",
+        "--choose",
+        "act_chunk",
+        "--tasks",
+        "assembly-v3",
+        "--root",
+        str(tmp_path / "c"),
+        "--dry_run",
+    ]
+    assert study.main(argv, ROOT) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last == "prise: error: the act_chunk choice would train on held-out tasks ['assembly-v3']"
+    assert not (tmp_path / "s").exists() and not (tmp_path / "c").exists()

@@ -112,4 +112,6 @@ def test_one_bad_file_among_good_ones_fails_the_run(
     (tmp_path / "bad_demo.hdf5").write_bytes(b"\x00" * 64)
     assert prise_data(["inspect", str(tmp_path)]) == 1
     captured = capsys.readouterr()
-    assert "1 valid, 1 invalid" in captured.out and "bad_demo.hdf5" in captured.err
+    assert "1 valid, 1 invalid" in captured.out
+    last = captured.err.strip().splitlines()[-1]  # the last line names the bad file, as in every tool
+    assert last.startswith("prise: error: ") and "bad_demo.hdf5" in last

@@ -26,6 +26,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
 from prise.core.suites import DEMO_SUFFIX, expand_metaworld_tasks
 from prise.data.demo_file import DemoFileError, DemoFileSummary, inspect_demo_file
@@ -46,7 +47,7 @@ def _split_tasks(values: Sequence[str]) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise-data", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -232,15 +233,15 @@ def run_inspect(args: argparse.Namespace) -> int:
         console.print(f"[red]prise: error:[/red] no .hdf5 files under {', '.join(map(str, args.paths))}")
         return 1
     out = unwrapped_console()
-    bad = 0
+    bad: list[DemoFileError] = []
     for path in files:
         try:
             summary = inspect_demo_file(path)
         except DemoFileError as err:
-            bad += 1
+            bad.append(err)
             if args.json:
                 print(json.dumps({"path": str(path), "valid": False, "error": str(err)}), flush=True)
-            else:
+            elif len(files) > 1:  # one file's error is the last line alone
                 console.print(f"[red]invalid:[/red] {escape(str(err))}")
             continue
         if args.json:
@@ -248,7 +249,14 @@ def run_inspect(args: argparse.Namespace) -> int:
         else:
             print_summary(out, summary)
     if not args.json:
-        out.print(f"{len(files) - bad} valid, {bad} invalid file(s)")
+        out.print(f"{len(files) - len(bad)} valid, {len(bad)} invalid file(s)")
+    if bad:  # the last line, as in every tool: the file and what is wrong, or how many are
+        what = (
+            str(bad[0])
+            if len(bad) == 1
+            else f"{len(bad)} of {len(files)} demo files are invalid (listed above)"
+        )
+        console.print(f"prise: error: {escape(what)}", markup=True, highlight=False)
     return 1 if bad else 0
 
 

@@ -19,13 +19,14 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.core.atomic_write import free_path, write_text_atomic
 from prise.eval.rollouts import TaskEnvs
 from prise.policies.prise.diagnosis_report import diagnose_checkpoint, figure, markdown
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise diagnose", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(

@@ -16,6 +16,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.core.atomic_write import free_path
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
@@ -37,7 +38,7 @@ def table(result: Evaluation) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--ckpt_path", required=True, help="a checkpoint written by `prise fit`")

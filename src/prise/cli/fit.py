@@ -26,6 +26,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+import torch  # noqa: E402
 from jsonargparse import Namespace  # noqa: E402
 from lightning.pytorch import LightningModule, Trainer  # noqa: E402
 from lightning.pytorch.callbacks import ModelCheckpoint  # noqa: E402
@@ -53,7 +54,7 @@ from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.training.atomic_checkpoint_io import AtomicCheckpointIO, CheckpointWriteError  # noqa: E402
-from prise.training.checkpoint_file import CheckpointFileError  # noqa: E402
+from prise.training.checkpoint_file import CheckpointFileError, unreadable_checkpoint  # noqa: E402
 from prise.training.module import NonFiniteLossError  # noqa: E402
 from prise.training.tracking.csv_logger import RunCSVLogger  # noqa: E402
 from prise.training.tracking.run_naming import (  # noqa: E402
@@ -119,6 +120,18 @@ class PriseCLI(LightningCLI):
             sys.stderr.write(f"prise: error: {line}\n" if line else report.getvalue())
             raise
         sys.stderr.write(report.getvalue())
+
+    def _parse_ckpt_path(self) -> None:
+        """Lightning reads ``--ckpt_path``'s hyperparameters while parsing; a truncated file
+        would end there in torch's bare ``OSError``, so it is read here first."""
+        cfg = self.config.get(self.config.get("subcommand") or "", {}) or {}
+        ckpt = cfg.get("ckpt_path") if hasattr(cfg, "get") else None
+        if ckpt and Path(ckpt).is_file():
+            try:
+                torch.load(ckpt, weights_only=True, map_location="cpu", mmap=True)
+            except Exception as err:  # torch raises several types for a truncated or foreign file
+                raise unreadable_checkpoint(Path(ckpt), err) from None
+        super()._parse_ckpt_path()
 
     def before_instantiate_classes(self) -> None:
         """Check what the user named before anything is built (so an error names it plainly,
@@ -260,7 +273,7 @@ def _expected_cause(err: BaseException) -> BaseException | None:
         seen.add(id(err))
         if isinstance(err, EXPECTED_ERRORS):
             found = err
-        err = err.__cause__ or err.__context__
+        err = err.__cause__ or (None if err.__suppress_context__ else err.__context__)  # `from None` ends it
     return found
 
 

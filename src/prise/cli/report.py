@@ -20,6 +20,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
 from prise.report.statistics import BOOTSTRAP_REPS
 from prise.report.tables import PAPER, report
@@ -27,7 +28,7 @@ from prise.report.tables import PAPER, report
 
 @stops_quietly_on_closed_pipe
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise-report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("runs", nargs="+", help="run folders, folders of runs, or results.json files")

@@ -31,6 +31,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
 from prise.core.suites import DEMO_SUFFIX
 from prise.experiments.ablations import ABLATIONS
@@ -43,7 +44,7 @@ from prise.study.engine import StudyBusy, run
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise-study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
@@ -136,6 +137,15 @@ def plan_of(args: argparse.Namespace, cwd: Path) -> Plan:
         jobs = builder.study()
     devices = [f"--trainer.devices={args.devices}", "--trainer.strategy=ddp"] if args.devices > 1 else []
     extra = {experiment: devices for experiment in ("pretrain", "fewshot", "multitask")} if devices else {}
+    missing = sorted({j.args[1] for j in jobs if j.kind == "fit" and not (cwd / j.args[1]).is_file()})
+    if missing:  # Snakemake would fail later, in a traceback per job
+        raise ValueError(
+            f"{cwd / missing[0]}: no such config ({len(missing)} missing); prise-study reads configs/ "
+            "from the folder it runs in: run it from the repository's root"
+        )
+    data = cwd / scale.data_dir
+    if data.exists() and not data.is_dir():
+        raise ValueError(f"--data_dir {data}: is a file; expected a folder for the demo files")
     root = (cwd / scale.root).resolve()
     return Plan(root, cwd, jobs, (cwd / args.results).resolve() if args.results else None, extra)
 

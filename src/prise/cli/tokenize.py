@@ -18,13 +18,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from prise.cli.argument_parser import PriseArgumentParser
 from prise.core.user_warning import warn_user
 from prise.training.callbacks.vocabulary_health import health_summary, health_warnings
 from prise.training.tokenize_checkpoint import tokenize
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = PriseArgumentParser(
         prog="prise tokenize", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--ckpt_path", required=True, help="a stage-I checkpoint (PrisePretraining)")

@@ -124,6 +124,14 @@ def check_finite(path: Path, demo: str, key: str, arr: np.ndarray) -> None:
         raise DemoFileError(path, f"{bad} NaN/inf value(s); expected finite numbers", demo, key)
 
 
+def check_like_first(path: Path, demo: str, key: str, width: Any, first: Any) -> None:
+    """Refuse a demo whose per-step width differs from the file's first demo (batches of the two
+    would fail in ``torch.stack`` without naming the file)."""
+    if width != first:
+        what = "action width" if key == "actions" else "width"
+        raise DemoFileError(path, f"{what} {width}; expected {first} like the first demo", demo, key)
+
+
 def check_named_task(path: str | Path, env_args: Mapping[str, Any]) -> None:
     """Refuse a generated file whose name and contents disagree (``push-v3_demo.hdf5`` holding
     reach demos would train as push and roll out reach). LIBERO's own files name their env type,
@@ -183,15 +191,8 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
             n = actions.shape[0]
             if n == 0:
                 raise DemoFileError(path, "0 steps; expected at least one", demo, "actions")
-            if action_dim is None:
-                action_dim = actions.shape[1]
-            elif actions.shape[1] != action_dim:
-                raise DemoFileError(
-                    path,
-                    f"action width {actions.shape[1]}; expected {action_dim} like the first demo",
-                    demo,
-                    "actions",
-                )
+            action_dim = actions.shape[1] if action_dim is None else action_dim
+            check_like_first(path, demo, "actions", actions.shape[1], action_dim)
             check_finite(path, demo, "actions", actions)
             for key in ("rewards", "dones"):
                 if key in d and d[key].shape[0] != n:
@@ -222,13 +223,7 @@ def inspect_demo_file(path: str | Path) -> DemoFileSummary:
                         raise DemoFileError(
                             path, "missing key (present in the first demo)", demo, f"obs/{key}"
                         )
-                    if specs[key].shape != spec.shape:
-                        raise DemoFileError(
-                            path,
-                            f"width {specs[key].shape}; expected {spec.shape} like the first demo",
-                            demo,
-                            f"obs/{key}",
-                        )
+                    check_like_first(path, demo, f"obs/{key}", specs[key].shape, spec.shape)
                 extra = sorted(set(specs) - set(obs_specs))
                 if extra:
                     raise DemoFileError(path, "key absent from the first demo", demo, f"obs/{extra[0]}")

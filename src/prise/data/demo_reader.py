@@ -20,6 +20,7 @@ from prise.core.suites import task_name_of
 from prise.data.demo_file import (
     DemoFileError,
     check_finite,
+    check_like_first,
     check_named_task,
     demo_sort_key,
     is_image,
@@ -100,14 +101,8 @@ class DemoReader:
                     )
                 # checked once here, as the file is opened: NaNs would train into a poisoned checkpoint
                 check_finite(self.path, demo, "actions", actions)
-                width = self._actions[0].shape[1] if self._actions else actions.shape[1]
-                if actions.shape[1] != width:
-                    raise DemoFileError(
-                        self.path,
-                        f"action width {actions.shape[1]}; expected {width} like the first demo",
-                        demo,
-                        "actions",
-                    )
+                first = self._actions[0].shape[1] if self._actions else actions.shape[1]
+                check_like_first(self.path, demo, "actions", actions.shape[1], first)
                 self._check_widths(d, demo, widths)
                 self.lengths[i] = actions.shape[0]
                 self._actions.append(actions)
@@ -126,11 +121,7 @@ class DemoReader:
                 if ds is None:
                     raise DemoFileError(self.path, "missing key", demo, f"obs/{src}")
                 shape = tuple(ds.shape[1:])
-                first = widths.setdefault(src, shape)
-                if shape != first:
-                    raise DemoFileError(
-                        self.path, f"width {shape}; expected {first} like the first demo", demo, f"obs/{src}"
-                    )
+                check_like_first(self.path, demo, f"obs/{src}", shape, widths.setdefault(src, shape))
 
     def _resolve_keys(self, obs_keys: ObsKeys | None, available: list[str]) -> dict[str, list[str]]:
         if obs_keys is None:

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from prise.core.benchmark import benchmark_of
+from prise.core.config_error import ConfigError
 from prise.core.obs_keys import select_obs
 
 
@@ -55,6 +56,18 @@ def make_selected_env(
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
 
 
+def check_step_limit(task: str, env_args: Mapping[str, Any], max_steps: int | None) -> None:
+    """Refuse an episode step limit the task's benchmark cannot play (MetaWorld stops at 500;
+    LIBERO's can be raised), before any environment is built."""
+    if max_steps is not None and max_steps < 1:
+        raise ConfigError(f"max_steps={max_steps}: expected a step limit >= 1 (or unset: the environment's)")
+    if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH and benchmark_of(env_args) == "metaworld":
+        raise ConfigError(
+            f"max_steps={max_steps} exceeds MetaWorld's path length ({METAWORLD_PATH_LENGTH}) for "
+            f"{task}; use at most {METAWORLD_PATH_LENGTH} (or leave it unset)"
+        )
+
+
 def _metaworld(
     task: str,
     env_args: Mapping[str, Any],
@@ -65,8 +78,7 @@ def _metaworld(
 ) -> Any:
     from prise.envs.metaworld import MetaWorldEnv
 
-    if max_steps is not None and max_steps > METAWORLD_PATH_LENGTH:
-        raise ValueError(f"max_steps={max_steps} exceeds MetaWorld's path length ({METAWORLD_PATH_LENGTH})")
+    check_step_limit(task, env_args, max_steps)
     gen = env_args.get("generation", {})
     kw = env_args.get("env_kwargs", {})
     return MetaWorldEnv(

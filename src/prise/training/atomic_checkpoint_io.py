@@ -18,7 +18,7 @@ import torch
 from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
 from prise.core.atomic_write import atomic_path
-from prise.training.checkpoint_file import CheckpointFileError
+from prise.training.checkpoint_file import unreadable_checkpoint
 
 
 def _is_local(path: str | Path) -> bool:
@@ -65,12 +65,4 @@ class AtomicCheckpointIO(TorchCheckpointIO):
         except Exception as err:  # torch raises several types for a truncated or foreign file
             if not _is_local(path):
                 raise
-            path = Path(path)
-            others = sorted(p.name for p in path.parent.glob("*.ckpt") if p != path)
-            beside = (
-                f"; checkpoints beside it: {', '.join(others)} (pass one as --ckpt_path)" if others else ""
-            )
-            raise CheckpointFileError(
-                f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}; "
-                f"truncated or not written by `prise fit`){beside if others else ''}"
-            ) from err
+            raise unreadable_checkpoint(Path(path), err) from err

@@ -22,3 +22,14 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
             f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}); "
             "expected a .ckpt written by `prise fit`"
         ) from err
+
+
+def unreadable_checkpoint(path: Path, err: BaseException) -> CheckpointFileError:
+    """The error for a checkpoint torch cannot read (truncated by a full disk or a kill, or not a
+    checkpoint), naming the intact-looking checkpoints beside it that could be resumed instead."""
+    others = sorted(p.name for p in path.parent.glob("*.ckpt") if p != path)
+    beside = f"; checkpoints beside it: {', '.join(others)} (pass one as --ckpt_path)" if others else ""
+    return CheckpointFileError(
+        f"{path}: not a readable checkpoint (torch.load failed with {type(err).__name__}; "
+        f"truncated or not written by `prise fit`){beside}"
+    )

@@ -30,6 +30,7 @@ from prise.actions.prise.stage1_record import check_data, load_stage1_checkpoint
 from prise.actions.registry import representation_class
 from prise.actions.representation import ActionRepresentation
 from prise.actions.skill_tokenizer import RelabelMode, SkillTokenizer
+from prise.core.config_error import ConfigError
 from prise.data.checkpoint_data import datamodule_of
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
@@ -140,8 +141,8 @@ class SkillPolicy(PriseLightningModule):
 
     def _caches(self, dm: Any) -> bool:
         wanted = self.hparams.cache_latents
-        if wanted and dm.augments:
-            raise ValueError(
+        if wanted and dm.augments:  # cached latents would be of unaugmented images
+            raise ConfigError(
                 "model.init_args.cache_latents=true needs unaugmented inputs: set "
                 "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
             )

@@ -21,6 +21,8 @@ import torch.distributed as dist
 from lightning.pytorch.loggers import WandbLogger
 
 from prise.core.atomic_write import free_path
+from prise.core.config_error import ConfigError
+from prise.envs.factory import check_step_limit
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
@@ -67,10 +69,14 @@ class RolloutEvaluation(pl.Callback):
         agent_options: dict[str, Any] | None = None,
         method: str | None = None,
     ) -> None:
-        if every_n_steps < 0 or every_n_epochs < 0:
-            raise ValueError(
-                f"every_n_epochs and every_n_steps must be >= 0, got {every_n_epochs}, {every_n_steps}"
-            )
+        for name, value, least in (
+            ("every_n_epochs", every_n_epochs, 0),
+            ("every_n_steps", every_n_steps, 0),
+            ("episodes_per_task", episodes_per_task, 1),
+            ("num_envs", num_envs, 1),
+        ):
+            if value < least:
+                raise ConfigError(f"RolloutEvaluation {name}={value}: expected an integer >= {least}")
         self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
         self.every_n_steps = every_n_steps
         self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
@@ -82,6 +88,29 @@ class RolloutEvaluation(pl.Callback):
         self.finished = False
         self._seconds = 0.0  # wall time of the last evaluation's rollouts (logged as eval/seconds)
         self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
+
+    # --- settings the module's tasks decide, checked before training ---------------------------
+    def on_fit_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        self._check_tasks(pl_module)
+
+    def on_validation_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if trainer.state.fn == "validate":
+            self._check_tasks(pl_module)
+
+    def _check_tasks(self, pl_module: pl.LightningModule) -> list[str]:
+        known = {t.name: t for t in pl_module.eval_tasks}
+        names = self.tasks or list(known)
+        unknown = [t for t in names if t not in known]
+        if unknown or not names:
+            raise ConfigError(
+                f"RolloutEvaluation tasks {unknown or names} are not among the module's tasks {list(known)}"
+            )
+        for name in names:
+            try:
+                check_step_limit(name, known[name].env_args, self.max_steps)
+            except ConfigError as err:
+                raise ConfigError(f"RolloutEvaluation {err}") from None  # the CLI prints the innermost
+        return names
 
     # --- scheduling -----------------------------------------------------------------------------
     def on_train_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -138,12 +167,7 @@ class RolloutEvaluation(pl.Callback):
     def evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
         """Roll out every task (this rank's share of the episodes), gather, log, write (rank 0)."""
         known = {t.name: t for t in pl_module.eval_tasks}
-        names = self.tasks or list(known)
-        unknown = [t for t in names if t not in known]
-        if unknown or not names:
-            raise ValueError(
-                f"RolloutEvaluation tasks {unknown or names} are not among the module's tasks {list(known)}"
-            )
+        names = self._check_tasks(pl_module)
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
         # rollouts take a while and the training bar stands still: a live bar of episodes (rank 0)
