@@ -69,6 +69,18 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     fitted = ResultsFile.read(run / "eval" / "results.json")
     assert fitted.finished and len(fitted.evaluations) == 1
     final = fitted.final().tasks["reach-v3"]
+    # timing.json: the run's wall time by phase; what it counted agrees with what the run did
+    (timing,) = json.loads((run / "timing.json").read_text())["segments"]
+    phases = timing["phases"]
+    assert {"fit start", "data/relabel", "training steps", "checkpoints", "teardown"} <= set(phases)
+    assert {"eval/env construction", "eval/simulation", "eval/policy", "eval/other"} <= set(phases)
+    assert timing["wall"] == pytest.approx(sum(phases.values()), abs=0.01)
+    assert timing["counts"]["env_steps"] == round(final.mean_length * final.episodes)
+    assert timing["counts"]["evaluations"] == 1
+    assert (
+        timing["counts"]["train_steps"]
+        == json.loads((run / "eval" / "results.json").read_text())["evaluations"][0]["step"]
+    )
 
     stage1.unlink()  # from here on, only the few-shot checkpoint exists
     ckpt = run / "checkpoints" / "last.ckpt"

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from prise.core.phase_clock import TIMING_FILE, add_segment
 from prise.eval.results import Evaluation, ResultsFile, TaskResult
 
 
@@ -43,6 +44,10 @@ def main(args: list[str]) -> int:
     ResultsFile(folder.name.split("-")[0], seed, 2, 1000, True, [evaluation]).write(
         folder / "eval" / "results.json"
     )
+    # a run's wall time by phase, as RunTiming writes it (the env steps are its episodes' lengths)
+    timing = {"wall": 3.0, "phases": {"training steps": 2.0, "eval/simulation": 1.0}}
+    timing["counts"] = {"env_steps": 90, "train_steps": 10}
+    (folder / TIMING_FILE).write_text(json.dumps(add_segment(folder / TIMING_FILE, timing)))
     return 0
 
 

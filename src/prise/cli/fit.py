@@ -54,6 +54,7 @@ from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.training.atomic_checkpoint_io import AtomicCheckpointIO, CheckpointWriteError  # noqa: E402
+from prise.training.callbacks.run_timing import RunTiming  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError, unreadable_checkpoint  # noqa: E402
 from prise.training.module import NonFiniteLossError  # noqa: E402
 from prise.training.tracking.csv_logger import RunCSVLogger  # noqa: E402
@@ -156,6 +157,7 @@ class PriseCLI(LightningCLI):
 
     def before_fit(self) -> None:
         self.name_run()
+        self.trainer.callbacks.append(RunTiming())  # <run>/timing.json: wall time by phase
 
     def before_validate(self) -> None:
         self.name_run()

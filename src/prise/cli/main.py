@@ -10,6 +10,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+import prise.core.phase_clock  # noqa: F401  (before anything heavy: its clock starts about with the process)
+
 # name -> (module with `main(argv) -> int`, one line for `prise --help`)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "fit": ("prise.cli.fit", "train a model from a config (stage I + II, stage III, BC, ACT)"),

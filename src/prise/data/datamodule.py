@@ -12,6 +12,7 @@ from torch.utils.data import DataLoader
 
 from prise.core.config_error import ConfigError
 from prise.core.eval_task import EvalTask
+from prise.core.phase_clock import RUN_CLOCK
 from prise.core.seeding import task_rng
 from prise.data.augmentation import WindowAugmentation
 from prise.data.demo_dataset import (
@@ -151,6 +152,10 @@ class DemoDataModule(pl.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if self.readers is not None:
             return
+        with RUN_CLOCK.measure("data/load"):
+            self._load()
+
+    def _load(self) -> None:
         files = resolve_task_files(self.tasks, self.data_dir)
         self.readers = [
             DemoReader(f, self.obs_keys, self.max_demos_per_task, self.cache_images) for f in files

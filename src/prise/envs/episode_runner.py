@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from prise.core.phase_clock import RUN_CLOCK
 from prise.envs.env_pool import EnvPool, StepRequest, WorkerDied
 
 MAX_RESTARTS = 3  # worker deaths tolerated per `play_all` before the evaluation fails
@@ -118,9 +119,10 @@ def run_episodes(
     frames: dict[int, list[np.ndarray]] = {}
 
     try:
-        first = pool.reset(
-            [episodes[p[0]].reset for p in plan], range(n), [episodes[p[0]].record for p in plan]
-        )
+        with RUN_CLOCK.measure("eval/simulation"):
+            first = pool.reset(
+                [episodes[p[0]].reset for p in plan], range(n), [episodes[p[0]].record for p in plan]
+            )
     except WorkerDied as err:
         raise EpisodesInterrupted(err, results, 0) from err
     obs = {k: np.stack([o[k] for o, _ in first]) for k in first[0][0]}  # obs[key]: (n, ...)
@@ -130,7 +132,8 @@ def run_episodes(
     agent.reset(n)
 
     def submit(idx: list[int]) -> None:
-        actions = agent.act({k: v[idx] for k, v in obs.items()}, idx)
+        with RUN_CLOCK.measure("eval/policy"):
+            actions = agent.act({k: v[idx] for k, v in obs.items()}, idx)
         requests = []
         for j, s in enumerate(idx):
             nxt = plan[s][at[s] + 1] if at[s] + 1 < len(plan[s]) else None
@@ -142,7 +145,8 @@ def run_episodes(
                     render=s in frames,
                 )
             )
-        pool.step_async(requests, idx)
+        with RUN_CLOCK.measure("eval/simulation"):  # in-process pools step here
+            pool.step_async(requests, idx)
 
     size = -(-n // max(1, min(groups, n)))
     in_flight = [list(range(g, min(g + size, n))) for g in range(0, n, size)]
@@ -154,7 +158,8 @@ def run_episodes(
             submit(idx)
         while in_flight:
             idx = in_flight.pop(0)
-            batch = pool.step_wait()
+            with RUN_CLOCK.measure("eval/simulation"):
+                batch = pool.step_wait()
             for k, v in batch.obs.items():
                 obs[k][idx] = v
             steps[idx] += 1
@@ -183,4 +188,5 @@ def run_episodes(
         raise EpisodesInterrupted(err, results, total) from err
     finally:
         torch.set_num_threads(threads)
+        RUN_CLOCK.count("env_steps", total)
     return [r for r in results if r is not None], total

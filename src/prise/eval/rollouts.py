@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from prise.core.eval_task import EvalTask
+from prise.core.phase_clock import RUN_CLOCK
 from prise.core.seeding import episode_reset, task_seed
 from prise.envs.env_pool import EnvPool
 from prise.envs.episode_runner import Episode, play_all
@@ -48,6 +49,12 @@ class TaskEnvs:
     ) -> tuple[EnvPool, int]:
         """``size`` environments of ``task`` and their episode step limit (``max_steps``, or the
         environment's default)."""
+        with RUN_CLOCK.measure("eval/env construction"):
+            return self._get(task, size, seed, record, max_steps)
+
+    def _get(
+        self, task: EvalTask, size: int, seed: int, record: bool, max_steps: int | None
+    ) -> tuple[EnvPool, int]:
         if self.pool is None or self.pool.size != size:
             self.close()
             self.pool = EnvPool(size, self.workers)

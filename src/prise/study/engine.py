@@ -31,7 +31,7 @@ from prise.data.task_files import resolve_task_files
 from prise.experiments.plan import Job, Plan
 from prise.study.job import is_done, marker, settings, stage1_checkpoint
 from prise.study.layout import MARKERS
-from prise.study.wall_time import wall_time_table
+from prise.study.wall_time import run_phase_table, wall_time_table
 
 SNAKEFILE = Path(__file__).with_name("Snakefile")
 
@@ -176,6 +176,7 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
         out = done.stdout
         if "--summary" in args:
             out = complete_summary(out, plan) + "\nwall time by phase:\n\n" + wall_time_table(plan)
+            out += "\ninside the runs, median seconds per run (timing.json):\n\n" + run_phase_table(plan)
         print(out + done.stderr, end="", flush=True)
         return done.returncode
     finally:

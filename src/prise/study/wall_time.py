@@ -1,5 +1,6 @@
 """A study's wall time by phase (demos, pretrain, each method, tables), from the benchmark file
-Snakemake writes for every job it runs (``.study/benchmarks/<job>.tsv``, its ``s`` column).
+Snakemake writes for every job it runs (``.study/benchmarks/<job>.tsv``, its ``s`` column), and
+inside each run, from the runs' own ``timing.json`` (`training/callbacks/run_timing.py`).
 
 A run resumed after a kill times only its own part; a run restored from an archive, or found
 finished, keeps the time of the job that made it, if that job ran here."""
@@ -7,10 +8,14 @@ finished, keeps the time of the job that made it, if that job ran here."""
 from __future__ import annotations
 
 import csv
+import json
 import statistics
 from collections import defaultdict
+from typing import Any
 
+from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.plan import Plan
+from prise.study.layout import folder_of
 
 BENCHMARKS = ".study/benchmarks"
 
@@ -49,4 +54,46 @@ def wall_time_table(plan: Plan) -> str:
         total = _duration(sum(times)) if times else "-"
         finished = sum(i in done for i in ids)
         lines.append(f"| {group} | {finished} / {len(ids)} | {len(times)} | {median} | {total} |")
+    return "\n".join(lines) + "\n"
+
+
+# the columns of the per-run table: a name and the timing.json phases it sums
+RUN_COLUMNS: dict[str, tuple[str, ...]] = {
+    "start-up": ("start-up", "fit start"),
+    "data": ("data/load", "data/relabel"),
+    "train steps": ("training steps",),
+    "eval envs": ("eval/env construction",),
+    "eval sim": ("eval/simulation",),
+    "eval policy": ("eval/policy",),
+    "eval video+other": ("eval/video", "eval/other"),
+    "checkpoints": ("checkpoints",),
+    "stage II": ("stage II",),
+    "teardown": ("teardown",),
+}
+
+
+def run_timing(plan: Plan, job_id: str) -> dict[str, Any] | None:
+    """A run's ``timing.json`` total (its segments summed), or ``None`` where it has none."""
+    try:
+        return dict(json.loads((folder_of(plan, job_id) / TIMING_FILE).read_text())["total"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def run_phase_table(plan: Plan) -> str:
+    """Markdown: per method (and pretraining), the median seconds per run of each phase, the
+    median wall time, and the median environment and training steps a run took."""
+    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for job in plan.jobs:
+        if job.kind == "fit" and (timing := run_timing(plan, job.id)) is not None:
+            groups[job.group or job.kind].append(timing)
+    head = ["method", "runs", "wall", *RUN_COLUMNS, "env steps", "train steps"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for group, runs in groups.items():
+        cells = [group, str(len(runs)), f"{statistics.median(r['wall'] for r in runs):.0f}"]
+        for phases in RUN_COLUMNS.values():
+            cells.append(f"{statistics.median(sum(r['phases'].get(p, 0) for p in phases) for r in runs):.1f}")
+        for count in ("env_steps", "train_steps"):
+            cells.append(f"{statistics.median(r['counts'].get(count, 0) for r in runs):.0f}")
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -18,6 +18,7 @@ import torch
 from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
 from prise.core.atomic_write import atomic_path
+from prise.core.phase_clock import RUN_CLOCK
 from prise.training.checkpoint_file import unreadable_checkpoint
 
 
@@ -37,6 +38,11 @@ class AtomicCheckpointIO(TorchCheckpointIO):
     def save_checkpoint(
         self, checkpoint: dict[str, Any], path: Any, storage_options: Any | None = None
     ) -> None:
+        with RUN_CLOCK.measure("checkpoints"):
+            RUN_CLOCK.count("checkpoints")
+            self._save(checkpoint, path, storage_options)
+
+    def _save(self, checkpoint: dict[str, Any], path: Any, storage_options: Any | None) -> None:
         if storage_options is not None or not _is_local(path):
             super().save_checkpoint(checkpoint, path, storage_options)
             return

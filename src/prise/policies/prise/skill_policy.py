@@ -31,6 +31,7 @@ from prise.actions.registry import representation_class
 from prise.actions.representation import ActionRepresentation
 from prise.actions.skill_tokenizer import RelabelMode, SkillTokenizer
 from prise.core.config_error import ConfigError
+from prise.core.phase_clock import RUN_CLOCK
 from prise.data.checkpoint_data import datamodule_of
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
@@ -158,9 +159,13 @@ class SkillPolicy(PriseLightningModule):
     def _prepare_demos(self) -> None:
         if self.demos is None:
             trainer = self.trainer
-            self.relabel_demos(
-                trainer.datamodule, self._caches(trainer.datamodule), trainer.global_rank, trainer.world_size
-            )
+            with RUN_CLOCK.measure("data/relabel"):
+                self.relabel_demos(
+                    trainer.datamodule,
+                    self._caches(trainer.datamodule),
+                    trainer.global_rank,
+                    trainer.world_size,
+                )
 
     @torch.no_grad()
     def relabel_demos(self, dm: Any, cache_latents: bool = False, rank: int = 0, world: int = 1) -> None:

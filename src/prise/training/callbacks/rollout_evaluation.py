@@ -22,6 +22,7 @@ from lightning.pytorch.loggers import WandbLogger
 
 from prise.core.atomic_write import free_path
 from prise.core.config_error import ConfigError
+from prise.core.phase_clock import RUN_CLOCK
 from prise.envs.factory import check_step_limit
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
@@ -163,9 +164,14 @@ class RolloutEvaluation(pl.Callback):
         self.finished = bool(state_dict.get("finished", False))
 
     # --- one evaluation -----------------------------------------------------------------------------
-    @torch.no_grad()
     def evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
         """Roll out every task (this rank's share of the episodes), gather, log, write (rank 0)."""
+        with RUN_CLOCK.measure("eval/other"):
+            RUN_CLOCK.count("evaluations")
+            return self._evaluate(trainer, pl_module)
+
+    @torch.no_grad()
+    def _evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
         known = {t.name: t for t in pl_module.eval_tasks}
         names = self._check_tasks(pl_module)
         rank, world = trainer.global_rank, trainer.world_size
@@ -218,15 +224,16 @@ class RolloutEvaluation(pl.Callback):
 
     def _write(self, trainer: pl.Trainer, result: Evaluation, videos: dict[str, list[np.ndarray]]) -> None:
         out = run_dir(trainer) / "eval"
-        for task, frames in videos.items():
-            path = save_gif(out / "videos" / f"{task}_step{result.step}.gif", frames)
-            for logger in trainer.loggers:
-                if isinstance(logger, WandbLogger):
-                    import wandb
+        with RUN_CLOCK.measure("eval/video"):
+            for task, frames in videos.items():
+                path = save_gif(out / "videos" / f"{task}_step{result.step}.gif", frames)
+                for logger in trainer.loggers:
+                    if isinstance(logger, WandbLogger):
+                        import wandb
 
-                    logger.experiment.log(
-                        {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=result.step
-                    )
+                        logger.experiment.log(
+                            {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=result.step
+                        )
         self._write_results(trainer)
         metrics = {"eval/mean_success": result.mean_success, "eval/seconds": self._seconds}
         for task, r in result.tasks.items():

@@ -22,6 +22,7 @@ from prise.actions.prise.quantizer import codes_used
 from prise.actions.skill_tokenizer import SkillTokenizer
 from prise.core.atomic_write import write_text_atomic
 from prise.core.config_error import ConfigError
+from prise.core.phase_clock import RUN_CLOCK
 from prise.core.user_warning import warn_user
 from prise.training.callbacks.plots import bar_plot, histogram, log_image
 from prise.training.callbacks.run_folder import run_dir
@@ -150,7 +151,8 @@ class SkillTokenization(pl.Callback):
         # A run resumed after its last step skips the training loop (and on_train_end): it still
         # gets its vocabulary here.
         if not self._built:
-            self.build_vocabulary(trainer, pl_module)
+            with RUN_CLOCK.measure("stage II"):
+                self.build_vocabulary(trainer, pl_module)
 
     def build_vocabulary(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         """Stage II on every rank's behalf: rank 0 encodes and trains BPE, all ranks get the result."""
