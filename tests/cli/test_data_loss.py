@@ -128,6 +128,26 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_a_truncated_one_is_named(
     assert "No space left on device" in line and "last.ckpt as it was is kept" in line
     assert last.read_bytes() == good and not list(last.parent.glob(".*.tmp"))  # the old one, whole
 
+    results = run / "eval" / "results.json"  # a full disk when the evaluation's results are written
+    before = results.read_bytes()
+    write_text = Path.write_text
+
+    def write_until_the_disk_is_full(self: Path, text: str, *args, **kwargs) -> int:
+        if self.name.startswith(".results.json."):
+            write_text(self, "")  # what a full disk leaves: a 0-byte temp file
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return write_text(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", write_until_the_disk_is_full)
+    more = ("--ckpt_path=last", "--trainer.max_steps=4", "--trainer.callbacks.init_args.episodes_per_task=1")
+    code, line = _prise(_fit_args(state_data, root, *more), monkeypatch, capsys)
+    monkeypatch.setattr(Path, "write_text", write_text)
+    assert code == 1 and line == (
+        f"prise: error: {results}: could not be written (No space left on device); "
+        "results.json as it was is kept"
+    )
+    assert results.read_bytes() == before and not list(results.parent.glob(".*.tmp"))
+
     (last.parent / "epoch=0-step=2.ckpt").write_bytes(good)  # a top-k checkpoint, intact
     last.write_bytes(good[: len(good) // 3])  # truncated by something else
     code, line = _prise(_fit_args(state_data, root, "--ckpt_path=last"), monkeypatch, capsys)

@@ -48,6 +48,7 @@ from prise.actions.prise.stage1_record import read_stage1  # noqa: E402
 from prise.actions.registry import UnknownRepresentationError  # noqa: E402
 from prise.cli.known_noise import quiet_known_noise  # noqa: E402
 from prise.cli.parse_error import short_parse_error  # noqa: E402
+from prise.core.atomic_write import FileWriteError  # noqa: E402
 from prise.core.config_error import ConfigError  # noqa: E402
 from prise.core.user_warning import warn_user  # noqa: E402
 from prise.data.demo_file import DemoFileError  # noqa: E402
@@ -256,6 +257,7 @@ def cli_main(args: list[str] | None = None, run: bool = True) -> PriseCLI:
 # (PRISE_DEBUG=1 shows it). Anything else is a bug and keeps its traceback.
 EXPECTED_ERRORS = (
     ConfigError,
+    FileWriteError,
     DemoFileError,
     FileNotFoundError,
     CheckpointFileError,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -11,6 +12,29 @@ from pathlib import Path
 def temp_path_for(path: Path) -> Path:
     """A hidden sibling of ``path``, unique to this process, on the same filesystem (so rename is atomic)."""
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+# a write the user can fix (free space, permissions), as opposed to a bug
+USER_FIXABLE_WRITE = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
+
+
+class FileWriteError(OSError):
+    """A file could not be written for a reason the user can fix; the message names the file
+    (not its temp file) and says what was kept.
+
+    Args:
+        code: the ``errno``.
+        reason: the system's words for it (``No space left on device``).
+        path: the file that was to be written.
+        kept: what stayed as it was.
+    """
+
+    def __init__(self, code: int, reason: str, path: Path, kept: str) -> None:
+        super().__init__(code, reason, str(path))
+        self.kept = kept
+
+    def __str__(self) -> str:
+        return f"{self.filename}: could not be written ({self.strerror}); {self.kept}"
 
 
 @contextmanager
@@ -24,6 +48,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as err:
+        if err.errno not in USER_FIXABLE_WRITE or isinstance(err, FileWriteError):
+            raise
+        kept = f"{path.name} as it was is kept" if path.exists() else "nothing was written"
+        raise FileWriteError(err.errno, err.strerror or str(err), path, kept) from err
     finally:
         tmp.unlink(missing_ok=True)
 
