@@ -4,34 +4,34 @@ nothing is written (docs/RELIABILITY.md)."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from prise.cli.main import main as prise_main
 from tests.builders import stage1_checkpoint
 from tests.cli.test_bad_inputs import CONFIGS, TASK, _hashes
 
 ROOT = Path(__file__).parents[2]
 
 
-def _prise_fit(*args: str, cwd: Path) -> tuple[int, list[str]]:
-    """`prise fit` as a user runs it (its own process: the stderr a user sees, tracebacks included)."""
-    done = subprocess.run(
-        [sys.executable, "-m", "prise.cli", "fit", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env={
-            "PATH": "/usr/bin:/bin",
-            "HOME": str(cwd),  # without a home, wandb's service logs to stderr at exit
-            "WANDB_MODE": "offline",
-            "WANDB_SILENT": "true",
-            "PYTHONPATH": str(ROOT),
-        },
-    )
-    return done.returncode, done.stderr.strip().splitlines()
+@pytest.fixture
+def prise_fit(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]):
+    """`prise fit ARGS` run from ``cwd`` in this process (as `prise` runs it: exit code and the
+    stderr lines; a traceback would fail the test). Saves the ~8 s of a process start per case."""
+
+    def call(*args: str, cwd: Path) -> tuple[int, list[str]]:
+        monkeypatch.chdir(cwd)
+        monkeypatch.setattr(sys, "argv", ["prise", "fit", *args])
+        capsys.readouterr()
+        try:
+            code = prise_main()
+        except SystemExit as exit:  # a parse error: jsonargparse exits
+            code = exit.code
+        return code, capsys.readouterr().err.strip().splitlines()
+
+    return call
 
 
 def _bc(data: Path, *more: str) -> list[str]:
@@ -60,10 +60,12 @@ def _bc(data: Path, *more: str) -> list[str]:
     ],
     ids=["unknown_key", "wrong_type"],
 )
-def test_a_bad_key_or_value_is_one_line(yaml: str, expected: str, state_data: Path, tmp_path: Path) -> None:
+def test_a_bad_key_or_value_is_one_line(
+    yaml: str, expected: str, state_data: Path, tmp_path: Path, prise_fit
+) -> None:
     bad = tmp_path / "bad.yaml"
     bad.write_text(f"config: {CONFIGS / 'bc_state.yaml'}\n{yaml}\n")
-    code, err = _prise_fit("--config", str(bad), f"--data.init_args.data_dir={state_data}", cwd=tmp_path)
+    code, err = prise_fit("--config", str(bad), f"--data.init_args.data_dir={state_data}", cwd=tmp_path)
     assert code == 2 and len(err) <= 3, err
     assert err[-1] == f"prise: error: {expected}; `prise fit --help` lists the options"
     assert not (tmp_path / "runs").exists()
@@ -83,16 +85,18 @@ def test_a_bad_key_or_value_is_one_line(yaml: str, expected: str, state_data: Pa
     ids=["batch_size", "history", "val_fraction", "max_steps"],
 )
 def test_values_that_cannot_work_are_refused_where_they_enter(
-    option: str, expected: str, state_data: Path, tmp_path: Path
+    option: str, expected: str, state_data: Path, tmp_path: Path, prise_fit
 ) -> None:
     before = _hashes(state_data)
-    code, err = _prise_fit(*_bc(state_data, option), cwd=tmp_path)
+    code, err = prise_fit(*_bc(state_data, option), cwd=tmp_path)
     assert code == 1 and len(err) <= 3 and err[-1].startswith(f"prise: error: {expected}"), err
     assert _hashes(state_data) == before and not (tmp_path / "runs").exists()
 
 
-def test_a_stage1_of_other_observations_is_one_line(stage1_run, pixel_data: Path, tmp_path: Path) -> None:
-    code, err = _prise_fit(
+def test_a_stage1_of_other_observations_is_one_line(
+    stage1_run, pixel_data: Path, tmp_path: Path, prise_fit
+) -> None:
+    code, err = prise_fit(
         "--config",
         str(CONFIGS / "fewshot_state.yaml"),
         f"--data.init_args.data_dir={pixel_data}",
@@ -199,17 +203,18 @@ def test_every_tool_ends_an_error_the_same_way(tmp_path: Path, capsys) -> None:
         assert code in (1, 2) and last.startswith("prise: error: "), (tool, last)
 
 
-def test_a_step_limit_past_metaworlds_is_refused_before_training(state_data: Path, tmp_path: Path) -> None:
+def test_a_step_limit_past_metaworlds_is_refused_before_training(
+    state_data: Path, tmp_path: Path, prise_fit
+) -> None:
     # it used to fail in the first evaluation, after training, with a traceback
-    code, err = _prise_fit(*_bc(state_data, "--trainer.callbacks.init_args.max_steps=600"), cwd=tmp_path)
+    code, err = prise_fit(*_bc(state_data, "--trainer.callbacks.init_args.max_steps=600"), cwd=tmp_path)
     assert code == 1 and not any("Traceback" in line for line in err), err
     assert err[-1].startswith("prise: error: RolloutEvaluation max_steps=600 exceeds MetaWorld's path length")
     assert not list(tmp_path.rglob("*.ckpt"))
 
 
-@pytest.mark.slow  # a pixel stage I (~15 s), then `prise fit` (~15 s)
 def test_cached_latents_of_augmented_images_are_refused_through_the_cli(
-    pixel_data: Path, tmp_path: Path
+    pixel_data: Path, tmp_path: Path, prise_fit
 ) -> None:
     import lightning.pytorch as pl
     from lightning.pytorch.loggers import CSVLogger
@@ -235,7 +240,7 @@ def test_cached_latents_of_augmented_images_are_refused_through_the_cli(
     pl.seed_everything(0)
     trainer.fit(PrisePretraining(spec, data_spec=dm.data_spec), datamodule=dm)
     stage1 = stage1_checkpoint((trainer, None))
-    code, err = _prise_fit(
+    code, err = prise_fit(
         "--config",
         str(CONFIGS / "fewshot_state.yaml"),
         f"--data.init_args.data_dir={pixel_data}",
@@ -274,14 +279,14 @@ def test_a_usage_error_is_one_line_in_every_tool(tmp_path: Path, capsys) -> None
         assert err[0].endswith(f"(`{tool} --help` lists the options)"), (tool, err)
 
 
-def test_a_truncated_checkpoint_given_to_fit_is_one_line(state_data: Path, tmp_path: Path) -> None:
+def test_a_truncated_checkpoint_given_to_fit_is_one_line(state_data: Path, tmp_path: Path, prise_fit) -> None:
     run = tmp_path / "elsewhere"
     run.mkdir()
     (run / "good.ckpt").write_bytes(b"kept as it is")
     truncated = run / "epoch=3.ckpt"
     truncated.write_bytes(b"PK\x03\x04" + b"\x00" * 100)  # a zip header, then nothing
     before = _hashes(run)
-    code, err = _prise_fit(*_bc(state_data, f"--ckpt_path={truncated}"), cwd=tmp_path)
+    code, err = prise_fit(*_bc(state_data, f"--ckpt_path={truncated}"), cwd=tmp_path)
     assert code == 1 and len(err) <= 3, err  # it was a 20-line OSError from Lightning's parser
     assert err[-1].startswith(f"prise: error: {truncated}: not a readable checkpoint")
     assert err[-1].endswith("checkpoints beside it: good.ckpt (pass one as --ckpt_path)")
