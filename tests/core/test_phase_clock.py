@@ -49,3 +49,18 @@ def test_nested_phases_count_once_and_windows_get_the_rest(monkeypatch: pytest.M
     assert clock.counts["env_steps"] == 120
     clock.reset()
     assert not clock.seconds and not clock.marks and clock.started == fake.now
+
+
+def test_a_phase_can_span_two_hooks_and_ends_where_it_began(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeTime()
+    monkeypatch.setattr(phase_clock.time, "perf_counter", fake)
+    clock = PhaseClock()
+    clock.begin("validation")  # on_validation_start
+    fake.now += 2.0
+    with clock.measure("checkpoints"):
+        fake.now += 1.0
+    clock.end("validation")  # on_validation_end
+    assert dict(clock.seconds) == {"validation": 2.0, "checkpoints": 1.0}
+    clock.begin("validation")
+    with pytest.raises(RuntimeError, match="'validation' is the innermost open phase"):
+        clock.end("eval/other")

@@ -20,7 +20,7 @@ from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from tests.conftest import STATE_TASKS
 
 CONFIG = Path(__file__).parents[2] / "configs" / "metaworld" / "pretrain_state.yaml"
-EPOCHS = 40
+EPOCHS = 12  # long enough to be killed at epoch 2 (the poll is every 0.2 s), short to resume
 
 
 def _load(path: Path) -> dict | None:

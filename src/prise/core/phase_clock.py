@@ -36,23 +36,35 @@ class PhaseClock:
         self.counts: Counter[str] = Counter()
         self.marks: dict[str, tuple[float, float]] = {}  # moment -> (perf_counter, measured so far)
         self._measured = 0.0  # sum of every phase's seconds
+        self._open: list[tuple[str, float]] = []  # open phases, innermost last: (name, start)
         self._inner: list[float] = []  # per open phase: time taken by the phases inside it
 
     @contextmanager
     def measure(self, phase: str) -> Iterator[None]:
         """Add the wall time of the ``with`` block, less the phases measured inside it, to ``phase``
         (also when it raises)."""
-        start = time.perf_counter()
-        self._inner.append(0.0)
+        self.begin(phase)
         try:
             yield
         finally:
-            elapsed = time.perf_counter() - start
-            own = elapsed - self._inner.pop()
-            self.seconds[phase] += own
-            self._measured += own
-            if self._inner:
-                self._inner[-1] += elapsed
+            self.end(phase)
+
+    def begin(self, phase: str) -> None:
+        """Start ``phase`` where a ``with`` block cannot span it (between two Lightning hooks)."""
+        self._open.append((phase, time.perf_counter()))
+        self._inner.append(0.0)
+
+    def end(self, phase: str) -> None:
+        """End the innermost open phase, which must be ``phase``."""
+        name, start = self._open.pop()
+        if name != phase:
+            raise RuntimeError(f"PhaseClock.end({phase!r}) while {name!r} is the innermost open phase")
+        elapsed = time.perf_counter() - start
+        own = elapsed - self._inner.pop()
+        self.seconds[phase] += own
+        self._measured += own
+        if self._inner:
+            self._inner[-1] += elapsed
 
     def count(self, what: str, n: int = 1) -> None:
         """Count ``n`` more of ``what`` (``env_steps``, ``evaluations``)."""

@@ -9,6 +9,7 @@ the process's wall time until the file is written:
     fit start         moving to the device, other setup hooks
     data/relabel      a skill policy's relabelling of its demos (once per run)
     training steps    the training loop, less what follows
+    validation        the validation loops (a pretraining's validation split)
     eval/...          per evaluation: env construction, simulation (waiting on the workers),
                       policy (the agent's forward passes), video (GIFs), other (results, plots)
     checkpoints       writing checkpoint files
@@ -47,6 +48,12 @@ class RunTiming(pl.Callback):
     def on_train_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         RUN_CLOCK.mark("train_start")
         self._first_step = trainer.global_step
+
+    def on_validation_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        RUN_CLOCK.begin("validation")
+
+    def on_validation_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        RUN_CLOCK.end("validation")
 
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         RUN_CLOCK.mark("train_end")

@@ -151,11 +151,14 @@ class SkillTokenization(pl.Callback):
         # A run resumed after its last step skips the training loop (and on_train_end): it still
         # gets its vocabulary here.
         if not self._built:
-            with RUN_CLOCK.measure("stage II"):
-                self.build_vocabulary(trainer, pl_module)
+            self.build_vocabulary(trainer, pl_module)
 
     def build_vocabulary(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         """Stage II on every rank's behalf: rank 0 encodes and trains BPE, all ranks get the result."""
+        with RUN_CLOCK.measure("stage II"):
+            self._build_vocabulary(trainer, pl_module)
+
+    def _build_vocabulary(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         self._built = True
         # fast_dev_run checks the path end to end on a few episodes and, like Lightning, writes nothing.
         dry_run = bool(trainer.fast_dev_run)
