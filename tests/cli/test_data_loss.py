@@ -48,7 +48,8 @@ def test_a_generator_finishing_second_never_replaces_the_first_ones_data(
 
 
 def _fit_args(data: Path, root: Path, *more: str) -> list[str]:
-    return fit_args(CONFIGS / "bc_state.yaml", data, root, *more)
+    one_episode = "--trainer.callbacks.init_args.episodes_per_task=1"  # the config's 40 cost ~20 s a run
+    return fit_args(CONFIGS / "bc_state.yaml", data, root, one_episode, *more)
 
 
 def _hold_lock(path: Path) -> subprocess.Popen:
@@ -139,8 +140,9 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_a_truncated_one_is_named(
         return write_text(self, text, *args, **kwargs)
 
     monkeypatch.setattr(Path, "write_text", write_until_the_disk_is_full)
-    more = ("--ckpt_path=last", "--trainer.max_steps=4", "--trainer.callbacks.init_args.episodes_per_task=1")
-    code, line = _prise(_fit_args(state_data, root, *more), monkeypatch, capsys)
+    code, line = _prise(
+        _fit_args(state_data, root, "--ckpt_path=last", "--trainer.max_steps=4"), monkeypatch, capsys
+    )
     monkeypatch.setattr(Path, "write_text", write_text)
     assert code == 1 and line == (
         f"prise: error: {results}: could not be written (No space left on device); "
