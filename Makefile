@@ -38,8 +38,10 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[$(EXTRAS)]"
 	@touch $(STAMP)
 
+# One pytest worker per core (pytest-xdist): 10 min 32 s on 2 cores (one process: 18 min 23 s, before
+# the slowest tests were trimmed; docs/results.md).
 test: setup
-	$(BIN)/python -m pytest -q -ra
+	$(BIN)/python -m pytest -q -ra -n auto
 
 # Demos -> stage I + II -> 5-shot PRISE vs BC on two held-out tasks -> results table (runs/quickstart).
 quickstart: setup
