@@ -38,7 +38,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[$(EXTRAS)]"
 	@touch $(STAMP)
 
-# One pytest worker per core (pytest-xdist): 10 min 32 s on 2 cores (one process: 18 min 23 s, before
+# One pytest worker per core (pytest-xdist): 10.5-11.7 min on 2 cores (one process: 18 min 23 s, before
 # the slowest tests were trimmed; docs/results.md).
 test: setup
 	$(BIN)/python -m pytest -q -ra -n auto
@@ -75,6 +75,7 @@ bench: setup
 	$(BIN)/python bench/pretrain.py
 	$(BIN)/python bench/rollout.py
 	$(BIN)/python bench/stage3.py
+	$(BIN)/python bench/study.py
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache
