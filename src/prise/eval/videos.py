@@ -1,8 +1,8 @@
 """Episode videos as GIFs.
 
 All frames share one 256-colour palette, made from a mosaic of a few frames spread over the
-episode: PIL's default quantizes every frame on its own, which took ~4 s for a 500-step MetaWorld
-episode (the quickstart's timing.json) against ~0.2 s this way (docs/results.md).
+episode. PIL's default quantizes every frame on its own: 2.92 s for a 500-step MetaWorld episode,
+against 0.28 s this way, at a mean error of 1.6/255 per pixel (docs/results.md).
 """
 
 from __future__ import annotations
