@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.plan import Job
 from prise.experiments.settings import SETTINGS_FILE
 from prise.study.archive import restore_results, save_results
@@ -26,6 +27,7 @@ def _study_root(root: Path) -> None:
     (run / SETTINGS_FILE).write_text('{"seed_everything": 0}')
     (run / "checkpoints").mkdir()
     (run / "checkpoints" / "last.ckpt").write_bytes(b"x" * 1000)
+    (run / TIMING_FILE).write_text('{"total": {"wall": 312.5}}')
     stage = root / "pretrain" / "pretrain-metaworld-mt45-s0"
     (stage / "checkpoints").mkdir(parents=True)
     (stage / "checkpoints" / STAGE1_CKPT).write_bytes(b"x" * 1000)
@@ -49,6 +51,7 @@ def test_the_archive_holds_results_not_checkpoints_and_restores_finished_runs(tm
         f"benchmarks/{RUN}.tsv",
         "fewshot/prise-metaworld-hand-insert-s0/eval/results.json",
         f"fewshot/prise-metaworld-hand-insert-s0/{SETTINGS_FILE}",
+        f"fewshot/prise-metaworld-hand-insert-s0/{TIMING_FILE}",
         "pretrain/pretrain-metaworld-mt45-s0/skill_vocabulary_stats.json",
         f"pretrain/pretrain-metaworld-mt45-s0/{SETTINGS_FILE}",
     ]
@@ -70,6 +73,13 @@ def test_a_runs_results_are_never_overwritten(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="results.json differs from .*two results of one run"):
         save_results(root, archive)
     assert '"seed": 7' in archived.read_text()  # left as it was
+    # a run's timing.json is a record of one run's times: kept as archived, and no error
+    timing = archive / "fewshot" / "prise-metaworld-hand-insert-s0" / TIMING_FILE
+    archived.write_text(archived.read_text().replace('"seed": 7', '"seed": 0'))
+    (root / "fewshot" / "prise-metaworld-hand-insert-s0" / TIMING_FILE).write_text(
+        '{"total": {"wall": 99.0}}'
+    )
+    assert save_results(root, archive) == [] and "312.5" in timing.read_text()
 
 
 def test_restoring_over_an_unfinished_run_of_that_name_is_refused(tmp_path: Path) -> None:

@@ -3,8 +3,8 @@
 A study's root holds gigabytes (checkpoints, videos, wandb runs) that no repository should carry,
 and a few kilobytes that are its result: each finished run's ``eval/results.json``, the settings
 it ran with (``study_settings.json``) and, for a pretraining, stage II's ``skill_vocabulary_stats.json``
-(zeta), plus its tables and each job's wall time (Snakemake's ``.study/benchmarks/``, archived as
-``benchmarks/``). `save_results` copies those into an
+(zeta), its wall time by phase (``timing.json``), plus its tables and each job's wall time
+(Snakemake's ``.study/benchmarks/``, archived as ``benchmarks/``). `save_results` copies those into an
 archive with the root's layout; `restore_results` copies them back into a root (a fresh clone's,
 another machine's). A restored run counts as finished: the study skips it, `prise-report` and the
 ablation tables read it, and a stage I whose few-shot runs are all restored is not trained again.
@@ -12,7 +12,9 @@ ablation tables read it, and a stage I whose few-shot runs are all restored is n
     prise-study cpu --seeds 0 1 2 3 --results results/cpu    # restore, then archive each run
 
 A run's files are never overwritten with other contents, in either direction (an error names
-both files); tables and wall times are derived, so the newer replaces the older. (The
+both files); tables and wall times are derived, so the newer replaces the older; a run's
+``timing.json`` is a record of one run's times, copied where there is none and otherwise left as
+it is (a rerun with the same results takes other times). (The
 ``timings.json`` files of archives from before Snakemake are records of their runs' times.)
 """
 
@@ -22,10 +24,12 @@ import shutil
 from pathlib import Path
 
 from prise.core.atomic_write import atomic_path
+from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
 RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
+RUN_RECORDS = (TIMING_FILE,)  # copied where absent, never replaced
 TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
 BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
 
@@ -60,6 +64,9 @@ def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
             )
         for name in RUN_FILES:
             if (run / name).is_file() and _copy(run / name, target / name):
+                copied.append(target / name)
+        for name in RUN_RECORDS:
+            if (run / name).is_file() and not (target / name).exists() and _copy(run / name, target / name):
                 copied.append(target / name)
     if not into_study:  # a study remakes its tables from its runs, and times its own jobs
         for pattern in TABLES:
