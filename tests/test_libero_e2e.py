@@ -26,6 +26,7 @@ TINY_NET = [
 ]
 CPU = [
     "--trainer.accelerator=cpu",
+    "--trainer.precision=32-true",  # the LIBERO configs' bf16-mixed is emulated on a CPU: 6x slower
     "--data.init_args.num_workers=0",
     "--data.init_args.pin_memory=false",
     "--data.init_args.batch_size=2",

@@ -323,3 +323,15 @@ def test_a_study_checks_its_configs_and_data_folder_before_snakemake(tmp_path: P
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last == "prise: error: the act_chunk choice would train on held-out tasks ['assembly-v3']"
     assert not (tmp_path / "s").exists() and not (tmp_path / "c").exists()
+
+
+def test_bf16_on_the_cpu_is_said_with_what_to_use(state_data: Path, tmp_path: Path, prise_fit) -> None:
+    quick = ("--trainer.fast_dev_run=true", "--trainer.callbacks.init_args.episodes_per_task=1")
+    code, err = prise_fit(*_bc(state_data, "--trainer.precision=bf16-mixed", *quick), cwd=tmp_path)
+    assert code == 0
+    said = [
+        line for line in err if line.startswith("prise: warning: trainer.precision=bf16-mixed on the CPU")
+    ]
+    assert len(said) == 1 and "--trainer.precision=32-true" in said[0]
+    code, err = prise_fit(*_bc(state_data, *quick), cwd=tmp_path)  # the CPU configs' 32-true: no word
+    assert code == 0 and not any("trainer.precision=" in line for line in err)

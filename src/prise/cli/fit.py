@@ -147,6 +147,7 @@ class PriseCLI(LightningCLI):
             raise ConfigError(f"trainer.max_steps={max_steps}: expected a step count >= 0 (or -1: no limit)")
         if cfg.trainer.get("fast_dev_run"):
             cfg.checkpoint.save_last = False  # Lightning still writes last.ckpt in a dry run otherwise
+        _say_slow_precision(str(cfg.trainer.get("accelerator")), str(cfg.trainer.get("precision")))
 
     def _run_subcommand(self, subcommand: str) -> None:
         try:
@@ -232,6 +233,17 @@ class PriseCLI(LightningCLI):
             )
         os.environ[RUN_FOLDER_ENV] = f"{os.getpid()}:{folder}"
         return folder
+
+
+def _say_slow_precision(accelerator: str, precision: str) -> None:
+    """bf16 autocast on a CPU without bf16 units is emulated: a LIBERO stage-I step took 6.3x as
+    long under bf16-mixed as under 32-true on this project's 2-core machine (docs/results.md)."""
+    on_cpu = accelerator == "cpu" or (accelerator == "auto" and not torch.cuda.is_available())
+    if on_cpu and precision.startswith("bf16"):
+        warn_user(
+            f"trainer.precision={precision} on the CPU: bf16 is emulated there and was 6x slower than "
+            "32-true in our measurement; add --trainer.precision=32-true (configs/common/cpu.yaml sets it)"
+        )
 
 
 def _data_spec(datamodule: object) -> dict | None:
