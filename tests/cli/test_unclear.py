@@ -19,7 +19,9 @@ ROOT = Path(__file__).parents[2]
 @pytest.fixture
 def prise_fit(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]):
     """`prise fit ARGS` run from ``cwd`` in this process (as `prise` runs it: exit code and the
-    stderr lines; a traceback would fail the test). Saves the ~8 s of a process start per case."""
+    stderr lines; a traceback would fail the test). Saves the ~8 s of a process start per case.
+    Lines of a wandb session that an earlier test left open in this process are not the command's
+    (a user's own process has none) and are left out."""
 
     def call(*args: str, cwd: Path) -> tuple[int, list[str]]:
         monkeypatch.chdir(cwd)
@@ -29,7 +31,8 @@ def prise_fit(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str
             code = prise_main()
         except SystemExit as exit:  # a parse error: jsonargparse exits
             code = exit.code
-        return code, capsys.readouterr().err.strip().splitlines()
+        lines = capsys.readouterr().err.strip().splitlines()
+        return code, [line for line in lines if not line.startswith("wandb:")]
 
     return call
 
