@@ -16,12 +16,12 @@ import json
 import time
 from typing import Any
 
-import lightning.pytorch as pl
 import torch
 from torch.utils.data import DataLoader, Dataset
 
 from prise.actions.prise.network import NetworkSpec
 from prise.actions.prise.pretraining import PrisePretraining
+from step_timer import StepTimer, bare_trainer
 
 HISTORY, FUTURE = 10, 3
 SPEC = {
@@ -71,33 +71,11 @@ def model() -> PrisePretraining:
     )
 
 
-class StepTimer(pl.Callback):
-    def __init__(self, warmup: int) -> None:
-        self.warmup, self.start, self.end = warmup, 0.0, 0.0
-
-    def on_train_batch_start(self, trainer: pl.Trainer, *args: Any) -> None:
-        if trainer.global_step == self.warmup:
-            self.start = time.perf_counter()
-
-    def on_train_batch_end(self, trainer: pl.Trainer, *args: Any) -> None:
-        self.end = time.perf_counter()
-
-
 def lightning_rate(precision: str, batch: int, steps: int, warmup: int) -> float:
     timer = StepTimer(warmup)
-    trainer = pl.Trainer(
-        accelerator="cpu",
-        devices=1,
-        precision=precision,
-        max_steps=warmup + steps,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        callbacks=[timer],
-    )
+    trainer = bare_trainer(warmup + steps, timer, precision=precision)
     trainer.fit(model(), train_dataloaders=loader(batch, warmup + steps))
-    return batch * steps / (timer.end - timer.start)
+    return batch * steps / timer.seconds
 
 
 def bare_rate(precision: str, batch: int, steps: int, warmup: int) -> float:

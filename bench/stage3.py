@@ -21,11 +21,9 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
-import lightning.pytorch as pl
 import numpy as np
 import torch
 
@@ -36,6 +34,7 @@ from prise.data.datamodule import DemoDataModule
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.policies.prise.token_decoder_loss import per_token_decoder_loss
 from prise.sources.metaworld import GenerationConfig, generate
+from step_timer import StepTimer, bare_trainer
 
 NETWORK = NetworkSpec(
     encoders={"state": "mlp"}, latent_dim=64, depth=2, heads=4, dropout=0.0, code_dim=32, decoder_hidden=128
@@ -61,18 +60,6 @@ class PerTokenSkillPolicy(SkillPolicy):
             self.hparams.horizon,
         )
         return (torch.softmax(logits.float(), -1) * per_token * self.decoder_weight).sum(-1).mean()
-
-
-class StepTimer(pl.Callback):
-    def __init__(self, warmup: int) -> None:
-        self.warmup, self.start, self.end = warmup, 0.0, 0.0
-
-    def on_train_batch_start(self, trainer: pl.Trainer, *args: Any) -> None:
-        if trainer.global_step == self.warmup and not self.start:
-            self.start = time.perf_counter()
-
-    def on_train_batch_end(self, trainer: pl.Trainer, *args: Any) -> None:
-        self.end = time.perf_counter()
 
 
 def stage1_record(dm: DemoDataModule) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
@@ -117,19 +104,9 @@ def rate(
         {k: v for k, v in weights.items() if k.startswith(("action_encoder.", "quantizer.", "decoder."))}
     )
     timer = StepTimer(warmup)
-    trainer = pl.Trainer(
-        accelerator="cpu",
-        devices=1,
-        max_steps=warmup + steps,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        callbacks=[timer],
-        log_every_n_steps=50,
-    )
+    trainer = bare_trainer(warmup + steps, timer, log_every_n_steps=50)
     trainer.fit(policy, datamodule=dm)
-    per_s = steps / (timer.end - timer.start)
+    per_s = steps / timer.seconds
     return {
         "steps_per_s": round(per_s, 1),
         "minutes_per_30k_steps": round(30_000 / per_s / 60, 1),

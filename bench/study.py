@@ -31,7 +31,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import lightning.pytorch as pl
 import numpy as np
 
 from prise.cli.fit import cli_main
@@ -39,6 +38,7 @@ from prise.core.eval_task import EvalTask
 from prise.envs.episode_runner import Episode, play_all
 from prise.eval.rollouts import TaskEnvs
 from prise.experiments.scales import SCALES
+from step_timer import StepTimer, bare_trainer
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -85,39 +85,15 @@ def _method_args(name: str, data: Path, stage1: Path, work: Path, a: argparse.Na
     ]
 
 
-class _Timer(pl.Callback):
-    """Seconds of the training batches after the first ``warmup``."""
-
-    def __init__(self, warmup: int) -> None:
-        self.warmup, self.start, self.end = warmup, 0.0, 0.0
-
-    def on_train_batch_start(self, trainer: pl.Trainer, *args: Any) -> None:
-        if trainer.global_step == self.warmup and not self.start:
-            self.start = time.perf_counter()
-
-    def on_train_batch_end(self, trainer: pl.Trainer, *args: Any) -> None:
-        self.end = time.perf_counter()
-
-
 def bare_rates(args: list[str], steps: int = 200, warmup: int = 20) -> tuple[float, float]:
     """Training steps per second of the run's own module and data with nothing else attached, and
     environment steps per second of its evaluation's pool."""
     cli = cli_main(args, run=False)
     cli.datamodule.setup("fit")
     env_rate = bare_env_rate(cli.datamodule.eval_tasks()[0], 10, 20)
-    timer = _Timer(warmup)
-    trainer = pl.Trainer(
-        accelerator="cpu",
-        devices=1,
-        max_steps=warmup + steps,
-        logger=False,
-        enable_checkpointing=False,
-        enable_progress_bar=False,
-        enable_model_summary=False,
-        callbacks=[timer],
-    )
-    trainer.fit(cli.model, datamodule=cli.datamodule)
-    return steps / (timer.end - timer.start), env_rate
+    timer = StepTimer(warmup)
+    bare_trainer(warmup + steps, timer).fit(cli.model, datamodule=cli.datamodule)
+    return steps / timer.seconds, env_rate
 
 
 class _RandomAgent:
