@@ -62,6 +62,7 @@ RUN_COLUMNS: dict[str, tuple[str, ...]] = {
     "start-up": ("start-up", "fit start"),
     "data": ("data/load", "data/relabel"),
     "train steps": ("training steps",),
+    "validation": ("validation",),
     "eval envs": ("eval/env construction",),
     "eval sim": ("eval/simulation",),
     "eval policy": ("eval/policy",),
