@@ -54,7 +54,7 @@ from prise.core.user_warning import warn_user  # noqa: E402
 from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
-from prise.training.atomic_checkpoint_io import AtomicCheckpointIO, CheckpointWriteError  # noqa: E402
+from prise.training.atomic_checkpoint_io import AtomicCheckpointIO  # noqa: E402
 from prise.training.callbacks.run_timing import RunTiming  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError, unreadable_checkpoint  # noqa: E402
 from prise.training.module import NonFiniteLossError  # noqa: E402
@@ -125,9 +125,10 @@ class PriseCLI(LightningCLI):
 
     def _parse_ckpt_path(self) -> None:
         """Lightning reads ``--ckpt_path``'s hyperparameters while parsing; a truncated file
-        would end there in torch's bare ``OSError``, so it is read here first."""
-        cfg = self.config.get(self.config.get("subcommand") or "", {}) or {}
-        ckpt = cfg.get("ckpt_path") if hasattr(cfg, "get") else None
+        would end there in torch's bare ``OSError``, so it is read here first (memory-mapped: only
+        its index is read twice)."""
+        sub = self.config.get("subcommand")
+        ckpt = self.config[sub].get("ckpt_path") if sub else None
         if ckpt and Path(ckpt).is_file():
             try:
                 torch.load(ckpt, weights_only=True, map_location="cpu", mmap=True)
@@ -273,7 +274,6 @@ EXPECTED_ERRORS = (
     DemoFileError,
     FileNotFoundError,
     CheckpointFileError,
-    CheckpointWriteError,
     NonFiniteLossError,
     RunBusyError,
     ResultsError,

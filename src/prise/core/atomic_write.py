@@ -37,6 +37,12 @@ class FileWriteError(OSError):
         return f"{self.filename}: could not be written ({self.strerror}); {self.kept}"
 
 
+def write_failure(path: Path, err: OSError) -> FileWriteError:
+    """The `FileWriteError` for ``err`` while writing ``path``, saying what stayed as it was."""
+    kept = f"{path.name} as it was is kept" if path.exists() else "nothing was written"
+    return FileWriteError(err.errno or 0, err.strerror or str(err), path, kept)
+
+
 @contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Write to the yielded temp path; on success it replaces ``path`` in one rename, on an error
@@ -51,8 +57,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     except OSError as err:
         if err.errno not in USER_FIXABLE_WRITE or isinstance(err, FileWriteError):
             raise
-        kept = f"{path.name} as it was is kept" if path.exists() else "nothing was written"
-        raise FileWriteError(err.errno, err.strerror or str(err), path, kept) from err
+        raise write_failure(path, err) from err
     finally:
         tmp.unlink(missing_ok=True)
 

@@ -17,18 +17,13 @@ from typing import Any
 import torch
 from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
-from prise.core.atomic_write import atomic_path
+from prise.core.atomic_write import FileWriteError, atomic_path, write_failure
 from prise.core.phase_clock import RUN_CLOCK
 from prise.training.checkpoint_file import unreadable_checkpoint
 
 
 def _is_local(path: str | Path) -> bool:
     return "://" not in str(path) or str(path).startswith("file://")
-
-
-class CheckpointWriteError(RuntimeError):
-    """A checkpoint that could not be written (a full disk, a read-only folder); the one that was
-    there is kept whole, and the message says so."""
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
@@ -52,11 +47,10 @@ class AtomicCheckpointIO(TorchCheckpointIO):
                 torch.save(checkpoint, f)
                 f.flush()
                 os.fsync(f.fileno())
-        except OSError as err:
-            kept = f"{path.name} as it was is kept" if path.exists() else "nothing was written"
-            raise CheckpointWriteError(
-                f"{path}: could not be written ({err.strerror or err}); {kept}"
-            ) from err
+        except FileWriteError:  # a full disk, a quota, a read-only folder: said by atomic_path
+            raise
+        except OSError as err:  # any other failed write of a checkpoint is said the same way
+            raise write_failure(path, err) from err
 
     def load_checkpoint(
         self,
