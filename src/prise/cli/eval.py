@@ -65,10 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"tasks {missing or names} are not in the checkpoint; it has {list(known)}")
         step = int(checkpoint.get("global_step", 0))
         envs = TaskEnvs(args.workers)
-        progress = RolloutProgress(f"eval step {step}", args.episodes * len(names))
-        print(
-            f"eval step {step}: rolling out {len(names)} task(s) x {args.episodes} episode(s) ...", flush=True
-        )
+        progress = RolloutProgress(f"eval step {step}", len(names), args.episodes)
         try:
             with progress:
                 rollouts = evaluate(

@@ -36,8 +36,8 @@ class PhaseClock:
         self.counts: Counter[str] = Counter()
         self.marks: dict[str, tuple[float, float]] = {}  # moment -> (perf_counter, measured so far)
         self._measured = 0.0  # sum of every phase's seconds
-        self._open: list[tuple[str, float]] = []  # open phases, innermost last: (name, start)
-        self._inner: list[float] = []  # per open phase: time taken by the phases inside it
+        # open phases, innermost last: [name, start, seconds taken by the phases inside it]
+        self._open: list[list[Any]] = []
 
     @contextmanager
     def measure(self, phase: str) -> Iterator[None]:
@@ -51,20 +51,18 @@ class PhaseClock:
 
     def begin(self, phase: str) -> None:
         """Start ``phase`` where a ``with`` block cannot span it (between two Lightning hooks)."""
-        self._open.append((phase, time.perf_counter()))
-        self._inner.append(0.0)
+        self._open.append([phase, time.perf_counter(), 0.0])
 
     def end(self, phase: str) -> None:
         """End the innermost open phase, which must be ``phase``."""
-        name, start = self._open.pop()
+        name, start, inner = self._open.pop()
         if name != phase:
             raise RuntimeError(f"PhaseClock.end({phase!r}) while {name!r} is the innermost open phase")
         elapsed = time.perf_counter() - start
-        own = elapsed - self._inner.pop()
-        self.seconds[phase] += own
-        self._measured += own
-        if self._inner:
-            self._inner[-1] += elapsed
+        self.seconds[phase] += elapsed - inner
+        self._measured += elapsed - inner
+        if self._open:
+            self._open[-1][2] += elapsed
 
     def count(self, what: str, n: int = 1) -> None:
         """Count ``n`` more of ``what`` (``env_steps``, ``evaluations``)."""

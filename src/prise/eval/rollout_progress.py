@@ -19,17 +19,30 @@ from prise.envs.episode_runner import EpisodeResult
 
 
 class RolloutProgress:
-    """Counts the episodes of one evaluation as they end.
+    """Says what one evaluation rolls out when it starts (one line, then the bar), and counts
+    its episodes as they end.
 
     Args:
-        label: what is evaluated, e.g. ``eval step 2000`` (starts the bar and the summary line).
-        episodes: episodes the evaluation plays (all tasks together).
-        show: draw the bar (off on DDP ranks other than 0).
-        console: where to draw it (default: stderr, when it is a terminal).
+        label: what is evaluated, e.g. ``eval step 2000`` (starts every line it prints).
+        tasks: tasks evaluated.
+        episodes_per_task: episodes of each task.
+        played: episodes of each task played here (default: all; a DDP rank plays its share).
+        show: say anything at all (off on DDP ranks other than 0).
+        console: where to draw the bar (default: stderr, when it is a terminal).
     """
 
-    def __init__(self, label: str, episodes: int, show: bool = True, console: Console | None = None) -> None:
-        self.label, self.episodes, self.done, self.successes = label, episodes, 0, 0
+    def __init__(
+        self,
+        label: str,
+        tasks: int,
+        episodes_per_task: int,
+        played: int | None = None,
+        show: bool = True,
+        console: Console | None = None,
+    ) -> None:
+        self.label, self.tasks, self.episodes_per_task, self.show = label, tasks, episodes_per_task, show
+        self.episodes = tasks * (episodes_per_task if played is None else played)
+        self.done, self.successes = 0, 0
         self.started = time.perf_counter()
         console = console or Console(file=sys.stderr)
         self._bar = Progress(
@@ -42,9 +55,12 @@ class RolloutProgress:
             transient=True,
             disable=not show or not console.is_terminal,
         )
-        self._task = self._bar.add_task(label, total=episodes, successes=0)
+        self._task = self._bar.add_task(label, total=self.episodes, successes=0)
 
     def __enter__(self) -> RolloutProgress:
+        if self.show:  # logs get this line; a terminal also gets the bar
+            what = f"{self.tasks} task(s) x {self.episodes_per_task} episode(s)"
+            print(f"{self.label}: rolling out {what} ...", flush=True)
         self.started = time.perf_counter()
         self._bar.start()
         return self

@@ -74,10 +74,7 @@ def diagnose_checkpoint(
     if episodes and envs is not None:
         recorder = TokenRecorder(policy)
         label = f"{ckpt.parent.parent.name} step {row['step']}"
-        progress = RolloutProgress(label, episodes * len(policy.eval_tasks))
-        print(
-            f"{label}: rolling out {len(policy.eval_tasks)} task(s) x {episodes} episode(s) ...", flush=True
-        )
+        progress = RolloutProgress(label, len(policy.eval_tasks), episodes)
         with progress:
             played = evaluate(
                 recorder,

@@ -176,16 +176,13 @@ class RolloutEvaluation(pl.Callback):
         names = self._check_tasks(pl_module)
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
-        # rollouts take a while and the training bar stands still: a live bar of episodes (rank 0)
+        # rollouts take a while and the training bar stands still: what runs, a bar of episodes (rank 0)
         epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
         label = f"eval step {step}"
         mine = list(range(self.episodes_per_task))[rank::world]
-        progress = RolloutProgress(label, len(mine) * len(names), show=trainer.is_global_zero)
-        if trainer.is_global_zero:  # logs get this line; a terminal also gets the bar
-            print(
-                f"{label}: rolling out {len(names)} task(s) x {self.episodes_per_task} episode(s) ...",
-                flush=True,
-            )
+        progress = RolloutProgress(
+            label, len(names), self.episodes_per_task, len(mine), trainer.is_global_zero
+        )
         pl_module.eval()
         try:
             # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
