@@ -160,7 +160,7 @@ def test_a_worker_killed_mid_evaluation_is_restarted_and_its_episodes_replayed(t
         plays = [Episode({"goal": g}) for g in GOALS]
         screen = io.StringIO()
         bar = RolloutProgress(
-            "eval step 7", len(GOALS), console=Console(file=screen, force_terminal=True, color_system=None)
+            "eval step 7", len(GOALS), 1, console=Console(file=screen, force_terminal=True, color_system=None)
         )
         with bar:
             results, _ = play_all(pool, CheckingAgent(), plays, LIMIT, log=messages.append, on_episode=bar)
