@@ -4,14 +4,19 @@ and a CPU `pl.Trainer` with nothing else attached (no logger, checkpoint, progre
     timer = StepTimer(warmup)
     bare_trainer(warmup + steps, timer).fit(model, datamodule=dm)
     steps / timer.seconds
+
+and, below Lightning, `torch_loop_rate`: the same module's loss, backward and optimizer step in a
+plain PyTorch loop (what the Lightning loop itself costs is the difference).
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from typing import Any
 
 import lightning.pytorch as pl
+import torch
 
 
 class StepTimer(pl.Callback):
@@ -50,3 +55,23 @@ def bare_trainer(max_steps: int, timer: StepTimer, **overrides: Any) -> pl.Train
         "callbacks": [timer],
     }
     return pl.Trainer(**(args | overrides))
+
+
+def torch_loop_rate(model: pl.LightningModule, loader: Any, steps: int, warmup: int) -> float:
+    """Training steps per second of ``model``'s ``_step`` loss (its logging off), backward and
+    optimizer step in a plain PyTorch loop over ``loader``: a module whose loss needs no
+    fit-time hook (BC, ACT)."""
+    model.log_losses = lambda *args, **kwargs: None  # type: ignore[method-assign]  (needs a trainer)
+    optimizer = model.configure_optimizers()
+    assert isinstance(optimizer, torch.optim.Optimizer), "one optimizer, no scheduler"
+    model.train()
+    batches = itertools.cycle(loader)
+    start = 0.0
+    for i in range(warmup + steps):
+        if i == warmup:
+            start = time.perf_counter()
+        loss = model._step(next(batches), "train")
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+    return steps / (time.perf_counter() - start)

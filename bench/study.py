@@ -38,7 +38,7 @@ from prise.core.eval_task import EvalTask
 from prise.envs.episode_runner import Episode, play_all
 from prise.eval.rollouts import TaskEnvs
 from prise.experiments.scales import SCALES
-from step_timer import StepTimer, bare_trainer
+from step_timer import StepTimer, bare_trainer, torch_loop_rate
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -85,15 +85,19 @@ def _method_args(name: str, data: Path, stage1: Path, work: Path, a: argparse.Na
     ]
 
 
-def bare_rates(args: list[str], steps: int = 200, warmup: int = 20) -> tuple[float, float]:
+def bare_rates(args: list[str], steps: int = 200, warmup: int = 20) -> tuple[float, float, float | None]:
     """Training steps per second of the run's own module and data with nothing else attached, and
-    environment steps per second of its evaluation's pool."""
+    environment steps per second of its evaluation's pool; and, for BC and ACT, whose loss needs
+    no fit-time hook, training steps per second of the plain PyTorch loop (``None`` for others)."""
     cli = cli_main(args, run=False)
     cli.datamodule.setup("fit")
     env_rate = bare_env_rate(cli.datamodule.eval_tasks()[0], 10, 20)
     timer = StepTimer(warmup)
     bare_trainer(warmup + steps, timer).fit(cli.model, datamodule=cli.datamodule)
-    return steps / timer.seconds, env_rate
+    torch_rate = None
+    if type(cli.model).__name__ in ("BCPolicy", "ActPolicy"):
+        torch_rate = torch_loop_rate(cli.model, cli.datamodule.train_dataloader(), steps, warmup)
+    return steps / timer.seconds, env_rate, torch_rate
 
 
 class _RandomAgent:
@@ -155,7 +159,9 @@ def main() -> None:
         (timing_file,) = (work / name).glob("*/timing.json")
         timing = json.loads(timing_file.read_text())["total"]
         counts, phases = timing["counts"], timing["phases"]
-        train_rate, env_rate = bare_rates([*fit, f"--trainer.default_root_dir={work / 'bare' / name}"])
+        train_rate, env_rate, torch_rate = bare_rates(
+            [*fit, f"--trainer.default_root_dir={work / 'bare' / name}"]
+        )
         bound = counts.get("env_steps", 0) / env_rate + counts["train_steps"] / train_rate
         cells[name] = {
             "wall_s": round(timing["wall"], 1),
@@ -165,6 +171,7 @@ def main() -> None:
             "train_steps": counts["train_steps"],
             "bare_train_steps_per_s": round(train_rate, 1),
             "bare_env_steps_per_s": round(env_rate, 1),
+            "torch_loop_train_steps_per_s": None if torch_rate is None else round(torch_rate, 1),
             "phases_s": {k: round(v, 1) for k, v in sorted(phases.items(), key=lambda kv: -kv[1])},
         }
         print(f"{name}: {cells[name]['wall_s']} s, bound {cells[name]['bound_s']} s", file=sys.stderr)

@@ -41,3 +41,20 @@ def to_upright(frames: np.ndarray, convention: str) -> np.ndarray:
     if convention == "rotated180":
         return np.ascontiguousarray(frames[..., ::-1, ::-1, :])
     raise ValueError(f"unknown image convention {convention!r}; expected one of opencv, opengl, rotated180")
+
+
+def upright_view(out: np.ndarray, convention: str) -> np.ndarray:
+    """A view of ``out`` such that frames stored in ``convention`` written into it leave ``out``
+    upright: writing is then the only copy (`to_upright` of the frames would be a second).
+
+    Args:
+        out: the destination ``(..., H, W, C)``.
+        convention: how the frames to be written are stored (see `to_upright`).
+    """
+    if convention == "opencv":
+        return out
+    if convention == "opengl":
+        return out[..., ::-1, :, :]
+    if convention == "rotated180":
+        return out[..., ::-1, ::-1, :]
+    raise ValueError(f"unknown image convention {convention!r}; expected one of opencv, opengl, rotated180")

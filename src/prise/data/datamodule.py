@@ -273,6 +273,7 @@ class DemoDataModule(pl.LightningDataModule):
             self.windows(split),
             batch_size=self.batch_size,
             shuffle=shuffle,
+            collate_fn=identity_collate,  # `DemoWindowDataset.__getitems__` builds whole batches
             num_workers=self.num_workers,
             pin_memory=self.pin_memory,
             persistent_workers=self.num_workers > 0,

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset
+from torch.utils.data import Dataset, get_worker_info
 
 from prise.data.demo_reader import DemoReader
 from prise.data.windows import window_index
@@ -45,6 +45,7 @@ class DemoWindowDataset(Dataset):
         lengths = np.array([readers[r].lengths[e] for r, e in self.episodes], dtype=np.int64)
         self.lengths = lengths
         self.offsets = np.concatenate([[0], np.cumsum(lengths)])
+        self._specs: dict[str, tuple[tuple[int, ...], np.dtype]] | None = None
 
     def __len__(self) -> int:
         return int(self.offsets[-1])
@@ -71,6 +72,50 @@ class DemoWindowDataset(Dataset):
             "episode": torch.tensor(ep, dtype=torch.long),
             "step": torch.tensor(t, dtype=torch.long),
         }
+
+    def __getitems__(self, indices: Sequence[int]) -> dict[str, Any]:
+        """A whole batch, equal to the default collate of ``[self[i] for i in indices]``, with each
+        observation frame copied once: into the batch (in a loader worker, straight into the shared
+        memory the batch travels in). Pass ``collate_fn=identity_collate`` to a DataLoader."""
+        located = [self.locate(int(i)) for i in indices]
+        n, steps = len(located), self.history + self.future
+        if self._specs is None:  # every reader of one dataset has the same keys and shapes
+            self._specs = self.readers[0].obs_specs()
+        obs = {k: _batch_tensor(n, (steps, *shape), dtype) for k, (shape, dtype) in self._specs.items()}
+        arrays = {k: v.numpy() for k, v in obs.items()}
+        actions = np.empty((n, self.future + 1, self.readers[0].action_dim), dtype=np.float32)
+        valid = np.empty((n, self.future + 1), dtype=bool)
+        task_id, episode, step = (np.empty(n, dtype=np.int64) for _ in range(3))
+        for row, (pos, t) in enumerate(located):
+            task, ep = self.episodes[pos]
+            reader = self.readers[task]
+            idx = window_index(t, int(self.lengths[pos]), self.history, self.future)
+            for k, out in arrays.items():
+                reader.obs_into(ep, k, idx.obs_steps, out[row])
+            actions[row] = reader.actions(ep)[idx.action_steps]
+            valid[row] = idx.valid
+            task_id[row], episode[row], step[row] = task, ep, t
+        task_ids = torch.from_numpy(task_id)
+        return {
+            "obs": obs,
+            "actions": torch.from_numpy(actions),
+            "valid": torch.from_numpy(valid),
+            "task_id": task_ids,
+            "task_emb": self.task_emb[task_ids],
+            "episode": torch.from_numpy(episode),
+            "step": torch.from_numpy(step),
+        }
+
+
+def _batch_tensor(n: int, shape: tuple[int, ...], dtype: np.dtype) -> torch.Tensor:
+    """An uninitialized ``(n, *shape)`` batch tensor; in a DataLoader worker, in shared memory, so
+    sending it to the trainer copies nothing (as the default collate does)."""
+    kind = torch.from_numpy(np.empty(0, dtype=dtype)).dtype
+    if get_worker_info() is None:
+        return torch.empty((n, *shape), dtype=kind)
+    numel = n * int(np.prod(shape))
+    storage = torch.empty(0, dtype=kind)._typed_storage()._new_shared(numel)
+    return torch.empty(0, dtype=kind).new(storage).resize_(n, *shape)
 
 
 class DemoEpisodeDataset(Dataset):
@@ -133,5 +178,5 @@ class StepIndexDataset(Dataset):
 
 
 def identity_collate(batch: Any) -> Any:
-    """The batch as `StepIndexDataset.__getitems__` built it."""
+    """The batch as a dataset's ``__getitems__`` built it."""
     return batch

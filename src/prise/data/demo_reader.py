@@ -14,7 +14,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from prise.core.image_convention import LIBERO_DEFAULT, to_upright
+from prise.core.image_convention import LIBERO_DEFAULT, to_upright, upright_view
 from prise.core.obs_keys import ObsKeys, normalize_obs_keys
 from prise.core.suites import task_name_of
 from prise.data.demo_file import (
@@ -27,6 +27,7 @@ from prise.data.demo_file import (
     language_of,
     read_json_attr,
 )
+from prise.data.mapped_frames import MappedFrames, copy_steps
 
 
 class DemoReader:
@@ -53,6 +54,7 @@ class DemoReader:
         self.cache_images = cache_images
         self._file: h5py.File | None = None
         self._pid: int | None = None
+        self._mapped = MappedFrames(self.path)
         try:
             f = h5py.File(self.path, "r")
         except OSError as err:
@@ -187,10 +189,36 @@ class DemoReader:
         block = ds[lo:hi]  # one contiguous read, then index in memory
         return to_upright(block[steps - lo], self.image_convention)
 
+    def obs_into(self, episode: int, key: str, steps: np.ndarray, out: np.ndarray) -> None:
+        """Write observation ``key`` of one episode at ``steps`` into ``out`` ``(len(steps), ...)``,
+        upright: the same values as ``obs(episode, key, steps)``.
+
+        A batch's frames are copied once, from the file's mapped pages (`MappedFrames`) or the
+        read block straight into the batch, flipped upright in that one copy; ``obs`` makes two
+        more copies (gather, flip) and the batch's stack a third, which kept LIBERO windows below
+        1,000/s (docs/results.md)."""
+        cached = self._cache[key]
+        if cached:
+            copy_steps(cached[episode], 0, steps, out)
+            return
+        name = f"data/{self.demos[episode]}/obs/{self.obs_keys[key][0]}"
+        out = upright_view(out, self.image_convention)  # written through, the copy comes out upright
+        mapped = self._mapped.view(name, self._handle)
+        if mapped is not None:
+            copy_steps(mapped, 0, steps, out)
+            return
+        lo, hi = int(steps.min()), int(steps.max()) + 1
+        copy_steps(self._handle()[name][lo:hi], lo, steps, out)  # one contiguous read
+
     def episode(self, episode: int) -> dict[str, Any]:
         """A whole episode: ``{"obs": {key: (T, ...)}, "actions": (T, A)}``."""
         return {"obs": {k: self.obs(episode, k) for k in self.obs_keys}, "actions": self.actions(episode)}
 
     def obs_shapes(self) -> dict[str, tuple[int, ...]]:
         """Per-step shape of each model observation key."""
-        return {k: tuple(self.obs(0, k, np.zeros(1, dtype=np.int64)).shape[1:]) for k in self.obs_keys}
+        return {k: shape for k, (shape, _) in self.obs_specs().items()}
+
+    def obs_specs(self) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+        """Per-step shape and dtype of each model observation key (read from the first step)."""
+        first = {k: self.obs(0, k, np.zeros(1, dtype=np.int64)) for k in self.obs_keys}
+        return {k: (tuple(v.shape[1:]), v.dtype) for k, v in first.items()}

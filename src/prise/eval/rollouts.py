@@ -36,10 +36,13 @@ class TaskEnvs:
     Args:
         workers: worker processes (0: in this process; ``None``: ``cpu_count - 1``, at least 1,
             leaving a core for the policy).
+        renderable: build every pool able to record a video, so that a run whose evaluations
+            record now and then builds its pool once (a renderable environment steps as fast).
     """
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, renderable: bool = False) -> None:
         self.workers = max(1, (os.cpu_count() or 2) - 1) if workers is None else workers
+        self.renderable = renderable
         self.pool: EnvPool | None = None
         self.key: tuple[str, bool, int | None] | None = None  # (task, renderable, max_steps) held
         self.limit = 0
@@ -58,7 +61,10 @@ class TaskEnvs:
         if self.pool is None or self.pool.size != size:
             self.close()
             self.pool = EnvPool(size, self.workers)
-        if self.key != (task.name, record, max_steps):
+        renderable = record or self.renderable
+        # a renderable pool plays unrecorded episodes as well: a run's evaluations with and
+        # without a video share one pool (a CPU-protocol run, videos at evaluations 5 and 10, built 4)
+        if self.key not in {(task.name, renderable, max_steps), (task.name, True, max_steps)}:
             env_seed = task_seed(seed, task.name)
             factories = [
                 functools.partial(
@@ -66,13 +72,13 @@ class TaskEnvs:
                     task.name,
                     task.env_args,
                     env_seed,
-                    record and j == 0,
+                    renderable and j == 0,
                     task.obs_keys,
                     max_steps,
                 )
                 for j in range(size)
             ]
-            self.limit, self.key = self.pool.make(factories), (task.name, record, max_steps)
+            self.limit, self.key = self.pool.make(factories), (task.name, renderable, max_steps)
         return self.pool, self.limit
 
     def close(self) -> None:

@@ -176,7 +176,9 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
         out = done.stdout
         if "--summary" in args:
             out = complete_summary(out, plan) + "\nwall time by phase:\n\n" + wall_time_table(plan)
-            out += "\ninside the runs, median seconds per run (timing.json):\n\n" + run_phase_table(plan)
+            out += "\ninside the runs, median seconds per run (timing.json):\n\n" + run_phase_table(
+                plan, Path.cwd()
+            )
         print(out + done.stderr, end="", flush=True)
         return done.returncode
     finally:

@@ -11,6 +11,7 @@ import csv
 import json
 import statistics
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 from prise.core.phase_clock import TIMING_FILE
@@ -81,14 +82,44 @@ def run_timing(plan: Plan, job_id: str) -> dict[str, Any] | None:
         return None
 
 
-def run_phase_table(plan: Plan) -> str:
+BENCH_FILES = "results/bench/study-*.json"  # `bench/study.py`'s output, committed
+
+
+def bare_rates(repo: Path) -> tuple[Path, dict[str, tuple[float, float]]] | None:
+    """The newest `bench/study.py` result under ``repo``: its file and, per method, the bare
+    (environment steps/s, training steps/s); ``None`` where there is none (or it is unreadable)."""
+    for path in sorted(repo.glob(BENCH_FILES), reverse=True):
+        try:
+            cells = json.loads(path.read_text())["methods"]
+            rates = {
+                m: (float(c["bare_env_steps_per_s"]), float(c["bare_train_steps_per_s"]))
+                for m, c in cells.items()
+            }
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        return path, rates
+    return None
+
+
+def compute_bound(timing: dict[str, Any], rates: tuple[float, float]) -> float:
+    """Seconds the run's work costs done bare: its environment steps at the bare stepping rate
+    plus its training steps at the bare training rate (issue 31's definition)."""
+    env_rate, train_rate = rates
+    counts = timing["counts"]
+    return counts.get("env_steps", 0) / env_rate + counts.get("train_steps", 0) / train_rate
+
+
+def run_phase_table(plan: Plan, repo: Path | None = None) -> str:
     """Markdown: per method (and pretraining), the median seconds per run of each phase, the
-    median wall time, and the median environment and training steps a run took."""
+    median wall time, the median environment and training steps a run took, and, where
+    `bench/study.py` measured the method's bare rates (in ``repo``'s results/bench), the median
+    compute bound and wall / bound."""
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for job in plan.jobs:
         if job.kind == "fit" and (timing := run_timing(plan, job.id)) is not None:
             groups[job.group or job.kind].append(timing)
-    head = ["method", "runs", "wall", *RUN_COLUMNS, "env steps", "train steps"]
+    bench = bare_rates(repo) if repo is not None else None
+    head = ["method", "runs", "wall", *RUN_COLUMNS, "env steps", "train steps", "bound", "wall / bound"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for group, runs in groups.items():
         cells = [group, str(len(runs)), f"{statistics.median(r['wall'] for r in runs):.0f}"]
@@ -96,5 +127,19 @@ def run_phase_table(plan: Plan) -> str:
             cells.append(f"{statistics.median(sum(r['phases'].get(p, 0) for p in phases) for r in runs):.1f}")
         for count in ("env_steps", "train_steps"):
             cells.append(f"{statistics.median(r['counts'].get(count, 0) for r in runs):.0f}")
+        if bench is not None and group in bench[1]:
+            bounds = [compute_bound(r, bench[1][group]) for r in runs]
+            ratios = [r["wall"] / b for r, b in zip(runs, bounds, strict=True) if b > 0]
+            cells += [
+                f"{statistics.median(bounds):.0f}",
+                f"{statistics.median(ratios):.2f}" if ratios else "-",
+            ]
+        else:
+            cells += ["-", "-"]
         lines.append("| " + " | ".join(cells) + " |")
+    if bench is not None:
+        lines.append(
+            f"\nbound: a run's env steps and train steps at the bare rates `bench/study.py` measured "
+            f"({bench[0].as_posix()}, one task's pool: an estimate for the others)"
+        )
     return "\n".join(lines) + "\n"

@@ -83,7 +83,7 @@ class RolloutEvaluation(pl.Callback):
         self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
         self.video, self.agent_options, self.method = video, dict(agent_options or {}), method
         self.video_every_n_evals = max(1, video_every_n_evals)
-        self.envs = TaskEnvs(workers)
+        self.envs = TaskEnvs(workers, renderable=video)  # one pool for the run's evaluations
         self.last_evaluated_step: int | None = None
         self.history: list[Evaluation] = []
         self.finished = False
