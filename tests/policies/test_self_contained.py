@@ -13,6 +13,7 @@ import torch
 
 from prise.cli.eval import main as eval_main
 from prise.cli.fit import cli_main
+from prise.core.phase_clock import RUN_CLOCK
 from prise.eval.results import ResultsFile
 from prise.policies.bc.policy import BCPolicy
 from prise.policies.loading import load_policy
@@ -60,6 +61,7 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     stage1 = tmp_path / "stage1.ckpt"
     shutil.copy(stage1_checkpoint(stage1_run), stage1)
     root = tmp_path / "my_runs"
+    RUN_CLOCK.count("env_steps", 115)  # an earlier evaluation in this process is not this run's
     cli_main(["fit", *_args(pretrain_data, stage1, root)])
 
     # --trainer.default_root_dir: the whole run folder is DIR/<run name>, nothing in ./runs

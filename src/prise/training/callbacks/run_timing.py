@@ -43,6 +43,9 @@ class RunTiming(pl.Callback):
             return
         if "fit_setup" in RUN_CLOCK.marks:  # an earlier fit in this process (a notebook, tests)
             RUN_CLOCK.reset()  # this one's start-up and data load are then not known
+        # nothing before setup steps an env or trains: counts so far are other work of this
+        # process (a `prise eval`-like call in a notebook or a test), not this run's
+        RUN_CLOCK.counts.clear()
         RUN_CLOCK.mark("fit_setup")
 
     def on_train_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
