@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from prise.core.eval_task import EvalTask
+from prise.core.seeding import episode_reset
+from prise.envs.episode_runner import Episode, play_all
 from prise.eval.rollouts import TaskEnvs
 
 TASK = EvalTask("reach-v3", {"type": "metaworld", "env_name": "reach-v3"}, {"state": ["state"]})
@@ -32,3 +36,38 @@ def test_a_renderable_run_builds_its_pool_once() -> None:
             assert list(pool.envs) == first
     finally:
         envs.close()
+
+
+class _ObsAgent:
+    """Actions from the observation (so any difference in the physics shows), keeping every
+    observation it was shown."""
+
+    def __init__(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def reset(self, n: int) -> None: ...
+    def restart(self, idx: list[int]) -> None: ...
+
+    def act(self, obs: dict[str, np.ndarray], idx: list[int] | None = None) -> np.ndarray:
+        self.seen.append(obs["state"].copy())
+        return np.tanh(3.0 * obs["state"][:, :4] - 1.0).astype(np.float32)
+
+
+def _play(envs: TaskEnvs, record: bool) -> tuple[list[tuple[bool, int]], np.ndarray]:
+    pool, _ = envs.get(TASK, 2, 0, record=record)
+    plays = [Episode(episode_reset(0, TASK.name, ep), record=record and ep == 0) for ep in range(3)]
+    agent = _ObsAgent()
+    results, _ = play_all(pool, agent, plays, 40)
+    return [(r.success, r.length) for r in results], np.concatenate(agent.seen)
+
+
+def test_a_reused_renderable_pool_plays_the_episodes_a_fresh_one_does() -> None:
+    fresh, reused = TaskEnvs(0), TaskEnvs(0, renderable=True)
+    try:
+        _play(reused, record=True)  # an evaluation with a video first, on the pool that is reused
+        (got, got_obs), (want, want_obs) = _play(reused, record=False), _play(fresh, record=False)
+        assert got == want and len(got_obs) >= 3 * 40 // 2
+        np.testing.assert_array_equal(got_obs, want_obs)
+    finally:
+        fresh.close()
+        reused.close()
