@@ -7,7 +7,8 @@ steps. Its ``timing.json`` says where the wall time went; the bound is what the 
 costs when done bare:
 
     bound = env_steps / bare env steps per s   (the run's RolloutEvaluation pool: same task,
-                                                environments and workers, random actions)
+                                                environments and workers, zero actions;
+                                                also given with random actions)
           + train_steps / bare train steps per s  (the same module and data, fit with no
                                                    callback, logger, checkpoint or progress bar)
 
@@ -35,6 +36,7 @@ import numpy as np
 
 from prise.cli.fit import cli_main
 from prise.core.eval_task import EvalTask
+from prise.data.datamodule import DemoDataModule
 from prise.envs.episode_runner import Episode, play_all
 from prise.eval.rollouts import TaskEnvs
 from prise.experiments.scales import SCALES
@@ -85,45 +87,103 @@ def _method_args(name: str, data: Path, stage1: Path, work: Path, a: argparse.Na
     ]
 
 
-def bare_rates(args: list[str], steps: int = 200, warmup: int = 20) -> tuple[float, float, float | None]:
-    """Training steps per second of the run's own module and data with nothing else attached, and
-    environment steps per second of its evaluation's pool; and, for BC and ACT, whose loss needs
-    no fit-time hook, training steps per second of the plain PyTorch loop (``None`` for others)."""
+def bare_rates(args: list[str], steps: int = 200, warmup: int = 20) -> tuple[float, float | None]:
+    """Training steps per second of the run's own module and data with nothing else attached;
+    and, for BC and ACT, whose loss needs no fit-time hook, of the plain PyTorch loop (``None``
+    for others)."""
     cli = cli_main(args, run=False)
     cli.datamodule.setup("fit")
-    env_rate = bare_env_rate(cli.datamodule.eval_tasks()[0], 10, 20)
     timer = StepTimer(warmup)
     bare_trainer(warmup + steps, timer).fit(cli.model, datamodule=cli.datamodule)
     torch_rate = None
     if type(cli.model).__name__ in ("BCPolicy", "ActPolicy"):
         torch_rate = torch_loop_rate(cli.model, cli.datamodule.train_dataloader(), steps, warmup)
-    return steps / timer.seconds, env_rate, torch_rate
+    return steps / timer.seconds, torch_rate
 
 
-class _RandomAgent:
-    def __init__(self, action_dim: int) -> None:
-        self.rng, self.action_dim = np.random.default_rng(0), action_dim
+class _FixedAgent:
+    """Random actions in [-1, 1] (``scale=1``) or zero actions (``scale=0``), costing nothing."""
+
+    def __init__(self, action_dim: int, scale: float) -> None:
+        self.rng, self.action_dim, self.scale = np.random.default_rng(0), action_dim, scale
 
     def reset(self, n: int) -> None: ...
     def restart(self, idx: list[int]) -> None: ...
 
     def act(self, obs: dict[str, np.ndarray], idx: list[int] | None = None) -> np.ndarray:
         n = len(next(iter(obs.values())))
-        return self.rng.uniform(-1, 1, size=(n, self.action_dim)).astype(np.float32)
+        return (self.scale * self.rng.uniform(-1, 1, size=(n, self.action_dim))).astype(np.float32)
 
 
-def bare_env_rate(task: EvalTask, num_envs: int, episodes: int) -> float:
+def bare_env_rate(task: EvalTask, num_envs: int, episodes: int, scale: float = 1.0) -> float:
     """Environment steps per second of the pool a RolloutEvaluation builds (its default workers),
-    random actions, the environments' own step limit; construction not counted."""
+    random (``scale=1``) or zero (``scale=0``) actions, the environments' own step limit;
+    construction not counted. Random actions make contacts a policy's rarely does (slower
+    physics: a bound a run can beat); a still arm is the cheapest physics there is."""
     envs = TaskEnvs(None)
     try:
         pool, limit = envs.get(task, min(num_envs, episodes), 1000, record=False)
         plays = [Episode({"variation": i, "seed": i}) for i in range(episodes)]
         start = time.perf_counter()
-        _, steps = play_all(pool, _RandomAgent(4), plays, limit)
+        _, steps = play_all(pool, _FixedAgent(4, scale), plays, limit)
         return steps / (time.perf_counter() - start)
     finally:
         envs.close()
+
+
+def _cell(
+    timing: dict[str, Any], train_rate: float, torch_rate: float | None, env_rate: dict[str, float]
+) -> dict[str, Any]:
+    """One method's JSON: wall, bounds (zero actions: the cheapest physics, so a floor; random
+    actions: costlier physics than a policy's), ratios, rates and phases."""
+    counts, phases = timing["counts"], timing["phases"]
+    train_s = counts["train_steps"] / train_rate
+    bound = {k: counts.get("env_steps", 0) / rate + train_s for k, rate in env_rate.items()}
+    return {
+        "wall_s": round(timing["wall"], 1),
+        "bound_s": round(bound["zero"], 1),
+        "ratio": round(timing["wall"] / bound["zero"], 2),
+        "bound_random_actions_s": round(bound["random"], 1),
+        "ratio_random_actions": round(timing["wall"] / bound["random"], 2),
+        "env_steps": counts.get("env_steps", 0),
+        "train_steps": counts["train_steps"],
+        "bare_train_steps_per_s": round(train_rate, 1),
+        "torch_loop_train_steps_per_s": None if torch_rate is None else round(torch_rate, 1),
+        "bare_env_steps_per_s": round(env_rate["zero"], 1),
+        "bare_env_steps_per_s_random_actions": round(env_rate["random"], 1),
+        "phases_s": {k: round(v, 1) for k, v in sorted(phases.items(), key=lambda kv: -kv[1])},
+    }
+
+
+# the table's phase columns: a name and the timing.json phases it sums
+TABLE_PHASES = {
+    "start-up": ("start-up", "fit start", "data/load", "data/relabel"),
+    "training steps": ("training steps",),
+    "eval sim": ("eval/simulation",),
+    "eval policy": ("eval/policy",),
+    "eval envs + video + other": ("eval/env construction", "eval/video", "eval/other"),
+    "checkpoints + teardown": ("checkpoints", "teardown"),
+}
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The docs table of a saved result: per method, wall, bounds, ratios and phases (s)."""
+    head = ["method", "wall", "bound", "ratio", "bound (random actions)", "ratio", *TABLE_PHASES]
+    head += ["env steps", "bare train steps/s", "plain PyTorch loop steps/s"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name, c in result["methods"].items():
+        phases = [sum(c["phases_s"].get(p, 0.0) for p in ps) for ps in TABLE_PHASES.values()]
+        torch_rate = c.get("torch_loop_train_steps_per_s")
+        row = [name, f"{c['wall_s']:.0f}", f"{c['bound_s']:.0f}", f"**{c['ratio']:.2f}**"]
+        row += [f"{c['bound_random_actions_s']:.0f}", f"{c['ratio_random_actions']:.2f}"]
+        row += [f"{p:.1f}" for p in phases]
+        row += [
+            f"{c['env_steps']:,}",
+            f"{c['bare_train_steps_per_s']:.1f}",
+            "-" if torch_rate is None else f"{torch_rate:.1f}",
+        ]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def main() -> None:
@@ -135,7 +195,11 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=300, help="steps between evaluations (default: 300)")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per evaluation (default: 10)")
     parser.add_argument("--keep", type=Path, help="keep the work folder here")
+    parser.add_argument("--table", type=Path, help="print the markdown table of a saved result and stop")
     args = parser.parse_args()
+    if args.table is not None:
+        print(markdown_table(json.loads(args.table.read_text())), end="")
+        return
     work = args.keep or Path(tempfile.mkdtemp(prefix="prise-bench-study-"))
     work.mkdir(parents=True, exist_ok=True)
     data = work / "data"
@@ -153,27 +217,19 @@ def main() -> None:
     _run(gen, ROOT)
     stage1 = _stage1(data, work)
     cells: dict[str, Any] = {}
+    dm = DemoDataModule(data, [TASK], task_embedding="onehot")
+    dm.setup("fit")
+    (task,) = dm.eval_tasks()
+    # the pool every method's evaluation builds (one task, 10 environments, default workers)
+    env_rate = {"zero": bare_env_rate(task, 10, 20, 0.0), "random": bare_env_rate(task, 10, 20, 1.0)}
     for name in args.methods:
         fit = _method_args(name, data, stage1, work, args)
         _run([str(BIN / "prise"), "fit", *fit], ROOT)
         (timing_file,) = (work / name).glob("*/timing.json")
         timing = json.loads(timing_file.read_text())["total"]
-        counts, phases = timing["counts"], timing["phases"]
-        train_rate, env_rate, torch_rate = bare_rates(
-            [*fit, f"--trainer.default_root_dir={work / 'bare' / name}"]
+        cells[name] = _cell(
+            timing, *bare_rates([*fit, f"--trainer.default_root_dir={work / 'bare' / name}"]), env_rate
         )
-        bound = counts.get("env_steps", 0) / env_rate + counts["train_steps"] / train_rate
-        cells[name] = {
-            "wall_s": round(timing["wall"], 1),
-            "bound_s": round(bound, 1),
-            "ratio": round(timing["wall"] / bound, 2),
-            "env_steps": counts.get("env_steps", 0),
-            "train_steps": counts["train_steps"],
-            "bare_train_steps_per_s": round(train_rate, 1),
-            "bare_env_steps_per_s": round(env_rate, 1),
-            "torch_loop_train_steps_per_s": None if torch_rate is None else round(torch_rate, 1),
-            "phases_s": {k: round(v, 1) for k, v in sorted(phases.items(), key=lambda kv: -kv[1])},
-        }
         print(f"{name}: {cells[name]['wall_s']} s, bound {cells[name]['bound_s']} s", file=sys.stderr)
     out = {
         "task": TASK,

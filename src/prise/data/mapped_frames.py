@@ -15,8 +15,8 @@ import mmap
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import h5py
 import numpy as np
 
 
@@ -34,10 +34,11 @@ class MappedFrames:
         self._pid: int | None = None
         self._views: dict[str, np.ndarray | None] = {}
 
-    def view(self, name: str, file: Callable[[], h5py.File]) -> np.ndarray | None:
+    def view(self, name: str, file: Callable[[], Any]) -> np.ndarray | None:
         """Dataset ``name`` as an array over the mapped file, or ``None`` where it is not stored
         as one contiguous run (chunked, compressed, external, or not yet written). ``file`` opens
-        the HDF5 file, only the first time a name is asked for (an h5py lookup costs ~0.2 ms)."""
+        the HDF5 file (an ``h5py.File``: the demo reader opens it, this module reads no HDF5
+        itself), only the first time a name is asked for (an h5py lookup costs ~0.2 ms)."""
         if self._pid != os.getpid():
             self._map, self._pid, self._views = None, os.getpid(), {}
         if name not in self._views:
