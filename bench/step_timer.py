@@ -11,7 +11,6 @@ plain PyTorch loop (what the Lightning loop itself costs is the difference).
 
 from __future__ import annotations
 
-import itertools
 import time
 from typing import Any
 
@@ -57,6 +56,13 @@ def bare_trainer(max_steps: int, timer: StepTimer, **overrides: Any) -> pl.Train
     return pl.Trainer(**(args | overrides))
 
 
+def _epochs(loader: Any) -> Any:
+    """The loader's batches, epoch after epoch, each epoch loaded anew (as Lightning's loop does;
+    `itertools.cycle` would replay the first epoch's batches from memory)."""
+    while True:
+        yield from loader
+
+
 def torch_loop_rate(model: pl.LightningModule, loader: Any, steps: int, warmup: int) -> float:
     """Training steps per second of ``model``'s ``_step`` loss (its logging off), backward and
     optimizer step in a plain PyTorch loop over ``loader``: a module whose loss needs no
@@ -65,7 +71,7 @@ def torch_loop_rate(model: pl.LightningModule, loader: Any, steps: int, warmup: 
     optimizer = model.configure_optimizers()
     assert isinstance(optimizer, torch.optim.Optimizer), "one optimizer, no scheduler"
     model.train()
-    batches = itertools.cycle(loader)
+    batches = _epochs(loader)
     start = 0.0
     for i in range(warmup + steps):
         if i == warmup:
