@@ -118,8 +118,8 @@ class _FixedAgent:
 def bare_env_rate(task: EvalTask, num_envs: int, episodes: int, scale: float = 1.0) -> float:
     """Environment steps per second of the pool a RolloutEvaluation builds (its default workers),
     random (``scale=1``) or zero (``scale=0``) actions, the environments' own step limit;
-    construction not counted. Random actions make contacts a policy's rarely does (slower
-    physics: a bound a run can beat); a still arm is the cheapest physics there is."""
+    construction not counted (on hand-insert, 2026-12-17, zero and random actions both stepped
+    at 400-405 steps/s)."""
     envs = TaskEnvs(None)
     try:
         pool, limit = envs.get(task, min(num_envs, episodes), 1000, record=False)
@@ -134,8 +134,8 @@ def bare_env_rate(task: EvalTask, num_envs: int, episodes: int, scale: float = 1
 def _cell(
     timing: dict[str, Any], train_rate: float, torch_rate: float | None, env_rate: dict[str, float]
 ) -> dict[str, Any]:
-    """One method's JSON: wall, bounds (zero actions: the cheapest physics, so a floor; random
-    actions: costlier physics than a policy's), ratios, rates and phases."""
+    """One method's JSON: wall, bounds (with the pool's zero- and random-action rates), ratios,
+    rates and phases."""
     counts, phases = timing["counts"], timing["phases"]
     train_s = counts["train_steps"] / train_rate
     bound = {k: counts.get("env_steps", 0) / rate + train_s for k, rate in env_rate.items()}

@@ -60,7 +60,7 @@ class MappedFrames:
 def copy_steps(frames: np.ndarray, first: int, steps: np.ndarray, out: np.ndarray) -> None:
     """``out[i] = frames[steps[i] - first]`` for every i, as block copies of each run of
     consecutive steps (a window's steps are consecutive but for repeats at an episode's ends).
-    `np.take` does the same element by element, ~3x slower for frames."""
+    `np.take` does the same element by element, 2.6x slower for frames."""
     idx = steps - first
     breaks = np.flatnonzero(np.diff(idx) != 1) + 1
     starts = [0, *breaks.tolist()]
