@@ -36,11 +36,8 @@ def to_upright(frames: np.ndarray, convention: str) -> np.ndarray:
     """
     if convention == "opencv":
         return frames
-    if convention == "opengl":
-        return np.ascontiguousarray(frames[..., ::-1, :, :])
-    if convention == "rotated180":
-        return np.ascontiguousarray(frames[..., ::-1, ::-1, :])
-    raise ValueError(f"unknown image convention {convention!r}; expected one of opencv, opengl, rotated180")
+    # either flip is its own inverse: the view that makes a write come out upright makes a read so
+    return np.ascontiguousarray(upright_view(frames, convention))
 
 
 def upright_view(out: np.ndarray, convention: str) -> np.ndarray:
