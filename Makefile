@@ -41,7 +41,7 @@ $(STAMP): pyproject.toml
 # One pytest worker per core (pytest-xdist): 10.5-11.7 min on 2 cores (one process: 18 min 23 s, before
 # the slowest tests were trimmed; docs/results.md).
 test: setup
-	$(BIN)/python -m pytest -q -ra -n auto --durations=20
+	$(BIN)/python -m pytest -q -ra -n auto --dist loadgroup --durations=20
 
 # Demos -> stage I + II -> 5-shot PRISE vs BC on two held-out tasks -> results table (runs/quickstart).
 quickstart: setup

@@ -156,3 +156,18 @@ def _finish_wandb_runs():
     wandb = sys.modules.get("wandb")
     if wandb is not None and wandb.run is not None:
         wandb.finish()
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Order and group the tests for pytest-xdist (`make test` runs ``--dist loadgroup``).
+
+    - The slow tests go first (a stable sort keeps the rest in file order): xdist hands tests out
+      in this order, so the short ones fill in beside the long ones instead of one long test
+      running alone at the end while the other worker idles.
+    - Every test of the session's stage-I run is one group on one worker, so the run is trained
+      once rather than once per worker.
+    """
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    for item in items:
+        if "stage1_run" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("stage1_run"))

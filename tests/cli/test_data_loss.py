@@ -65,6 +65,7 @@ def _hold_lock(path: Path) -> subprocess.Popen:
     return holder
 
 
+@pytest.mark.slow
 def test_a_live_runs_folder_is_never_shared(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -104,6 +105,7 @@ def test_a_live_runs_folder_is_never_shared(
     assert (dead / "metrics.csv").is_file() and not first.with_name(f"{first.name}-4").exists()
 
 
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_last_checkpoint_and_a_truncated_one_is_named(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

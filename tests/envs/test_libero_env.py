@@ -15,6 +15,7 @@ from tests.conftest import write_libero_file
 TASK = "KITCHEN_SCENE3_turn_on_the_stove"
 
 
+@pytest.mark.slow
 def test_libero_env_matches_the_file_layout(tmp_path: Path) -> None:
     # the authors evaluate LIBERO for 600 steps; the limit can be raised past robosuite's 1000
     assert inspect.signature(LiberoEnv).parameters["max_steps"].default == 600

@@ -84,6 +84,7 @@ def _wait_for(predicate, seconds: float = 120.0) -> None:
         time.sleep(0.2)
 
 
+@pytest.mark.slow
 def test_each_run_trains_once_and_a_second_start_trains_nothing(
     tmp_path: Path, record: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -127,6 +128,7 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(
     assert row in out
 
 
+@pytest.mark.slow
 def test_a_killed_study_resumes_only_what_is_unfinished(
     tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -148,6 +150,7 @@ def test_a_killed_study_resumes_only_what_is_unfinished(
     assert len({c["run"] for c in before + after}) == len(before) - 1 + len(after) == QUICKSTART_RUNS
 
 
+@pytest.mark.slow
 def test_two_studies_never_train_the_same_run(
     tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -161,6 +164,7 @@ def test_two_studies_never_train_the_same_run(
     assert len(_calls(record)) == QUICKSTART_RUNS  # each run once, by the first study
 
 
+@pytest.mark.slow
 def test_a_changed_setting_reruns_the_runs_it_changes(tmp_path: Path, record: Path) -> None:
     plan = _plan(tmp_path)
     assert run(plan) == 0
