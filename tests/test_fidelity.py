@@ -247,4 +247,6 @@ def test_rollouts_every_n_steps(stage1_run, pretrain_data: Path, tmp_path: Path)
     fit = quiet_trainer(tmp_path, max_steps=6, callbacks=[evaluation], enable_checkpointing=False)
     fit.fit(policy, datamodule=_fewshot_dm(pretrain_data, batch_size=64))  # a few steps per epoch
     results = json.loads((tmp_path / "eval" / "results.json").read_text())
-    assert [e["step"] for e in results["evaluations"]] == [3, 6] and results["finished"]
+    assert [e["step"] for e in results["evaluations"] if e["source"] == "fit"] == [3, 6] and results[
+        "finished"
+    ]

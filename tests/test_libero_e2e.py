@@ -95,7 +95,7 @@ def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     assert (multitask / "plots" / "success_rate.png").is_file()
     fewshot = runs / "fewshot" / f"prise-libero-{LIBERO10}-s0"
     results = json.loads((fewshot / "eval" / "results.json").read_text())
-    assert [e["step"] for e in results["evaluations"]] == [2, 4]  # best of the evaluations and final
+    assert [e["step"] for e in results["evaluations"] if e["source"] == "fit"] == [2, 4]
     assert list(results["evaluations"][0]["tasks"]) == [LIBERO10]
     reports = {}
     for name, paper in (("libero90", "54.2"), ("libero10", "52.7")):  # the paper's PRISE figures

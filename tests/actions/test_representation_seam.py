@@ -65,7 +65,9 @@ def test_a_second_representation_trains_rolls_out_and_reloads(
     assert not torch.equal(policy.head.net[0].weight, head_before)  # pi learned, through Eq. 6 too
 
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
-    assert results["method"] == "bins" and len(results["evaluations"]) == 2
+    assert (
+        results["method"] == "bins" and len([e for e in results["evaluations"] if e["source"] == "fit"]) == 2
+    )
     assert results["evaluations"][-1]["tasks"][TASK]["episodes"] == 1
 
     # the checkpoint rebuilds it from its saved state: no second fit, the same actions

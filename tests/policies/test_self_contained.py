@@ -69,15 +69,18 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     assert {"metrics.csv", "config.yaml", "checkpoints", "eval"} <= {p.name for p in run.iterdir()}
     assert not (tmp_path / "runs").exists()
     fitted = ResultsFile.read(run / "eval" / "results.json")
-    assert fitted.finished and len(fitted.evaluations) == 1
+    assert fitted.finished and len(fitted.training_evaluations()) == 1
     final = fitted.final().tasks["reach-v3"]
+    tested = fitted.test("final").tasks["reach-v3"]  # the final checkpoint on the test episodes
     # timing.json: the run's wall time by phase; what it counted agrees with what the run did
     (timing,) = json.loads((run / "timing.json").read_text())["segments"]
     phases = timing["phases"]
     assert {"fit start", "data/relabel", "training steps", "checkpoints", "teardown"} <= set(phases)
     assert {"eval/env construction", "eval/simulation", "eval/policy", "eval/other"} <= set(phases)
     assert timing["wall"] == pytest.approx(sum(phases.values()), abs=0.01)
-    assert timing["counts"]["env_steps"] == round(final.mean_length * final.episodes)
+    assert timing["counts"]["env_steps"] == round(
+        final.mean_length * final.episodes + tested.mean_length * tested.episodes
+    )
     assert timing["counts"]["evaluations"] == 1
     assert (
         timing["counts"]["train_steps"]
@@ -90,8 +93,8 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     cli_main(["validate", *_args(pretrain_data, stage1, root), f"--ckpt_path={ckpt}"])
     validated = ResultsFile.read(run / "eval" / "results.json")
     # the fit's evaluation is kept, the validate's is added beside it; the fit's metrics untouched
-    assert [e.source for e in validated.evaluations] == ["fit", "validate"]
-    assert validated.evaluations[1].tasks["reach-v3"] == final and validated.final() == fitted.final()
+    assert [e.source for e in validated.evaluations] == ["fit", "test_selected", "test_final", "validate"]
+    assert validated.evaluations[3].tasks["reach-v3"] == final and validated.final() == fitted.final()
     assert (run / "metrics.csv").read_bytes() == metrics
     assert "eval/mean_success" in (run / "metrics_validate.csv").read_text().splitlines()[0]
 

@@ -102,8 +102,11 @@ def test_rollout_reports_success_and_video(
     run = Path(trainer.log_dir)
     results = json.loads((run / "eval" / "results.json").read_text())
     assert results["method"] == "prise" and results["seed"] == 0 and results["episodes_per_task"] == 1
-    (evaluation,) = results["evaluations"]  # after epoch 1 = the end: evaluated once
+    (evaluation, selected, test) = results["evaluations"]  # after epoch 1 = the end: evaluated once
     assert evaluation["step"] == trainer.global_step and evaluation["epoch"] == 0
+    # the one evaluation is both the selected and the final checkpoint: scored once on test episodes
+    assert [selected["source"], test["source"]] == ["test_selected", "test_final"]
+    assert selected["tasks"] == test["tasks"] and selected["step"] == test["step"] == evaluation["step"]
     task = evaluation["tasks"][FEWSHOT_TASK]
     assert task["episodes"] == 1 and task["success_rate"] in (0.0, 1.0) and 1 <= task["mean_length"] <= 40
     assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
@@ -123,7 +126,8 @@ def test_rollout_reports_success_and_video(
     fresh = quiet_trainer(logger=CSVLogger(tmp_path, name="fs", version=run.name), callbacks=[evaluation])
     fresh.validate(trainer.lightning_module, datamodule=trainer.datamodule, ckpt_path=ckpt, verbose=False)
     after = json.loads((run / "eval" / "results.json").read_text())
-    assert [e["step"] for e in after["evaluations"]] == [trainer.global_step] * 2 and after["finished"]
+    assert [e["step"] for e in after["evaluations"]] == [trainer.global_step] * 4 and after["finished"]
+    assert [e["source"] for e in after["evaluations"]] == ["fit", "test_selected", "test_final", "validate"]
 
 
 def test_bc_baseline_rolls_out(pretrain_data: Path, tmp_path: Path) -> None:

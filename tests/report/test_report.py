@@ -82,7 +82,7 @@ def test_bad_input_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixtur
     (tmp_path / "r" / "eval" / "results.json").write_text('{"method": "prise"}')
     assert main([str(tmp_path / "r")]) == 1
     err = capsys.readouterr().err
-    assert "results.json: not a results file of schema version 1" in err and "evaluations" in err
+    assert "results.json: not a results file of schema versions [1, 2]" in err and "evaluations" in err
 
 
 def test_the_paper_column_and_act_rows(tmp_path: Path) -> None:

@@ -85,7 +85,7 @@ def test_every_stage_under_ddp(state_data: Path, tmp_path: Path) -> None:
     (fewshot,) = (tmp_path / "runs" / "metaworld_fewshot_state").iterdir()
     assert fewshot.name == "prise-metaworld-reach-s0"
     results = json.loads((fewshot / "eval" / "results.json").read_text())
-    (evaluation,) = results["evaluations"]
+    (evaluation,) = [e for e in results["evaluations"] if e["source"] == "fit"]
     assert results["finished"] and evaluation["step"] == 3
     assert evaluation["tasks"][task]["episodes"] == 3  # both ranks' episodes, gathered
     assert 1 <= evaluation["tasks"][task]["mean_length"] <= 20

@@ -74,5 +74,5 @@ def test_same_command_same_results(state_data: Path, tmp_path: Path) -> None:
     first, vocab1 = _pipeline(state_data, tmp_path / "a")
     second, vocab2 = _pipeline(state_data, tmp_path / "b")
     assert vocab1 == vocab2
-    assert [e["step"] for e in first["evaluations"]] == [10, 20]
+    assert [e["step"] for e in first["evaluations"] if e["source"] == "fit"] == [10, 20]
     assert first == second

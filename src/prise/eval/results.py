@@ -1,11 +1,22 @@
 """The results schema: one typed class for ``<run>/eval/results.json``, shared by the rollout
 callback (writes), `prise eval` (writes beside it), `prise-report` and `prise-study` (read).
 
-    {"version": 1, "method": "prise", "seed": 0, "tasks": [...], "episodes_per_task": 10,
-     "eval_seed": 1000, "finished": true, "final_mean_success": 0.4, "best_mean_success": 0.5,
-     "evaluations": [{"epoch": 19, "step": 60, "mean_success": 0.5,
+    {"version": 2, "method": "prise", "seed": 0, "tasks": [...], "episodes_per_task": 10,
+     "eval_seed": 1000, "test_episodes_per_task": 10, "test_seed": 2000, "finished": true,
+     "final_mean_success": 0.4, "best_mean_success": 0.5,
+     "selected_test_mean_success": 0.45, "final_test_mean_success": 0.35,
+     "evaluations": [{"epoch": 19, "step": 60, "source": "fit", "mean_success": 0.5,
                       "tasks": {"hand-insert-v3": {"success_rate": 0.5, "episodes": 10,
-                                                   "successes": 5, "mean_length": 212.3}}}, ...]}
+                                                   "successes": 5, "mean_length": 212.3}}}, ...,
+                     {"step": 60, "source": "test_selected", ...}, {"step": 90, "source": "test_final", ...}],
+     "provenance": {...}}
+
+Selection never peeks at what it reports: the training's evaluations (``source: fit``) play
+*validation* episodes (``eval_seed``); the checkpoint they pick (the best, earliest among equals)
+and the final one are then scored on *test* episodes of another seed (``test_seed``), the
+``test_selected`` and ``test_final`` evaluations. ``provenance`` (`prise.eval.provenance`) names the
+data, stage-I checkpoint, code, versions, machine and evaluation settings behind the numbers.
+Files of version 1 (no test episodes, no provenance) are still read.
 """
 
 from __future__ import annotations
@@ -19,7 +30,10 @@ from typing import Any
 from prise.core.atomic_write import write_text_atomic
 
 RESULTS_FILE = "results.json"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
+TRAINING_SOURCES = ("fit",)  # the training's own schedule, on validation episodes
+TEST_SOURCES = {"selected": "test_selected", "final": "test_final"}  # scored on test episodes
 
 
 class ResultsError(ValueError):
@@ -48,7 +62,8 @@ class TaskResult:
 @dataclass(frozen=True)
 class Evaluation:
     """One evaluated checkpoint: its epoch and step, every task's result, and what ran it
-    (``fit``: the training's own schedule; ``validate``: a later `prise validate`)."""
+    (``fit``: the training's own schedule, on validation episodes; ``validate``: a later `prise
+    validate`; ``test_selected`` / ``test_final``: the selected or final checkpoint on test episodes)."""
 
     epoch: int
     step: int
@@ -94,10 +109,13 @@ class ResultsFile:
     Args:
         method: the method's name (``prise``, ``bc_scratch``, ...).
         seed: the training seed (-1 when unknown).
-        episodes_per_task: episodes per task in each evaluation.
-        eval_seed: seed of the evaluation episodes (goal variations).
+        episodes_per_task: episodes per task in each validation evaluation.
+        eval_seed: seed of the validation episodes (goal variations).
         finished: training ran to its end (not killed, not still running).
         evaluations: in the order they ran.
+        test_episodes_per_task: episodes per task of the test scoring (``None``: none ran).
+        test_seed: seed of the test episodes (``None``: none ran).
+        provenance: what the numbers came from (`prise.eval.provenance.run_provenance`).
         version: the schema version.
     """
 
@@ -107,6 +125,9 @@ class ResultsFile:
     eval_seed: int
     finished: bool = False
     evaluations: list[Evaluation] = field(default_factory=list)
+    test_episodes_per_task: int | None = None
+    test_seed: int | None = None
+    provenance: dict[str, Any] = field(default_factory=dict)
     version: int = SCHEMA_VERSION
 
     @property
@@ -114,8 +135,14 @@ class ResultsFile:
         return sorted(self.evaluations[-1].tasks) if self.evaluations else []
 
     def training_evaluations(self) -> list[Evaluation]:
-        """The evaluations of the training's schedule (all of them if none is marked so)."""
-        return [e for e in self.evaluations if e.source == "fit"] or list(self.evaluations)
+        """The evaluations of the training's schedule (all but test ones if none is marked so)."""
+        untested = [e for e in self.evaluations if e.source not in TEST_SOURCES.values()]
+        return [e for e in untested if e.source in TRAINING_SOURCES] or untested
+
+    def test(self, which: str) -> Evaluation | None:
+        """The ``selected`` or ``final`` checkpoint scored on test episodes (``None``: not scored)."""
+        source = TEST_SOURCES[which]
+        return next((e for e in reversed(self.evaluations) if e.source == source), None)
 
     def best(self) -> Evaluation:
         """The training evaluation with the highest mean success (the earliest among equals)."""
@@ -133,12 +160,19 @@ class ResultsFile:
             "tasks": self.tasks,
             "episodes_per_task": self.episodes_per_task,
             "eval_seed": self.eval_seed,
+            "test_episodes_per_task": self.test_episodes_per_task,
+            "test_seed": self.test_seed,
             "finished": self.finished,
         }
         if self.evaluations:
             out["final_mean_success"] = self.final().mean_success
             out["best_mean_success"] = self.best().mean_success
+        for which in TEST_SOURCES:
+            scored = self.test(which)
+            if scored is not None:
+                out[f"{which}_test_mean_success"] = scored.mean_success
         out["evaluations"] = [e.to_dict() for e in self.evaluations]
+        out["provenance"] = self.provenance
         return out
 
     def write(self, path: str | Path) -> Path:
@@ -160,14 +194,14 @@ class ResultsFile:
         except (KeyError, TypeError, ValueError) as err:
             detail = f"missing key {err}" if isinstance(err, KeyError) else str(err)
             raise ResultsError(
-                f"{path}: not a results file of schema version {SCHEMA_VERSION} ({detail})"
+                f"{path}: not a results file of schema versions {list(READABLE_VERSIONS)} ({detail})"
             ) from err
 
     @staticmethod
     def from_dict(data: Mapping[str, Any]) -> ResultsFile:
         version = int(data.get("version", SCHEMA_VERSION))  # files before the field were version 1
-        if version != SCHEMA_VERSION:
-            raise ValueError(f"schema version {version}; this prise reads version {SCHEMA_VERSION}")
+        if version not in READABLE_VERSIONS:
+            raise ValueError(f"schema version {version}; this prise reads versions {list(READABLE_VERSIONS)}")
         evaluations = [Evaluation.from_dict(e) for e in data["evaluations"]]
         if not evaluations:
             raise ValueError("no evaluations")
@@ -178,5 +212,12 @@ class ResultsFile:
             eval_seed=int(data["eval_seed"]),
             finished=bool(data.get("finished", False)),
             evaluations=evaluations,
+            test_episodes_per_task=_optional_int(data.get("test_episodes_per_task")),
+            test_seed=_optional_int(data.get("test_seed")),
+            provenance=dict(data.get("provenance") or {}),
             version=version,
         )
+
+
+def _optional_int(value: Any) -> int | None:
+    return None if value is None else int(value)

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from prise.report.runs import find_results, load_run
-from prise.report.statistics import BOOTSTRAP_REPS, PROTOCOLS, ScoreGrid, aggregates
+from prise.report.runs import PROTOCOL_LABELS, find_results, load_run, protocols_of
+from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates
 from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, summarize
 
 Overrides = Callable[[str], list[str]]
@@ -165,27 +165,28 @@ def ablation_table(
     tasks with its 95% stratified bootstrap interval (`prise.report.statistics`), best and final, and
     with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds); then, for
     up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds)."""
+    loaded = {value: [load_run(f) for f in find_results(folders)] for value, folders in rows.items()}
+    protocols = protocols_of([r for runs in loaded.values() for r in runs])
+    labels = [PROTOCOL_LABELS[p] for p in protocols]
     head = [
         name,
-        "mean success % (best / final)",
-        "IQM best [95% CI]",
-        "IQM final [95% CI]",
+        f"mean success % ({' / '.join(labels)})",
+        *(f"IQM {label} [95% CI]" for label in labels),
         *(["zeta (stage I)"] if zetas is not None else []),
         "seeds",
         "runs",
     ]
     lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
-    for value, folders in rows.items():
-        runs = [load_run(f) for f in find_results(folders)]
+    for value, runs in loaded.items():
         # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
         method = method if not runs or any(r.method == method for r in runs) else runs[0].method
-        _, _, stats = summarize(runs)
+        _, _, stats = summarize(runs, protocols)
         per_task[value] = stats.get(method, {})
-        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in PROTOCOLS) if runs else "-"
-        grid = ScoreGrid.of(runs, [method])
+        cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in protocols) if runs else "-"
+        grid = ScoreGrid.of(runs, [method], protocols)
         agg = aggregates(grid, reps) if grid.methods else {}
-        iqm = [agg[p][method]["iqm"].percent() if agg else "-" for p in PROTOCOLS]
+        iqm = [agg[p][method]["iqm"].percent() if agg else "-" for p in protocols]
         zeta = [f"{np.mean(zetas[value]):.3f}" if zetas.get(value) else "-"] if zetas is not None else []
         lines.append(
             f"| {value} | {cell} | "
@@ -201,9 +202,9 @@ def ablation_table(
         ]
         for value, by_task in per_task.items():
             cells = [
-                " / ".join(seed_cell(by_task[t][p]) if t in by_task else "-" for p in PROTOCOLS)
+                " / ".join(seed_cell(by_task[t][p]) if t in by_task else "-" for p in protocols)
                 for t in tasks
             ]
             lines.append(f"| {value} | " + " | ".join(cells) + " |")
-        lines += ["", "Per task: success %, best / final evaluated checkpoint, mean ± std over seeds."]
+        lines += ["", f"Per task: success %, {' / '.join(labels)}, mean ± std over seeds."]
     return "\n".join(lines)

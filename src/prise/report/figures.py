@@ -4,16 +4,17 @@ task (bars per method, std over seeds)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from prise.core.atomic_write import atomic_path
+from prise.report.runs import PROTOCOL_LABELS
 from prise.report.statistics import PROTOCOLS, Interval, ScoreGrid
 
-COLORS = {"best": "#4C72B0", "final": "#DD8452"}
+COLORS = {"best": "#4C72B0", "final": "#DD8452", "selected": "#55A868", "final_test": "#C44E52"}
 
 
 def save_figure(fig: Any, path: Path) -> Path:
@@ -31,23 +32,29 @@ def new_figure(figsize: tuple[float, float]) -> Any:
 
 
 def bar_chart(
-    methods: list[str], means: Callable[[str, str], np.ndarray], labels: dict[str, str], path: Path
+    methods: list[str],
+    means: Callable[[str, str], np.ndarray],
+    labels: dict[str, str],
+    path: Path,
+    protocols: Sequence[str] = PROTOCOLS,
 ) -> Path:
-    """Mean success per method, best and final checkpoint side by side, std over seeds as error
-    bars; ``means(method, protocol)`` gives the per-seed means over tasks (0-1)."""
+    """Mean success per method, one bar per protocol (best and final checkpoint, or best, selected
+    and final on test episodes) side by side, std over seeds as error bars; ``means(method,
+    protocol)`` gives the per-seed means over tasks (0-1)."""
     x = np.arange(len(methods))
     fig = new_figure((1.6 * len(methods) + 2, 3.5))
     ax = fig.subplots()
-    for k, proto in enumerate(PROTOCOLS):
+    width = 0.76 / len(protocols)
+    for k, proto in enumerate(protocols):
         vals = [100 * np.asarray(means(m, proto)) for m in methods]
         ax.bar(
-            x + (k - 0.5) * 0.38,
+            x + (k - (len(protocols) - 1) / 2) * width,
             [v.mean() for v in vals],
-            0.38,
+            width,
             yerr=[v.std() for v in vals],
             capsize=3,
             color=COLORS[proto],
-            label=f"{proto} checkpoint",
+            label=PROTOCOL_LABELS[proto],
         )
     ax.set_xticks(x, [labels.get(m, m) for m in methods])
     ax.set_ylabel("success rate (%)")
@@ -67,24 +74,27 @@ def interval_plot(
     its 95% CI as a bar and the point estimate as a tick, best and final checkpoint; the paper's
     figure (a mean) as a black cross in the mean panel."""
     methods = list(agg["best"])
-    fig = new_figure((9, 0.55 * len(methods) + 1.4))
+    protocols = list(agg)
+    fig = new_figure((9, 0.2 * len(protocols) * len(methods) + 0.15 * len(methods) + 1.4))
     axes = fig.subplots(1, 2, sharey=True)
     y = np.arange(len(methods))[::-1]
+    step = 0.6 / len(protocols)
     for ax, name in zip(axes, ("mean", "iqm"), strict=True):
-        for k, proto in enumerate(PROTOCOLS):
-            offset = 0.15 - 0.3 * k
+        for k, proto in enumerate(protocols):
+            offset = 0.3 - step / 2 - step * k
             for yi, m in zip(y, methods, strict=True):
                 iv = agg[proto][m][name]
                 ax.barh(
                     yi + offset,
                     100 * (iv.high - iv.low),
                     left=100 * iv.low,
-                    height=0.26,
+                    height=0.87 * step,
                     color=COLORS[proto],
                     alpha=0.75,
-                    label=f"{proto} checkpoint" if yi == y[0] else None,
+                    label=PROTOCOL_LABELS[proto] if yi == y[0] else None,
                 )
-                ax.plot([100 * iv.point] * 2, [yi + offset - 0.13, yi + offset + 0.13], color="k", lw=1.5)
+                half = 0.43 * step
+                ax.plot([100 * iv.point] * 2, [yi + offset - half, yi + offset + half], color="k", lw=1.5)
         if name == "mean" and paper:
             marked = [(yi, paper[m]) for yi, m in zip(y, methods, strict=True) if m in paper]
             if marked:
@@ -115,12 +125,12 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     from matplotlib import colormaps
 
     methods, tasks = grid.methods, grid.tasks
-    fig = new_figure((1.5 * len(tasks) + 3, 6))
-    axes = fig.subplots(2, 1, sharex=True)
+    fig = new_figure((1.5 * len(tasks) + 3, 3 * len(grid.protocols)))
+    axes = fig.subplots(len(grid.protocols), 1, sharex=True)
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(tasks))
     cmap = colormaps["tab10"]
-    for ax, proto in zip(axes, PROTOCOLS, strict=True):
+    for ax, proto in zip(axes, grid.protocols, strict=True):
         for i, m in enumerate(methods):
             s = 100 * grid.scores[proto][m]
             ax.bar(
@@ -132,7 +142,7 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
                 color=cmap(i % 10),
                 label=labels.get(m, m),
             )
-        ax.set_ylabel(f"success % ({proto})")
+        ax.set_ylabel(f"success % ({PROTOCOL_LABELS[proto]})", fontsize=8)
         ax.set_ylim(0, 100)
         ax.grid(axis="y", alpha=0.3)
     axes[-1].set_xticks(x, [t.removesuffix("-v3") for t in tasks])

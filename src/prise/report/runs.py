@@ -3,15 +3,24 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from prise.eval.results import RESULTS_FILE, ResultsFile
 
+# A report's figures per run. ``best`` is the paper's: the best of the training's evaluations,
+# picked and reported on the same (validation) episodes, so biased upwards. Runs scored on test
+# episodes add ``selected`` (the checkpoint the validation episodes picked, on test episodes) and
+# ``final_test`` (the final checkpoint on test episodes); ``final`` is the last validation evaluation.
+VALIDATION_PROTOCOLS = ("best", "final")
+TEST_PROTOCOLS = ("best", "selected", "final_test")
+PROTOCOL_LABELS = {"best": "best", "final": "final", "selected": "selected (test)", "final_test": "final (test)"}
+
 
 @dataclass
 class RunResult:
-    """One run's per-task success at its best and at its final evaluated checkpoint."""
+    """One run's per-task success at its best and at its final evaluated checkpoint (validation
+    episodes), and, when it was scored on test episodes, at its selected and final checkpoint there."""
 
     path: Path
     method: str
@@ -22,6 +31,23 @@ class RunResult:
     evaluations: int  # evaluated checkpoints of the training's schedule
     best: dict[str, float]
     final: dict[str, float]
+    selected: dict[str, float] = field(default_factory=dict)
+    final_test: dict[str, float] = field(default_factory=dict)
+    evaluation: dict = field(default_factory=dict)  # provenance's evaluation settings
+    test_episodes_per_task: int | None = None
+    test_seed: int | None = None
+
+    @property
+    def tested(self) -> bool:
+        """Scored on test episodes (the selected and the final checkpoint)."""
+        return bool(self.selected and self.final_test)
+
+
+def protocols_of(runs: Iterable[RunResult]) -> tuple[str, ...]:
+    """The figures a report of ``runs`` shows: with test scores when every finished run has them
+    (a run still training has none yet; its cells fill in when it finishes)."""
+    finished = [r for r in runs if r.finished]
+    return TEST_PROTOCOLS if finished and all(r.tested for r in finished) else VALIDATION_PROTOCOLS
 
 
 def find_results(paths: Iterable[str | Path]) -> list[Path]:
@@ -45,6 +71,7 @@ def load_run(path: Path) -> RunResult:
     """Read one results file (schema-checked; a clear error names the file and the key)."""
     results = ResultsFile.read(path)
     best, final = results.best(), results.final()
+    selected, final_test = results.test("selected"), results.test("final")
     return RunResult(
         path=path,
         method=results.method,
@@ -55,4 +82,9 @@ def load_run(path: Path) -> RunResult:
         evaluations=len(results.training_evaluations()),
         best={t: r.success_rate for t, r in best.tasks.items()},
         final={t: r.success_rate for t, r in final.tasks.items()},
+        selected={t: r.success_rate for t, r in selected.tasks.items()} if selected else {},
+        final_test={t: r.success_rate for t, r in final_test.tasks.items()} if final_test else {},
+        evaluation=dict(results.provenance.get("evaluation", {})),
+        test_episodes_per_task=results.test_episodes_per_task,
+        test_seed=results.test_seed,
     )

@@ -1,8 +1,9 @@
 """A study's aggregate statistics with rliable (Agarwal et al., "Deep Reinforcement Learning at
 the Edge of the Statistical Precipice", NeurIPS 2021), the field's standard for few-seed results.
 
-For each method and protocol (best-of-checkpoints, final checkpoint) the scores are a matrix of
-seeds x tasks (success rates). From it:
+For each method and protocol (best-of-checkpoints and final checkpoint; with test episodes,
+best-of-checkpoints, selected-on-validation and final, both scored on test episodes:
+`prise.report.runs.PROTOCOL_LABELS`) the scores are a matrix of seeds x tasks (success rates). From it:
 
 - **mean** and **IQM** (interquartile mean: the mean of the middle 50% of all seed x task scores,
   robust to one lucky or broken run) with 95% *stratified bootstrap* percentile intervals
@@ -18,15 +19,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.stats import trim_mean
 
-if TYPE_CHECKING:
-    from prise.report.runs import RunResult
+from prise.report.runs import PROTOCOL_LABELS, RunResult, protocols_of
 
-PROTOCOLS = ("best", "final")
+PROTOCOLS = ("best", "final")  # runs without test episodes; `ScoreGrid.protocols` says which
 # The comparisons the paper's claim rests on (PRISE against its strongest alternatives).
 IMPROVEMENT_PAIRS = (("prise", "prise_nobpe"), ("prise", "act_pretrained"), ("prise", "bc_pretrained"))
 BOOTSTRAP_REPS = 50_000  # rliable's default
@@ -55,24 +54,29 @@ class ScoreGrid:
     tasks: list[str]
     seeds: dict[str, list[int]]
     scores: dict[str, dict[str, np.ndarray]]  # protocol -> method -> (seeds, tasks)
+    protocols: tuple[str, ...] = PROTOCOLS
 
     @staticmethod
-    def of(runs: Sequence[RunResult], methods: Sequence[str]) -> ScoreGrid:
+    def of(
+        runs: Sequence[RunResult], methods: Sequence[str], protocols: Sequence[str] | None = None
+    ) -> ScoreGrid:
+        """The grid of ``methods`` over ``runs`` for ``protocols`` (default: `protocols_of` the runs)."""
         finished = [r for r in runs if r.finished]
+        protocols = tuple(protocols or protocols_of(finished))
         by_method = {m: [r for r in finished if r.method == m] for m in methods}
         ran = [{t for r in rs for t in r.best} for rs in by_method.values() if rs]
         tasks = sorted(set.intersection(*ran)) if ran else []
         seeds: dict[str, list[int]] = {}
-        scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in PROTOCOLS}
+        scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in protocols}
         for m, rs in by_method.items():
             cell = {(r.seed, t): r for r in rs for t in r.best}  # one run per (method, seed, task)
             complete = sorted({r.seed for r in rs if all((r.seed, t) in cell for t in tasks)})
             if not complete or not tasks:
                 continue
             seeds[m] = complete
-            for p in PROTOCOLS:
+            for p in protocols:
                 scores[p][m] = np.array([[getattr(cell[(s, t)], p)[t] for t in tasks] for s in complete])
-        return ScoreGrid(tasks, seeds, scores)
+        return ScoreGrid(tasks, seeds, scores, protocols)
 
     @property
     def methods(self) -> list[str]:
@@ -116,7 +120,7 @@ def aggregates(
     from rliable import metrics
 
     out: dict[str, dict[str, dict[str, Interval]]] = {}
-    for p in PROTOCOLS:
+    for p in grid.protocols:
         out[p] = {}
         for m, scores in grid.scores[p].items():  # each method its own fixed stream
             boot = stratified_resample(scores, reps, np.random.default_rng(seed))
@@ -138,7 +142,7 @@ def improvements(
     from rliable import metrics
 
     out: dict[str, dict[tuple[str, str], Interval]] = {}
-    for p in PROTOCOLS:
+    for p in grid.protocols:
         out[p] = {}
         for x, y in pairs:
             if x not in grid.scores[p] or y not in grid.scores[p]:
@@ -165,18 +169,16 @@ def statistics_markdown(
     run on every task."""
     if not grid.methods:
         return ""
+    protocols = grid.protocols
     head = [
         "method",
-        "mean (best)",
-        "IQM (best)",
-        "mean (final)",
-        "IQM (final)",
+        *(f"{k} ({PROTOCOL_LABELS[p]})" for p in protocols for k in ("mean", "IQM")),
         "seeds",
         *(["paper"] if paper is not None else []),
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in grid.methods:
-        cells = [agg[p][m][k].percent() for p in PROTOCOLS for k in ("mean", "iqm")]
+        cells = [agg[p][m][k].percent() for p in protocols for k in ("mean", "iqm")]
         figure = [f"{paper[m]:.1f}" if m in paper else "-"] if paper is not None else []
         lines.append(
             f"| {labels.get(m, m)} | " + " | ".join([*cells, str(len(grid.seeds[m])), *figure]) + " |"
@@ -194,12 +196,13 @@ def statistics_markdown(
             + " are a point."
         )
     text = "\n".join(lines) + "\n\n" + " ".join(notes)
-    if any(poi[p] for p in PROTOCOLS):
+    if any(poi[p] for p in protocols):
         pairs = [pair for pair in IMPROVEMENT_PAIRS if pair in poi["best"]]
-        text += "\n\n| P(X > Y) | best checkpoint | final checkpoint |\n|---|---|---|\n"
+        text += "\n\n| P(X > Y) | " + " | ".join(PROTOCOL_LABELS[p] for p in protocols) + " |\n"
+        text += "|---|" + "---|" * len(protocols) + "\n"
         text += "\n".join(
             f"| {labels.get(x, x)} > {labels.get(y, y)} | "
-            + " | ".join(poi[p][(x, y)].probability() for p in PROTOCOLS)
+            + " | ".join(poi[p][(x, y)].probability() for p in protocols)
             + " |"
             for x, y in pairs
         )

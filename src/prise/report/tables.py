@@ -1,12 +1,14 @@
-"""The report of a study: the per-task table (best / final checkpoint, mean ± std over seeds),
+"""The report of a study: the per-task table (best / final checkpoint, or best / selected / final
+on test episodes, mean ± std over seeds),
 rliable's statistics and the figures, from runs' ``eval/results.json`` files. `prise-report`
 (`prise.cli.report`) is its command line; its help says what each part means."""
 
 from __future__ import annotations
 
 import contextlib
+import json
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,14 @@ from prise.core.atomic_write import write_text_atomic
 from prise.eval.results import RESULTS_FILE
 from prise.experiments.methods import method_labels
 from prise.report.figures import bar_chart, interval_plot, per_task_plot
-from prise.report.runs import RunResult, find_results, load_run
+from prise.report.runs import (
+    PROTOCOL_LABELS,
+    TEST_PROTOCOLS,
+    RunResult,
+    find_results,
+    load_run,
+    protocols_of,
+)
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
 # The paper's figures (Zheng et al., 2024; success %, 4 seeds, best of 10 checkpoints), by benchmark.
@@ -47,14 +56,18 @@ def seed_cell(values: Sequence[float]) -> str:
     return f"{v.mean():.1f} ± {v.std():.1f}" if len(v) > 1 else f"{v.mean():.1f}"
 
 
-def summarize(runs: Sequence[RunResult]) -> tuple[list[str], list[str], dict]:
-    """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``."""
+def summarize(
+    runs: Sequence[RunResult], protocols: Sequence[str] | None = None
+) -> tuple[list[str], list[str], dict]:
+    """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``, for
+    ``protocols`` (default: `protocols_of` the runs)."""
     tasks = sorted({t for r in runs for t in r.best})
     methods = sorted({r.method for r in runs}, key=lambda m: [*method_labels(), m].index(m))
-    stats: dict = {m: defaultdict(lambda: {"best": [], "final": []}) for m in methods}
+    protocols = protocols or protocols_of(runs)
+    stats: dict = {m: defaultdict(lambda: {p: [] for p in protocols}) for m in methods}
     per_seed: dict = defaultdict(lambda: defaultdict(dict))  # (method, seed) -> protocol -> task -> v
     for r in runs:
-        for proto in ("best", "final"):
+        for proto in protocols:
             for t, v in getattr(r, proto).items():
                 stats[r.method][t][proto].append(v)
                 per_seed[(r.method, r.seed)][proto][t] = v
@@ -69,9 +82,10 @@ LONG_TASK_NAME = 24  # longer names (LIBERO's) become t1, t2, ... with a legend 
 
 
 def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
-    """The method x task table, ``best / final`` in each cell, and the paper's figure for each
-    method when ``paper`` names a benchmark of `PAPER`."""
+    """The method x task table, ``best / final`` (or ``best / selected / final`` on test episodes)
+    in each cell, and the paper's figure for each method when ``paper`` names a benchmark of `PAPER`."""
     methods, tasks, stats = summarize(runs)
+    protocols = protocols_of(runs)
     seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
     legend = ""
     if len(tasks) > MAX_TASK_COLUMNS:
@@ -84,9 +98,7 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     head = ["method", *labels, "mean", "seeds", *(["paper"] if paper else [])]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for m in methods:
-        cells = [
-            f"{seed_cell(stats[m][t]['best'])} / {seed_cell(stats[m][t]['final'])}" for t in [*tasks, "mean"]
-        ]
+        cells = [" / ".join(seed_cell(stats[m][t][p]) for p in protocols) for t in [*tasks, "mean"]]
         cells[-1] = f"**{cells[-1]}**"
         ran = {t for r in runs if r.method == m for t in r.best}
         if tasks and len(ran) < len(tasks):  # a mean over fewer tasks is not comparable: say so
@@ -100,13 +112,22 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
 
 def check_protocol(runs: Sequence[RunResult]) -> None:
     """Every run of one report ran the same protocol (episodes per evaluation, evaluation seed,
-    and, for finished runs, number of evaluated checkpoints), and each method, seed and task has
-    one run: otherwise a `ValueError` names the file that differs."""
-    for what, key, among in (
+    test episodes and seed, every evaluation setting its provenance records, and, for finished runs,
+    number of evaluated checkpoints), and each method, seed and task has one run: otherwise a
+    `ValueError` names the file and the setting that differ."""
+    finished = [r for r in runs if r.finished]
+    checks: list[tuple[str, Callable[[RunResult], object], Sequence[RunResult]]] = [
         ("episodes per task and evaluation", lambda r: r.episodes_per_task, runs),
         ("evaluation seed", lambda r: r.eval_seed, runs),
-        ("evaluated checkpoints", lambda r: r.evaluations, [r for r in runs if r.finished]),
-    ):
+        ("test episodes per task", lambda r: r.test_episodes_per_task, finished),
+        ("test seed", lambda r: r.test_seed, finished),
+        ("evaluated checkpoints", lambda r: r.evaluations, finished),
+    ]
+    settings = sorted({k for r in runs for k in r.evaluation})
+    recorded = [r for r in runs if r.evaluation]  # runs from before provenance record none
+    for k in settings:
+        checks.append((f"evaluation setting {k!r}", lambda r, k=k: json.dumps(r.evaluation.get(k)), recorded))
+    for what, key, among in checks:
         values = Counter(key(r) for r in among)
         if len(values) > 1:
             usual = values.most_common(1)[0][0]
@@ -187,10 +208,20 @@ def report(
     episodes = sorted({r.episodes_per_task for r in runs}, key=str)
     checkpoints = sorted({r.evaluations for r in runs if r.finished})
     text += (
-        f"\n\nSuccess %, best / final evaluated checkpoint, mean ± std over seeds; "
+        f"\n\nSuccess %, {' / '.join(PROTOCOL_LABELS[p] for p in protocols_of(runs))}, "
+        "mean ± std over seeds; "
         f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}; "
         f"evaluated checkpoints per finished run: {', '.join(map(str, checkpoints)) or '-'}."
     )
+    tested = [r for r in runs if r.tested]
+    if protocols_of(runs) == TEST_PROTOCOLS and tested:
+        text += (
+            f" Best: the best of the training's evaluations, picked and scored on the same "
+            f"validation episodes (seed {tested[0].eval_seed}): the paper's figure, biased upwards by the "
+            f"pick. Selected: the checkpoint those evaluations picked, scored on "
+            f"{tested[0].test_episodes_per_task} test episodes per task (seed {tested[0].test_seed}); "
+            "final: the last checkpoint on the same test episodes."
+        )
     methods, _, stats = summarize(runs)
     grid = ScoreGrid.of(runs, methods)
     figure = PAPER[paper] if paper else None
@@ -201,7 +232,7 @@ def report(
         text += "\n\n" + statistics
     if out is not None:
         bars, intervals, tasks = _figure_paths(out)
-        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], labels, bars)]
+        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], labels, bars, protocols_of(runs))]
         if statistics:
             figures.append(interval_plot(agg, labels, intervals, figure))
             figures.append(per_task_plot(grid, labels, tasks))

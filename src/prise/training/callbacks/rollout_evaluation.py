@@ -6,6 +6,10 @@ them, logs per-task and mean success and episode length, saves one video per tas
 the evaluation to ``<run dir>/eval/results.json`` (`prise.eval.results.ResultsFile`). The tasks
 and their environments come from the module itself (its checkpoint carries them), so a
 checkpoint evaluates the same with or without its demo files.
+
+The training's evaluations play *validation* episodes (``seed``) and pick a checkpoint (the best,
+`SelectedCheckpoint`); at the end of fit the picked and the final weights are scored on *test*
+episodes of their own seed (``test_seed``), so the reported figure is not the one it was picked by.
 """
 
 from __future__ import annotations
@@ -24,12 +28,14 @@ from prise.core.atomic_write import free_path
 from prise.core.config_error import ConfigError
 from prise.core.phase_clock import RUN_CLOCK
 from prise.envs.factory import check_step_limit
-from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
+from prise.eval.provenance import run_provenance
+from prise.eval.results import RESULTS_FILE, TEST_SOURCES, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
 from prise.eval.videos import save_gif
 from prise.training.callbacks.plots import line_plot, log_image
 from prise.training.callbacks.run_folder import run_dir
+from prise.training.callbacks.selected_checkpoint import SelectedCheckpoint
 
 
 class RolloutEvaluation(pl.Callback):
@@ -46,7 +52,11 @@ class RolloutEvaluation(pl.Callback):
             default: one core left for the policy, ``cpu_count - 1``, at least 1).
         max_steps: episode step limit (default: the environment's own: 500 for MetaWorld, 600 for
             LIBERO as in the authors' evaluation; LIBERO's can be raised, MetaWorld's cannot).
-        seed: seed of the evaluation goal variations (independent of the training seed).
+        seed: seed of the validation episodes the training's evaluations play (goal variations;
+            independent of the training seed).
+        test_episodes_per_task: episodes per task on which the selected and the final checkpoint
+            are scored at the end of fit (default: ``episodes_per_task``; 0: no test scoring).
+        test_seed: seed of the test episodes (must differ from ``seed``).
         video: save one episode per task as a GIF (and log it to wandb when active).
         video_every_n_evals: record every this many evaluations (1: all). On CPU machines a video
             costs about as much as the evaluation's other 40 episodes (software rendering).
@@ -65,6 +75,8 @@ class RolloutEvaluation(pl.Callback):
         workers: int | None = None,
         max_steps: int | None = None,
         seed: int = 1000,
+        test_episodes_per_task: int | None = None,
+        test_seed: int = 2000,
         video: bool = True,
         video_every_n_evals: int = 1,
         agent_options: dict[str, Any] | None = None,
@@ -75,17 +87,30 @@ class RolloutEvaluation(pl.Callback):
             ("every_n_steps", every_n_steps, 0),
             ("episodes_per_task", episodes_per_task, 1),
             ("num_envs", num_envs, 1),
+            ("test_episodes_per_task", test_episodes_per_task or 0, 0),
         ):
             if value < least:
                 raise ConfigError(f"RolloutEvaluation {name}={value}: expected an integer >= {least}")
         self.episodes_per_task, self.every_n_epochs, self.tasks = episodes_per_task, every_n_epochs, tasks
         self.every_n_steps = every_n_steps
         self.num_envs, self.max_steps, self.seed = num_envs, max_steps, seed
+        self.test_episodes_per_task = (
+            episodes_per_task if test_episodes_per_task is None else test_episodes_per_task
+        )
+        if self.test_episodes_per_task and test_seed == seed:
+            raise ConfigError(
+                f"RolloutEvaluation test_seed={test_seed} equals seed: the test episodes would be the "
+                "validation episodes that picked the checkpoint; give them another seed"
+            )
+        self.test_seed = test_seed
         self.video, self.agent_options, self.method = video, dict(agent_options or {}), method
         self.video_every_n_evals = max(1, video_every_n_evals)
         self.envs = TaskEnvs(workers, renderable=video)  # one pool for the run's evaluations
         self.last_evaluated_step: int | None = None
         self.history: list[Evaluation] = []
+        self.selected = SelectedCheckpoint()
+        self.tests: list[Evaluation] = []  # the selected and the final checkpoint on test episodes
+        self.provenance: dict[str, Any] = {}
         self.finished = False
         self._seconds = 0.0  # wall time of the last evaluation's rollouts (logged as eval/seconds)
         self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
@@ -93,10 +118,29 @@ class RolloutEvaluation(pl.Callback):
     # --- settings the module's tasks decide, checked before training ---------------------------
     def on_fit_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         self._check_tasks(pl_module)
+        self._record_provenance(trainer, pl_module)
 
     def on_validation_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         if trainer.state.fn == "validate":
             self._check_tasks(pl_module)
+            self._record_provenance(trainer, pl_module)
+
+    def _record_provenance(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        if not trainer.is_global_zero:
+            return
+        readers = getattr(trainer.datamodule, "readers", None) or []
+        known = {t.name: t for t in pl_module.eval_tasks}
+        evaluation = {
+            "episodes_per_task": self.episodes_per_task,
+            "seed": self.seed,
+            "test_episodes_per_task": self.test_episodes_per_task,
+            "test_seed": self.test_seed if self.test_episodes_per_task else None,
+            "max_steps": self.max_steps,
+            "agent_options": dict(sorted(self.agent_options.items())),
+            "envs": {t: known[t].env_args.get("env_name", t) for t in self._check_tasks(pl_module)},
+        }
+        pretrained = getattr(pl_module, "hparams", {}).get("pretrained")
+        self.provenance = run_provenance([r.path for r in readers], pretrained, evaluation)
 
     def _check_tasks(self, pl_module: pl.LightningModule) -> list[str]:
         known = {t.name: t for t in pl_module.eval_tasks}
@@ -130,7 +174,10 @@ class RolloutEvaluation(pl.Callback):
         self.finished = True  # results.json says so: `prise-report` and the study rely on it
         if self.last_evaluated_step != trainer.global_step:
             self.evaluate(trainer, pl_module)
-        elif trainer.is_global_zero and self.history and not trainer.fast_dev_run:
+        if self.test_episodes_per_task and self.history and not trainer.fast_dev_run:
+            with RUN_CLOCK.measure("eval/other"):
+                self._score_on_test(trainer, pl_module)
+        if trainer.is_global_zero and self.history and not trainer.fast_dev_run:
             self._write_results(trainer)
 
     def on_validation_epoch_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -156,12 +203,14 @@ class RolloutEvaluation(pl.Callback):
             "history": [e.to_dict() for e in self.history],
             "last_evaluated_step": self.last_evaluated_step,
             "finished": self.finished,
+            "selected": self.selected.state_dict(),
         }
 
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self.history = [Evaluation.from_dict(e) for e in state_dict.get("history", [])]
         self.last_evaluated_step = state_dict.get("last_evaluated_step")
         self.finished = bool(state_dict.get("finished", False))
+        self.selected.load_state_dict(state_dict.get("selected", {}))
 
     # --- one evaluation -----------------------------------------------------------------------------
     def evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
@@ -172,17 +221,41 @@ class RolloutEvaluation(pl.Callback):
 
     @torch.no_grad()
     def _evaluate(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> Evaluation:
+        epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
+        label = f"eval step {step}"
+        video = self.video and (len(self.history) + 1) % self.video_every_n_evals == 0
+        tasks, videos = self._play(trainer, pl_module, label, self.episodes_per_task, self.seed, video)
+        source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
+        result = Evaluation(epoch, step, tasks, source)
+        self.last_evaluated_step = trainer.global_step
+        self.history.append(result)
+        if source == "fit":
+            self.selected.offer(pl_module, epoch, step, result.mean_success)
+        if trainer.is_global_zero:
+            best = max(e.mean_success for e in self.history)
+            print(evaluation_line(label, result.mean_success, len(tasks), self._seconds, best), flush=True)
+        if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
+            self._write(trainer, result, videos)
+        return result
+
+    def _play(
+        self,
+        trainer: pl.Trainer,
+        pl_module: pl.LightningModule,
+        label: str,
+        episodes_per_task: int,
+        seed: int,
+        video: bool,
+    ) -> tuple[dict[str, TaskResult], dict[str, list[np.ndarray]]]:
+        """Roll out every task (this rank's share of ``episodes_per_task`` episodes of ``seed``)
+        and gather the episodes of every rank: per-task results and rank 0's videos."""
         known = {t.name: t for t in pl_module.eval_tasks}
         names = self._check_tasks(pl_module)
         rank, world = trainer.global_rank, trainer.world_size
         was_training = pl_module.training
         # rollouts take a while and the training bar stands still: what runs, a bar of episodes (rank 0)
-        epoch, step = self._loaded or (trainer.current_epoch, trainer.global_step)
-        label = f"eval step {step}"
-        mine = list(range(self.episodes_per_task))[rank::world]
-        progress = RolloutProgress(
-            label, len(names), self.episodes_per_task, len(mine), trainer.is_global_zero
-        )
+        mine = list(range(episodes_per_task))[rank::world]
+        progress = RolloutProgress(label, len(names), episodes_per_task, len(mine), trainer.is_global_zero)
         pl_module.eval()
         try:
             # the policy acts at the precision it trains at (e.g. bf16 autocast under bf16-mixed)
@@ -191,14 +264,12 @@ class RolloutEvaluation(pl.Callback):
                     pl_module,
                     [known[t] for t in names],
                     mine,
-                    self.seed,
+                    seed,
                     self.envs,
                     self.num_envs,
                     self.max_steps,
                     self.agent_options,
-                    video=self.video
-                    and rank == 0
-                    and (len(self.history) + 1) % self.video_every_n_evals == 0,
+                    video=video and rank == 0,
                     progress=progress,
                 )
         except BaseException:
@@ -208,16 +279,37 @@ class RolloutEvaluation(pl.Callback):
             pl_module.train(was_training)
         self._seconds = progress.seconds
         rows = _gather(rollouts.episodes, world)
-        source = "fit" if trainer.state.fn == "fit" else "validate"  # `validate` is the only other caller
-        result = Evaluation(epoch, step, {t: TaskResult.of(rows.get(t, [])) for t in names}, source)
-        self.last_evaluated_step = trainer.global_step
-        self.history.append(result)
+        return {t: TaskResult.of(rows.get(t, [])) for t in names}, rollouts.videos
+
+    @torch.no_grad()
+    def _score_on_test(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        """Score the final weights, then the selected ones, on the test episodes (``tests``). The
+        selected weights are put back into the module only for their rollouts."""
+        n, seed = self.test_episodes_per_task, self.test_seed
+        epoch, step = trainer.current_epoch, trainer.global_step
+        tasks, _ = self._play(trainer, pl_module, f"test step {step} (final)", n, seed, False)
+        final = Evaluation(epoch, step, tasks, TEST_SOURCES["final"])
+        chosen = self.selected
+        if chosen.step == step or chosen.weights is None:
+            # the final weights are the selected ones (or a run from before selection was kept):
+            # the same weights play the same episodes, so their test result is the final one's
+            same = chosen.step == step
+            selected = Evaluation(epoch, step, tasks, TEST_SOURCES["selected"]) if same else None
+        else:
+            current = {k: v.detach().clone() for k, v in pl_module.state_dict().items()}
+            pl_module.load_state_dict(chosen.weights)
+            try:
+                label = f"test step {chosen.step} (selected)"
+                tasks, _ = self._play(trainer, pl_module, label, n, seed, False)
+            finally:
+                pl_module.load_state_dict(current)
+            at = (int(chosen.epoch or 0), int(chosen.step or 0))
+            selected = Evaluation(*at, tasks, TEST_SOURCES["selected"])
+        self.tests = [e for e in (selected, final) if e is not None]
         if trainer.is_global_zero:
-            best = max(e.mean_success for e in self.history)
-            print(evaluation_line(label, result.mean_success, len(names), self._seconds, best), flush=True)
-        if trainer.is_global_zero and not trainer.fast_dev_run:  # a dry run checks the path, writes nothing
-            self._write(trainer, result, rollouts.videos)
-        return result
+            for e in self.tests:
+                which = e.source.removeprefix("test_")
+                print(f"test ({which}, step {e.step}): mean success {e.mean_success:.3f}", flush=True)
 
     def _write(self, trainer: pl.Trainer, result: Evaluation, videos: dict[str, list[np.ndarray]]) -> None:
         out = run_dir(trainer) / "eval"
@@ -252,12 +344,18 @@ class RolloutEvaluation(pl.Callback):
             before = None  # unreadable: it is kept beside, not overwritten
             path.replace(free_path(path.with_name(f"{path.stem}.unreadable{path.suffix}")))
         if trainer.state.fn == "fit":
-            kept = [e for e in before.evaluations if e.source != "fit"] if before else []
-            evaluations = kept + list(self.history)
+            ours = ("fit", *TEST_SOURCES.values())  # remade by this fit; a `validate`'s are kept
+            kept = [e for e in before.evaluations if e.source not in ours] if before else []
+            evaluations = kept + list(self.history) + list(self.tests)
         else:
             evaluations = [*before.evaluations, self.history[-1]] if before else list(self.history)
         # a later `validate` (from a checkpoint saved before the end) must not unmark a finished run
         finished_before = bool(before and before.finished)
+        tested: tuple[int | None, int | None] = (None, None)  # test episodes and seed
+        if self.tests:
+            tested = (self.test_episodes_per_task, self.test_seed)
+        elif before and any(e.source in TEST_SOURCES.values() for e in evaluations):
+            tested = (before.test_episodes_per_task, before.test_seed)
         ResultsFile(
             method=self.method or getattr(module, "method_name", type(module).__name__),
             seed=int(os.environ.get("PL_GLOBAL_SEED", -1)),
@@ -265,6 +363,9 @@ class RolloutEvaluation(pl.Callback):
             eval_seed=self.seed,
             finished=self.finished or finished_before,
             evaluations=evaluations,
+            test_episodes_per_task=tested[0],
+            test_seed=tested[1],
+            provenance=self.provenance or (before.provenance if before else {}),
         ).write(path)
 
     def _plot(self, trainer: pl.Trainer, out: Path) -> None:

@@ -1,0 +1,116 @@
+"""What a run's numbers came from, written into its results.json (``provenance``).
+
+A result is only checkable when one can tell whether a second run used the same inputs: the
+content hashes of its demo files and stage-I checkpoint (not their paths: demos regenerated on
+another machine have the same names), the code commit, the versions of the packages that decide
+the numbers, the machine, and every evaluation setting. `prise-report` compares the
+``evaluation`` part between runs and refuses to put runs of different settings in one table.
+
+    {"data": {"hand-insert-v3.hdf5": "sha256:..."}, "stage1_checkpoint": "sha256:...",
+     "code": {"commit": "5ed92d1...", "dirty": false}, "versions": {"torch": "2.13.0", ...},
+     "machine": {"cpu": "AMD EPYC ...", "cores": 2, "torch_threads": 1},
+     "evaluation": {"episodes_per_task": 40, "seed": 1000, "test_episodes_per_task": 40,
+                    "test_seed": 2000, "max_steps": null, "agent_options": {}, "envs": {...}}}
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import subprocess
+from collections.abc import Iterable, Mapping
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import torch
+
+# The packages whose versions can move a success rate (simulators, learning code, numerics).
+VERSIONED = ("prise", "torch", "lightning", "numpy", "mujoco", "metaworld", "gymnasium", "tokenizers")
+REPO = Path(__file__).resolve().parents[3]  # the checkout of an editable install (src layout)
+
+
+@lru_cache(maxsize=256)
+def _file_sha256(path: str, size: int, mtime_ns: int) -> str:
+    with open(path, "rb") as f:
+        return "sha256:" + hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def file_hash(path: str | Path) -> str:
+    """``sha256:<hex>`` of a file's bytes (cached per process while its size and mtime hold)."""
+    st = os.stat(path)
+    return _file_sha256(str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
+
+
+def code_version(repo: Path = REPO) -> dict[str, Any]:
+    """The git commit of the code and whether tracked files differ from it (``None``: not a checkout)."""
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        status = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return {"commit": None, "dirty": None}
+    if commit.returncode != 0:
+        return {"commit": None, "dirty": None}
+    return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
+
+
+def package_versions(names: Iterable[str] = VERSIONED) -> dict[str, str | None]:
+    """Installed version of each package (``None``: not installed)."""
+    out: dict[str, str | None] = {}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo, else `platform.processor`)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine() -> dict[str, Any]:
+    """The CPU, its cores, torch's thread count and the GPU when one is used."""
+    gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    return {"cpu": cpu_model(), "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "gpu": gpu}
+
+
+def run_provenance(
+    demo_files: Iterable[str | Path], stage1_checkpoint: str | Path | None, evaluation: Mapping[str, Any]
+) -> dict[str, Any]:
+    """The provenance block of a run's results.json.
+
+    Args:
+        demo_files: the demo files the run trained on (hashed by content; ``[]`` when it ran from
+            a checkpoint alone).
+        stage1_checkpoint: the stage-I checkpoint it started from (``None``: none).
+        evaluation: every setting of its evaluations (episodes, seeds, step cap, agent options,
+            environments); `prise-report` compares these between runs.
+    """
+    stage1 = None
+    if stage1_checkpoint and Path(stage1_checkpoint).is_file():
+        stage1 = file_hash(stage1_checkpoint)
+    return {
+        "data": {Path(f).name: file_hash(f) for f in sorted(map(str, demo_files))},
+        "stage1_checkpoint": stage1,
+        "code": code_version(),
+        "versions": package_versions(),
+        "machine": machine(),
+        "evaluation": dict(evaluation),
+    }
