@@ -158,6 +158,7 @@ def _finish_wandb_runs():
         wandb.finish()
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Order and group the tests for pytest-xdist (`make test` runs ``--dist loadgroup``).
 

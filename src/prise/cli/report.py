@@ -11,6 +11,11 @@ Figures go beside the markdown: bars, interval estimates and success per task. E
 report must have run the same protocol (episodes, evaluation seed, evaluated checkpoints).
 
     prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
+
+The docs' tables are generated from the archive in results/ (`prise.report.doc_tables`):
+
+    prise-report --docs docs/results.md README.md            # regenerate their marked blocks
+    prise-report --docs docs/results.md README.md --check    # exit 1 naming each stale block
 """
 
 from __future__ import annotations
@@ -31,7 +36,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = PriseArgumentParser(
         prog="prise-report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("runs", nargs="+", help="run folders, folders of runs, or results.json files")
+    parser.add_argument("runs", nargs="*", help="run folders, folders of runs, or results.json files")
+    parser.add_argument(
+        "--docs",
+        nargs="+",
+        type=Path,
+        metavar="MARKDOWN",
+        help="regenerate the generated-table blocks of these markdown files from the archive "
+        "(paths in the blocks are relative to the current directory, the repository root)",
+    )
+    parser.add_argument(
+        "--check", action="store_true", help="with --docs: change nothing, exit 1 if a block is stale"
+    )
     parser.add_argument(
         "--out",
         type=Path,
@@ -46,6 +62,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"bootstrap replications of the confidence intervals (default: {BOOTSTRAP_REPS}, rliable's)",
     )
     args = parser.parse_args(argv)
+    if args.docs:
+        return _docs(args.docs, args.check)
+    if args.check:
+        parser.error("--check goes with --docs")
+    if not args.runs:
+        parser.error("give run folders (or --docs MARKDOWN...)")
     if args.reps < 100:
         parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")
     try:
@@ -55,6 +77,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     if args.out is not None:
         print(f"\nwritten: {args.out} and its figures beside it ({args.out.stem}*.png)")
+    return 0
+
+
+def _docs(docs: Sequence[Path], check: bool) -> int:
+    from prise.report.doc_tables import DocTableError, update_docs
+
+    try:
+        stale = update_docs(docs, Path.cwd(), check)
+    except DocTableError as err:
+        print(f"prise: error: {err}", file=sys.stderr)
+        return 1
+    for block in stale:
+        print(block if check else f"regenerated: {block.doc}:{block.line} <!-- {block.header} -->")
+    if check and stale:
+        print("prise: error: run `prise-report --docs ...` (without --check) and commit", file=sys.stderr)
+        return 1
+    if not stale:
+        print(f"up to date: {', '.join(map(str, docs))}")
     return 0
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from prise.report.runs import PROTOCOL_LABELS, find_results, load_run, protocols_of
+from prise.report.runs import PROTOCOL_LABELS, find_results, load_run, protocols_of, protocols_phrase
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates
 from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, summarize
 
@@ -206,5 +206,5 @@ def ablation_table(
                 for t in tasks
             ]
             lines.append(f"| {value} | " + " | ".join(cells) + " |")
-        lines += ["", f"Per task: success %, {' / '.join(labels)}, mean ± std over seeds."]
+        lines += ["", f"Per task: success %, {protocols_phrase(protocols)}, mean ± std over seeds."]
     return "\n".join(lines)

@@ -14,7 +14,12 @@ from prise.eval.results import RESULTS_FILE, ResultsFile
 # ``final_test`` (the final checkpoint on test episodes); ``final`` is the last validation evaluation.
 VALIDATION_PROTOCOLS = ("best", "final")
 TEST_PROTOCOLS = ("best", "selected", "final_test")
-PROTOCOL_LABELS = {"best": "best", "final": "final", "selected": "selected (test)", "final_test": "final (test)"}
+PROTOCOL_LABELS = {
+    "best": "best",
+    "final": "final",
+    "selected": "selected (test)",
+    "final_test": "final (test)",
+}
 
 
 @dataclass
@@ -41,6 +46,13 @@ class RunResult:
     def tested(self) -> bool:
         """Scored on test episodes (the selected and the final checkpoint)."""
         return bool(self.selected and self.final_test)
+
+
+def protocols_phrase(protocols: tuple[str, ...]) -> str:
+    """How a table's footnote names its figures."""
+    if protocols == VALIDATION_PROTOCOLS:
+        return "best / final evaluated checkpoint"
+    return " / ".join(PROTOCOL_LABELS[p] for p in protocols)
 
 
 def protocols_of(runs: Iterable[RunResult]) -> tuple[str, ...]:

@@ -18,12 +18,12 @@ from prise.eval.results import RESULTS_FILE
 from prise.experiments.methods import method_labels
 from prise.report.figures import bar_chart, interval_plot, per_task_plot
 from prise.report.runs import (
-    PROTOCOL_LABELS,
     TEST_PROTOCOLS,
     RunResult,
     find_results,
     load_run,
     protocols_of,
+    protocols_phrase,
 )
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
@@ -208,8 +208,7 @@ def report(
     episodes = sorted({r.episodes_per_task for r in runs}, key=str)
     checkpoints = sorted({r.evaluations for r in runs if r.finished})
     text += (
-        f"\n\nSuccess %, {' / '.join(PROTOCOL_LABELS[p] for p in protocols_of(runs))}, "
-        "mean ± std over seeds; "
+        f"\n\nSuccess %, {protocols_phrase(protocols_of(runs))}, mean ± std over seeds; "
         f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}; "
         f"evaluated checkpoints per finished run: {', '.join(map(str, checkpoints)) or '-'}."
     )

@@ -1,0 +1,108 @@
+"""Tables in the docs, generated from the archive: no number in docs without a file behind it.
+
+A markdown file marks each generated table with a block; `update_docs` rewrites what is between the
+markers, and ``check=True`` (CI's test) names every block whose committed text differs:
+
+    <!-- prise-report: results/cpu/fewshot --paper metaworld -->
+    (the report of those runs: `prise.report.tables.report`, arguments as `prise-report`'s)
+    <!-- /prise-report -->
+
+    <!-- include: results/cpu/ablations/horizon.md -->
+    (an archived table, as the study wrote it from its runs)
+    <!-- /include -->
+
+Paths are relative to the repository root, so a fresh clone regenerates the same text.
+
+    prise-report --docs docs/results.md README.md           # rewrite the blocks
+    prise-report --docs docs/results.md README.md --check   # exit 1 naming each stale block
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from prise.core.atomic_write import write_text_atomic
+from prise.report.statistics import BOOTSTRAP_REPS
+from prise.report.tables import PAPER, report
+
+BLOCK = re.compile(
+    r"(?P<open><!-- (?P<kind>prise-report|include): (?P<args>[^\n]*?) -->\n)(?P<body>.*?)"
+    r"(?P<close><!-- /(?P=kind) -->)",
+    re.S,
+)
+
+
+class DocTableError(ValueError):
+    """A block that cannot be generated; the message names the file, its line and why."""
+
+
+@dataclass(frozen=True)
+class StaleBlock:
+    """A block whose committed text is not what the archive gives."""
+
+    doc: Path
+    line: int
+    header: str
+
+    def __str__(self) -> str:
+        return f"{self.doc}:{self.line}: the table of <!-- {self.header} --> differs from what results/ gives"
+
+
+def _report_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="prise-report block", add_help=False, exit_on_error=False)
+    parser.add_argument("runs", nargs="+")
+    parser.add_argument("--paper", choices=sorted(PAPER))
+    parser.add_argument("--reps", type=int, default=BOOTSTRAP_REPS)
+    return parser
+
+
+def block_text(kind: str, args: str, root: Path) -> str:
+    """The generated text of one block (without its markers)."""
+    if kind == "include":
+        return (root / args.strip()).read_text().rstrip("\n")
+    try:
+        parsed = _report_parser().parse_args(shlex.split(args))
+    except (argparse.ArgumentError, SystemExit) as err:
+        raise ValueError(f"arguments {args!r}: {err}") from None
+    return report([root / r for r in parsed.runs], paper=parsed.paper, reps=parsed.reps)
+
+
+def render(text: str, root: Path, doc: Path) -> tuple[str, list[StaleBlock]]:
+    """``text`` with every block regenerated, and the blocks whose text changed."""
+    stale: list[StaleBlock] = []
+    out: list[str] = []
+    end = 0
+    for m in BLOCK.finditer(text):
+        line = text.count("\n", 0, m.start()) + 1
+        try:
+            body = block_text(m["kind"], m["args"], root) + "\n"
+        except (OSError, ValueError) as err:
+            raise DocTableError(f"{doc}:{line}: <!-- {m['kind']}: {m['args']} -->: {err}") from None
+        if body != m["body"]:
+            stale.append(StaleBlock(doc, line, f"{m['kind']}: {m['args']}"))
+        out += [text[end : m.start()], m["open"], body, m["close"]]
+        end = m.end()
+    out.append(text[end:])
+    return "".join(out), stale
+
+
+def update_docs(docs: Iterable[str | Path], root: str | Path, check: bool = False) -> list[StaleBlock]:
+    """Regenerate the blocks of each doc from the archive under ``root`` (written atomically unless
+    ``check``); returns the blocks that were (or, with ``check``, would be) changed."""
+    root = Path(root)
+    stale: list[StaleBlock] = []
+    for doc in map(Path, docs):
+        try:
+            text = doc.read_text(encoding="utf-8")
+        except OSError as err:
+            raise DocTableError(f"{doc}: cannot be read ({err.strerror})") from None
+        new, changed = render(text, root, doc)
+        stale += changed
+        if changed and not check:
+            write_text_atomic(doc, new)
+    return stale

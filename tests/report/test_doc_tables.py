@@ -1,0 +1,61 @@
+"""The docs' tables are generated from the archive: a block is filled from results/, a hand-edited
+number is caught naming the doc and line, and the repository's own docs are up to date."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from prise.cli.report import main
+from prise.eval.results import Evaluation, ResultsFile, TaskResult
+from prise.report.doc_tables import DocTableError, update_docs
+
+ROOT = Path(__file__).parents[2]
+DOCS = [ROOT / "docs" / "results.md", ROOT / "README.md"]
+
+
+def _run(folder: Path, seed: int, rates: list[float]) -> None:
+    evaluations = [
+        Evaluation(i, 10 * (i + 1), {"t1-v3": TaskResult(r, 10, round(10 * r), 50.0)})
+        for i, r in enumerate(rates)
+    ]
+    ResultsFile("prise", seed, 10, 1000, True, evaluations).write(folder / "eval" / "results.json")
+
+
+def test_a_block_is_filled_from_the_archive_and_a_hand_edit_is_named(tmp_path: Path) -> None:
+    _run(tmp_path / "results" / "a", 0, [0.3, 0.5])
+    (tmp_path / "results" / "table.md").write_text("| archived | table |\n")
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "# Results\n\n<!-- prise-report: results --reps 200 -->\nold\n<!-- /prise-report -->\n\n"
+        "<!-- include: results/table.md -->\n<!-- /include -->\nend\n"
+    )
+    assert [b.line for b in update_docs([doc], tmp_path, check=True)] == [3, 7]
+    assert doc.read_text().count("old") == 1  # --check changes nothing
+    update_docs([doc], tmp_path)
+    text = doc.read_text()
+    assert "**50.0 / 50.0**" in text and "| archived | table |\n<!-- /include -->\nend\n" in text
+    assert update_docs([doc], tmp_path, check=True) == []
+    doc.write_text(text.replace("**50.0 / 50.0**", "**55.0 / 50.0**"))  # a number typed by hand
+    (stale,) = update_docs([doc], tmp_path, check=True)
+    assert (
+        str(stale)
+        == f"{doc}:3: the table of <!-- prise-report: results --reps 200 --> differs from what results/ gives"
+    )
+
+
+def test_a_block_without_its_files_names_the_doc_and_line(tmp_path: Path) -> None:
+    doc = tmp_path / "doc.md"
+    doc.write_text("intro\n<!-- include: results/gone.md -->\n<!-- /include -->\n")
+    with pytest.raises(DocTableError, match=r"doc.md:2: <!-- include: results/gone.md -->: .*No such file"):
+        update_docs([doc], tmp_path)
+    doc.write_text("<!-- prise-report: results --paper nowhere -->\n<!-- /prise-report -->\n")
+    with pytest.raises(DocTableError, match=r"doc.md:1: .*invalid choice: 'nowhere'"):
+        update_docs([doc], tmp_path)
+
+
+def test_the_repositorys_docs_are_what_results_gives(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(ROOT)
+    assert update_docs(DOCS, ROOT, check=True) == []
+    assert main(["--docs", *map(str, DOCS), "--check"]) == 0
