@@ -35,8 +35,9 @@ CPU = [
 ]
 
 
-def _rollouts(every_n_steps: int) -> str:
+def _rollouts(every_n_steps: int, test_episodes: int | None = None) -> str:
     init = {
+        "test_episodes_per_task": test_episodes,  # None: as many as the validation episodes
         "episodes_per_task": 1,
         "every_n_epochs": 0,
         "every_n_steps": every_n_steps,
@@ -74,7 +75,8 @@ def _tiny_plan(data: Path, root: Path) -> Plan:
             "--checkpoint.every_n_train_steps=3",
             "--data.init_args.val_fraction=0.34",
         ],
-        "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=2", _rollouts(0)],
+        # the multitask run skips test scoring: LIBERO builds a pool per task, each evaluation twice more
+        "multitask": [*CPU, "--trainer.max_epochs=1", "--trainer.limit_train_batches=2", _rollouts(0, 0)],
         "fewshot": [*CPU, "--trainer.max_steps=4", "--checkpoint.every_n_train_steps=2", _rollouts(2)],
     }
     return plan
@@ -97,6 +99,7 @@ def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     results = json.loads((fewshot / "eval" / "results.json").read_text())
     assert [e["step"] for e in results["evaluations"] if e["source"] == "fit"] == [2, 4]
     assert list(results["evaluations"][0]["tasks"]) == [LIBERO10]
+    assert results["test_seed"] == 2000 and results["evaluations"][-1]["source"] == "test_final"
     reports = {}
     for name, paper in (("libero90", "54.2"), ("libero10", "52.7")):  # the paper's PRISE figures
         reports[name] = (runs / f"report_{name}.md").read_text()

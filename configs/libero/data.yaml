@@ -15,7 +15,7 @@ data:
     batch_size: 64
     num_workers: 8
     val_fraction: 0.02
-    shift_pad: 6
+    shift_pad: 4  # the authors' TranslationAug(translation=8) pads 8 // 2 = 4 px (this config used 6 before)
     task_embedding: minilm
     pin_memory: true
     # LIBERO-90 is ~98 KB per step (two 128x128 frames): tens of GB for 4,500 demos, so frames are

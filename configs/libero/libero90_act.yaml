@@ -9,11 +9,11 @@ model:
   init_args:
     pretrained: null
     network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}
-    chunk_size: 10
+    chunk_size: 8  # the k the PRISE paper states for its ACT baseline (this config used 10 before)
     hidden_dim: 256
     encoder_layers: 4
     decoder_layers: 1
     heads: 8
     kl_weight: 10.0
     lr: 0.0001
-data.init_args.future: 9
+data.init_args.future: 7

@@ -14,6 +14,6 @@ data:
     batch_size: 64
     num_workers: 8
     val_fraction: 0.05
-    shift_pad: 4
+    shift_pad: 2  # the authors' MetaWorld shift, +-2 px (this config used 4 before)
     task_embedding: none  # the paper's MetaWorld models have no language input; minilm adds one
     pin_memory: true

@@ -2,7 +2,8 @@
 # 5 demos, K = 3, 30,000 steps at batch 128 and lr 1e-4, 40 rollouts every 3,000 steps (10
 # evaluations; results.json keeps each, prise-report shows the best and the final). A GPU run,
 # bf16 like its pretraining. Needs the stage-I checkpoint of pretrain.yaml and the held-out demos:
-#   prise-data metaworld --tasks heldout5 --demos 5 --obs pixels --out data/metaworld
+#   prise-data metaworld --tasks heldout5 --demos 25 --obs pixels --out data/metaworld
+# (the study keeps 5 per run, drawn by its seed: --data.init_args.demo_seed=SEED; unset, the first 5)
 # Run:  prise fit --config configs/metaworld/fewshot.yaml --data.init_args.tasks='[hand-insert-v3]'
 # Without BPE: add --model.init_args.vocabulary=codes
 config: data_pixels.yaml

@@ -4,7 +4,8 @@
 # Why 6,000: the 10 evaluations alone take 2.5-4 min here, so a 6,000-step run is ~5 min and the
 # 120 runs of the study (6 methods x 5 tasks x 4 seeds) fit ~12 h; at 30,000 steps they would
 # take ~25 h. Needs the stage-I checkpoint of pretrain_state.yaml and the held-out demos:
-#   prise-data metaworld --tasks heldout5 --demos 5 --obs state --out data/metaworld_state
+#   prise-data metaworld --tasks heldout5 --demos 25 --obs state --out data/metaworld_state
+# (the study keeps 5 per run, drawn by its seed: --data.init_args.demo_seed=SEED; unset, the first 5)
 # Run:  prise fit --config configs/metaworld/fewshot_state.yaml --data.init_args.tasks='[hand-insert-v3]'
 # Without BPE: add --model.init_args.vocabulary=codes. The paper's budget: add
 #   --trainer.max_steps=30000 --checkpoint.every_n_train_steps=3000 and every_n_steps: 3000 below.

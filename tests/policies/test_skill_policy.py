@@ -35,6 +35,42 @@ def test_relabeled_targets_follow_the_tokenizer(stage1_run, pretrain_data: Path)
         assert policy.target_tokens(batch).tolist() == expected.tolist()
 
 
+def _favour(policy: SkillPolicy, token: int) -> None:
+    """Make pi's head prefer ``token`` for every latent."""
+    last = [m for m in policy.head.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.bias[token] = 1e4
+
+
+def test_pi_chooses_among_the_demos_target_tokens(stage1_run, pretrain_data: Path) -> None:
+    """The authors' token set (train_prise.py sizes pi over the tokens of the relabeled demos): a
+    token no demo step is labelled with is never picked, nor weighed in Eq. 6, however pi rates it."""
+    dm = state_datamodule(pretrain_data)
+    policies = {}
+    for token_set in ("targets", "vocabulary"):
+        torch.manual_seed(0)
+        policies[token_set] = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", token_set=token_set)
+        policies[token_set].relabel_demos(dm)
+    restricted, everything = policies["targets"], policies["vocabulary"]
+    allowed = set(torch.nonzero(restricted.allowed_tokens).flatten().tolist())
+    assert allowed == set(restricted.demos.targets.tolist()) and len(allowed) < len(restricted.tokenizer)
+    assert bool(everything.allowed_tokens.all())
+    outside = next(t for t in range(len(restricted.tokenizer)) if t not in allowed)
+    for policy in policies.values():
+        _favour(policy, outside)
+    z = torch.randn(16, restricted.encoder.latent_dim)
+    assert set(restricted.pick_tokens(z).tolist()) <= allowed
+    assert set(everything.pick_tokens(z).tolist()) == {outside}  # the earlier behaviour
+    batch = next(iter(dm.train_dataloader()))
+    out = restricted.losses(batch)
+    assert torch.isfinite(out["loss_ft_decoder"]) and float(out["loss_ce"]) < 100  # outside has no weight
+    assert float(everything.losses(batch)["loss_ce"]) > 1000
+    # the set travels with the module's weights (a checkpoint rolls out with it, no demos needed)
+    fresh = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
+    fresh.load_state_dict(restricted.state_dict())
+    assert torch.equal(fresh.allowed_tokens, restricted.allowed_tokens)
+
+
 def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> None:
     policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
     dm = state_datamodule(pretrain_data)

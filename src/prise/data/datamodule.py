@@ -72,8 +72,11 @@ class DemoDataModule(pl.LightningDataModule):
         data_dir: folder with the demo files (LIBERO suites may sit in sub-folders named after them).
         tasks: task names (file stems without ``_demo.hdf5``) or suites: ``mt45``, ``mt50``,
             ``heldout5``, ``libero_90``, ``libero_10``.
-        max_demos_per_task: use only the first N demos of each task (5 for the paper's few-shot
-            protocol); ``None`` uses all.
+        max_demos_per_task: use only N demos of each task (5 for the paper's few-shot protocol);
+            ``None`` uses all.
+        demo_seed: which N (`DemoReader`): ``None``, the first N; an integer, N drawn at random
+            from each file's demos under this seed (the study passes each run's training seed, so
+            every seed few-shots on its own 5 demos of a larger pool, as the authors' runs do).
         history: ``T``, observation steps behind each latent state (the paper uses 10).
         future: ``K``, dynamics steps rolled forward; windows carry ``K`` extra steps (paper: 3).
         obs_keys: model key -> file key under ``obs/``, or a list of low-dim keys to concatenate
@@ -83,7 +86,8 @@ class DemoDataModule(pl.LightningDataModule):
         val_fraction: share of each task's episodes held out for validation (0 disables it).
         seed: seed of the episode split.
         cache_images: keep decoded images in memory (fast; mind the size of pixel datasets).
-        shift_pad: random-shift augmentation in pixels (0 disables it).
+        shift_pad: random-shift augmentation, at most this many pixels each way (0 disables it;
+            default 2, the authors' MetaWorld shift; their LIBERO shift is 4).
         color_jitter: brightness/contrast jitter strength (0 disables it).
         task_embedding: ``minilm`` (all-MiniLM-L6-v2 of the instruction, cached beside the data),
             ``onehot`` (task id; does not transfer to unseen tasks) or ``none`` (no task token, as
@@ -104,10 +108,11 @@ class DemoDataModule(pl.LightningDataModule):
         val_fraction: float = 0.1,
         seed: int = 0,
         cache_images: bool = False,
-        shift_pad: int = 4,
+        shift_pad: int = 2,
         color_jitter: float = 0.0,
         task_embedding: TaskEmbeddingKind = "minilm",
         pin_memory: bool = False,
+        demo_seed: int | None = None,
     ) -> None:
         super().__init__()
         _check_settings(batch_size, history, future, val_fraction, max_demos_per_task, num_workers)
@@ -121,6 +126,7 @@ class DemoDataModule(pl.LightningDataModule):
         self.data_dir = Path(data_dir)
         self.tasks = list(tasks)
         self.max_demos_per_task = max_demos_per_task
+        self.demo_seed = demo_seed
         self.history, self.future = history, future
         self.obs_keys = dict(obs_keys) if obs_keys is not None else None
         self.batch_size, self.num_workers = batch_size, num_workers
@@ -158,7 +164,8 @@ class DemoDataModule(pl.LightningDataModule):
     def _load(self) -> None:
         files = resolve_task_files(self.tasks, self.data_dir)
         self.readers = [
-            DemoReader(f, self.obs_keys, self.max_demos_per_task, self.cache_images) for f in files
+            DemoReader(f, self.obs_keys, self.max_demos_per_task, self.cache_images, self.demo_seed)
+            for f in files
         ]
         self.task_emb = task_embeddings(
             [r.language for r in self.readers], self.data_dir, self.task_embedding

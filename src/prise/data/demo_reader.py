@@ -16,6 +16,7 @@ import numpy as np
 
 from prise.core.image_convention import LIBERO_DEFAULT, to_upright, upright_view
 from prise.core.obs_keys import ObsKeys, normalize_obs_keys
+from prise.core.seeding import task_rng
 from prise.core.suites import task_name_of
 from prise.data.demo_file import (
     DemoFileError,
@@ -29,6 +30,8 @@ from prise.data.demo_file import (
 )
 from prise.data.mapped_frames import MappedFrames, copy_steps
 
+DEMO_STREAM = 7  # the `task_rng` stream of which demos a seed keeps (not the split's, not rollouts')
+
 
 class DemoReader:
     """One task's demonstrations, read through the observation keys the model asks for.
@@ -38,8 +41,12 @@ class DemoReader:
         obs_keys: model key -> file key under ``obs/`` (or a list of low-dim file keys, concatenated
             in order, e.g. LIBERO's 9-d proprio ``[gripper_states, joint_states]``). ``None`` keeps
             every key of the file under its own name.
-        max_demos: read only the first ``max_demos`` demos (in ``demo_<i>`` order); ``None`` reads all.
+        max_demos: read only ``max_demos`` demos; ``None`` reads all.
         cache_images: keep decoded images in memory too (fast, but pixel datasets can be large).
+        demo_seed: which ``max_demos`` demos: ``None``, the first ones (in ``demo_<i>`` order); an
+            integer, as many drawn at random from the file's demos under this seed and the task's
+            name (kept in file order), so each training seed few-shots on its own demos as the
+            authors' runs do.
     """
 
     def __init__(
@@ -48,6 +55,7 @@ class DemoReader:
         obs_keys: ObsKeys | None = None,
         max_demos: int | None = None,
         cache_images: bool = False,
+        demo_seed: int | None = None,
     ) -> None:
         self.path = Path(path)
         self.task = task_name_of(self.path)
@@ -70,7 +78,10 @@ class DemoReader:
             conv = grp.attrs.get("macros_image_convention", LIBERO_DEFAULT)
             self.image_convention: str = conv.decode() if isinstance(conv, bytes) else str(conv)
             demos = sorted((k for k in grp if isinstance(grp[k], h5py.Group)), key=demo_sort_key)
-            if max_demos is not None:
+            if max_demos is not None and demo_seed is not None and max_demos < len(demos):
+                rng = task_rng(demo_seed, self.task, DEMO_STREAM)
+                demos = [demos[i] for i in sorted(rng.choice(len(demos), max_demos, replace=False))]
+            elif max_demos is not None:
                 demos = demos[:max_demos]
             if not demos:
                 raise DemoFileError(self.path, "no demos; expected groups data/demo_<i>", key="data")

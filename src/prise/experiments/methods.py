@@ -37,7 +37,9 @@ METHODS: dict[str, MethodEntry] = {
     # the encoder-ablation's value of BC pretrained (`prise.experiments.ablations`), not a table row
     "bc_pretrained_frozen": MethodEntry("BC pretrained (frozen)", "bc", True),
     "act": MethodEntry("ACT", "act", False),
-    "act_pretrained": MethodEntry("ACT pretrained", "act", True),
+    "act_pretrained": MethodEntry("ACT pretrained", "act", True),  # the paper's: a frozen stage-I encoder
+    # ACT pretrained with the encoder fine-tuned (`--model.init_args.freeze_encoder=false`), not a table row
+    "act_pretrained_finetuned": MethodEntry("ACT pretrained (fine-tuned)", "act", True),
     "prise_nobpe": MethodEntry("PRISE w/o BPE", "prise", True, (NO_BPE,)),
     "prise": MethodEntry("PRISE", "prise", True),
 }

@@ -218,8 +218,18 @@ class PlanBuilder:
             )
             for part, tasks, n in (
                 ("pretrain", s.pretrain_tasks, s.pretrain_demos),
-                ("fewshot", s.fewshot_tasks, s.fewshot_demos),
+                ("fewshot", s.fewshot_tasks, s.fewshot_pool),
             )
+        ]
+
+    def _fewshot_demos(self, seed: int) -> list[str]:
+        """Each seed's own demos of a larger pool (the scale's ``fewshot_pool``), when it has one."""
+        s = self.scale
+        if s.fewshot_pool <= s.fewshot_demos:
+            return []
+        return [
+            f"--data.init_args.max_demos_per_task={s.fewshot_demos}",
+            f"--data.init_args.demo_seed={seed}",
         ]
 
     def _demos(self, part: str) -> tuple[str, ...]:
@@ -265,6 +275,7 @@ class PlanBuilder:
         args = [
             f"--seed_everything={seed}",
             f"--data.init_args.tasks=[{task}]",
+            *self._fewshot_demos(seed),
             *method.overrides,
             *overrides,
         ]

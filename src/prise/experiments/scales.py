@@ -36,6 +36,10 @@ class Scale:
     pretrain_config: str
     methods: Sequence[Method]  # `prise.experiments.methods.methods` of the scale's configs
     fewshot_demos: int = 5
+    # demos generated per held-out task; a run keeps `fewshot_demos` of them, drawn by its seed
+    # (`DemoDataModule.demo_seed`; the authors' seeds each draw their own 5). Equal: every seed
+    # the same demos.
+    fewshot_pool: int = 5
     generate_args: list[str] = field(default_factory=list)
     paper: str | None = None  # the report's paper column (a benchmark of `prise.report.tables.PAPER`)
     benchmark: str = "metaworld"  # the suite part of run names (`prise.training.tracking.run_naming`)
@@ -70,6 +74,7 @@ SCALES: dict[str, Scale] = {
         fewshot_tasks=HELDOUT5,
         pretrain_config="configs/metaworld/pretrain_state.yaml",
         methods=methods(FEWSHOT_TABLE, _configs("configs/metaworld", "_state")),
+        fewshot_pool=25,
         paper="metaworld",
     ),
     "paper": Scale(
@@ -82,6 +87,7 @@ SCALES: dict[str, Scale] = {
         pretrain_config="configs/metaworld/pretrain.yaml",
         methods=methods(FEWSHOT_TABLE, _configs("configs/metaworld", "")),
         generate_args=["--compression", "lzf"],
+        fewshot_pool=25,
         paper="metaworld",
     ),
 }

@@ -3,7 +3,8 @@
 A study's root holds gigabytes (checkpoints, videos, wandb runs) that no repository should carry,
 and a few kilobytes that are its result: each finished run's ``eval/results.json``, the settings
 it ran with (``study_settings.json``) and, for a pretraining, stage II's ``skill_vocabulary_stats.json``
-(zeta), its wall time by phase (``timing.json``), plus its tables and each job's wall time
+(zeta), its wall time by phase (``timing.json``) and its resolved config (``config.yaml``), plus
+its tables and each job's wall time
 (Snakemake's ``.study/benchmarks/``, archived as ``benchmarks/``). `save_results` copies those into an
 archive with the root's layout; `restore_results` copies them back into a root (a fresh clone's,
 another machine's). A restored run counts as finished: the study skips it, `prise-report` and the
@@ -13,8 +14,8 @@ ablation tables read it, and a stage I whose few-shot runs are all restored is n
 
 A run's files are never overwritten with other contents, in either direction (an error names
 both files); tables and wall times are derived, so the newer replaces the older; a run's
-``timing.json`` is a record of one run's times, copied where there is none and otherwise left as
-it is (a rerun with the same results takes other times). (The
+``timing.json`` and ``config.yaml`` are records of one run (its times, its paths), copied where
+there is none and otherwise left as they are (a rerun with the same results takes other times). (The
 ``timings.json`` files of archives from before Snakemake are records of their runs' times.)
 """
 
@@ -29,7 +30,8 @@ from prise.experiments.settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
 RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
-RUN_RECORDS = (TIMING_FILE,)  # copied where absent, never replaced
+# copied where absent, never replaced: a run's times, and its resolved config (machine paths in it)
+RUN_RECORDS = (TIMING_FILE, "config.yaml")
 TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
 BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
 

@@ -20,6 +20,9 @@ from prise.nn.state_encoder import EncoderSpec, StateEncoder, encoder_parts
 DecoderKind = Literal["deterministic", "gmm"]
 
 
+LossForm = Literal["mean", "authors"]
+
+
 def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     mask = mask.to(values.dtype)
     return (values * mask).sum() / mask.sum().clamp(min=1)
@@ -99,9 +102,17 @@ class PriseModel(StateEncoder):
         )
 
     # --- stage-I losses ------------------------------------------------------------------------
-    def pretrain_losses(self, batch: Mapping[str, Any], dynamics: bool = True) -> dict[str, torch.Tensor]:
+    def pretrain_losses(
+        self, batch: Mapping[str, Any], dynamics: bool = True, form: LossForm = "mean"
+    ) -> dict[str, torch.Tensor]:
         """The stage-I loss terms on a batch of windows (see :mod:`prise.data.windows`);
-        ``dynamics=False`` skips ``loss_dyn`` (0), the paper's ablation without forward dynamics."""
+        ``dynamics=False`` skips ``loss_dyn`` (0), the paper's ablation without forward dynamics.
+
+        ``form`` is how each term is reduced over steps and action dimensions (Eq. 4 does not say):
+        ``mean``, a mean over steps of ``-cos`` and of the L1 summed over action dimensions;
+        ``authors``, as the authors' ``prise_agent.py``: ``2 - 2 cos`` (their ``dynamics_loss``)
+        summed over the K predicted steps, the L1 averaged over action dimensions and summed over
+        the K steps ``a_t .. a_{t+K-1}``, and the VQ loss summed over the K steps."""
         z = self.window_latents(batch["obs"], batch.get("task_emb"))  # (B, K+1, D)
         actions, valid = batch["actions"], batch["valid"]
         q = self.action_encoder(z, actions)
@@ -114,7 +125,19 @@ class PriseModel(StateEncoder):
             masks.append(valid[:, k])
         loss_dyn = masked_mean(torch.stack(terms, 1), torch.stack(masks, 1)) if terms else z.new_zeros(())
         # loss_act_decode (Eq. 3): psi(z_t, e_t) reconstructs a_t (L1, or GMM negative log-likelihood).
-        loss_act_decode = masked_mean(self.decoder.loss(z, e, actions), valid)
+        per_step = self.decoder.loss(z, e, actions)  # (B, K+1)
+        loss_act_decode = masked_mean(per_step, valid)
+        if form == "authors":
+            steps = max(z.shape[1] - 1, 1)
+            loss_dyn = sum(
+                (masked_mean(2 + 2 * t, m) for t, m in zip(terms, masks, strict=True)), z.new_zeros(())
+            )
+            if isinstance(self.decoder, DeterministicDecoder):
+                per_step = per_step / actions.shape[-1]  # F.l1_loss: the mean over action dimensions
+            loss_act_decode = sum(masked_mean(per_step[:, k], valid[:, k]) for k in range(steps))
+            loss_vq = loss_vq * steps
+        elif form != "mean":
+            raise ValueError(f"loss form {form!r}: expected 'mean' or 'authors'")
         return {
             "loss_dyn": loss_dyn,
             "loss_act_decode": loss_act_decode,

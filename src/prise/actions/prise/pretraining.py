@@ -11,7 +11,7 @@ from typing import Any
 
 import torch
 
-from prise.actions.prise.network import PAPER_NETWORK, NetworkSpec, PriseModel
+from prise.actions.prise.network import PAPER_NETWORK, LossForm, NetworkSpec, PriseModel
 from prise.actions.prise.quantizer import codes_used, perplexity
 from prise.core.config_error import ConfigError
 from prise.training.module import PriseLightningModule, require_data_spec
@@ -36,6 +36,12 @@ class PrisePretraining(PriseLightningModule):
     Args:
         network: sizes and kinds of the network (paper defaults; see `NetworkSpec`).
         beta: weight of ``loss_act_decode`` (paper: 1 for MetaWorld, 0.01 for LIBERO).
+        loss_form: how Eq. 4's terms are reduced over steps and action dimensions, which the paper
+            does not say: ``authors`` (default), as the authors' code (``2 - 2 cos`` and the VQ
+            loss summed over the K steps, the L1 averaged over action dimensions and summed over
+            K steps: about 6 times less weight on actions than ``mean`` with K = 3 and 4-d
+            actions); ``mean``, this project's earlier form (means over steps, L1 summed over
+            dimensions). `PriseModel.pretrain_losses` has the details.
         dynamics: train with ``loss_dyn``; ``false`` is the paper's ablation without forward
             dynamics (codes then learn from action reconstruction alone; compare zeta). Under DDP
             it leaves the dynamics heads unused: add --trainer.strategy=ddp_find_unused_parameters_true.
@@ -51,6 +57,7 @@ class PrisePretraining(PriseLightningModule):
         self,
         network: NetworkSpec = PAPER_NETWORK,
         beta: float = 1.0,
+        loss_form: LossForm = "authors",
         dynamics: bool = True,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
@@ -71,7 +78,7 @@ class PrisePretraining(PriseLightningModule):
         self.skill_vocabulary: dict[str, Any] | None = None
 
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
-        out = self.model.pretrain_losses(batch, dynamics=self.hparams.dynamics)
+        out = self.model.pretrain_losses(batch, self.hparams.dynamics, self.hparams.loss_form)
         # Eq. 4: L = L_dyn + beta * L_act_decode (+ the VQ codebook/commitment loss)
         loss = out["loss_dyn"] + self.hparams.beta * out["loss_act_decode"] + out["loss_vq"]
         bs = batch["actions"].shape[0]

@@ -28,7 +28,9 @@ class ActPolicy(PriseLightningModule):
     Args:
         pretrained: a stage-I checkpoint whose state encoder gives the observation features
             (``None``: ACT from scratch, with its own encoders).
-        freeze_encoder: keep a pretrained encoder fixed (default: fine-tuned, as BC pretrained).
+        freeze_encoder: keep a pretrained encoder (observation encoders and temporal transformer)
+            fixed, as the paper's ACT pretrained does (default); ``false`` fine-tunes it with ACT
+            (this project's earlier choice; its runs are named ``act_pretrained_finetuned``).
         network: the from-scratch encoder's sizes (a pretrained encoder keeps the stage-I sizes).
         chunk_size: ``k``, actions per query (the PRISE paper tuned it in {3, 5, 8, 10, 15}).
         hidden_dim: ACT's transformer width.
@@ -50,7 +52,7 @@ class ActPolicy(PriseLightningModule):
     def __init__(
         self,
         pretrained: str | None = None,
-        freeze_encoder: bool = False,
+        freeze_encoder: bool = True,
         network: EncoderSpec = EncoderSpec(),  # noqa: B008 (frozen, never mutated)
         chunk_size: int = 10,
         hidden_dim: int = 256,
@@ -101,7 +103,9 @@ class ActPolicy(PriseLightningModule):
 
     @property
     def method_name(self) -> str:  # type: ignore[override]
-        return "act" if self.hparams.stage1 is None else "act_pretrained"
+        if self.hparams.stage1 is None:
+            return "act"
+        return "act_pretrained" if self.hparams.freeze_encoder else "act_pretrained_finetuned"
 
     # --- features ------------------------------------------------------------------------------
     def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:

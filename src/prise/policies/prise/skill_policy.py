@@ -53,6 +53,11 @@ class SkillPolicy(PriseLightningModule):
             or the class path of an `ActionRepresentation`; one that learns from data is fitted
             on the stage-I checkpoint's pretraining demos.
         relabel: ``greedy`` (longest vocabulary prefix; the paper) or ``bpe_first`` (the reference code).
+        token_set: the tokens pi chooses among, in ``loss_ce``, Eq. 6's expectation and the
+            rollout argmax: ``targets``, those that occur among the relabeled targets of the
+            training demos (the authors' ``train_prise.py`` sizes pi's output layer so; with 5
+            demos a few dozen of |V|), or ``vocabulary``, all |V| (this project's earlier choice,
+            which let pi drift to single codes the demos never label).
         horizon: ``K``, how many of a token's codes the few-shot decoder loss covers (at most the
             datamodule's ``future + 1``).
         ft_weight: weight of ``loss_ft_decoder`` (the authors' ``alpha``: 1).
@@ -80,6 +85,7 @@ class SkillPolicy(PriseLightningModule):
         mode: Literal["multitask", "fewshot"] = "fewshot",
         vocabulary: Literal["bpe", "codes"] = "bpe",
         relabel: RelabelMode = "greedy",
+        token_set: Literal["targets", "vocabulary"] = "targets",
         horizon: int = 3,
         ft_weight: float = 1.0,
         decoder_weight: float | None = None,
@@ -96,6 +102,8 @@ class SkillPolicy(PriseLightningModule):
         super().__init__()
         if mode not in ("multitask", "fewshot"):
             raise ValueError(f"mode must be 'multitask' or 'fewshot', got {mode!r}")
+        if token_set not in ("targets", "vocabulary"):
+            raise ConfigError(f"model.init_args.token_set={token_set!r}: expected 'targets' or 'vocabulary'")
         self.save_hyperparameters()
         record, stage1_network = stage1_model(pretrained, stage1)
         self.hparams["stage1"] = record  # the checkpoint then rebuilds without the stage-I file
@@ -120,6 +128,8 @@ class SkillPolicy(PriseLightningModule):
         self.head = TokenHead(self.encoder.latent_dim, len(tokens), hidden_dim, layers)
         self.register_buffer("codes_table", torch.as_tensor(tokens.codes_table(pad=0)), persistent=False)
         self.register_buffer("token_lengths", torch.as_tensor(tokens.token_lengths), persistent=False)
+        # which tokens pi may choose (`token_set`); set by relabeling, kept in checkpoints
+        self.register_buffer("allowed_tokens", torch.ones(len(tokens), dtype=torch.bool))
         # Frozen: the state encoder and the representation, but what few-shot fine-tunes (psi).
         for p in [*self.encoder.parameters(), *self.actions.parameters()]:
             p.requires_grad_(False)
@@ -186,6 +196,15 @@ class SkillPolicy(PriseLightningModule):
             rank,
             world,
         )
+        if self.hparams.token_set == "targets":
+            seen = torch.bincount(self.demos.targets, minlength=len(self.tokenizer)) > 0
+            self.allowed_tokens.copy_(seen.to(self.allowed_tokens.device))
+
+    def token_logits(self, z: torch.Tensor) -> torch.Tensor:
+        """pi's logits over the vocabulary, ``-inf`` for the tokens it may not choose (`token_set`):
+        the softmax of ``loss_ce`` and Eq. 6 then runs over the allowed tokens only."""
+        logits = self.head(z).float()
+        return logits.masked_fill(~self.allowed_tokens, float("-inf"))
 
     def target_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
         assert self.demos is not None, "relabel_demos has not run"
@@ -205,7 +224,7 @@ class SkillPolicy(PriseLightningModule):
 
     def losses(self, batch: dict[str, Any]) -> dict[str, torch.Tensor]:
         z, actions, valid = self.batch_latents(batch)
-        logits = self.head(z[:, 0])
+        logits = self.token_logits(z[:, 0])
         target = self.target_tokens(batch)
         # loss_ce (Eq. 5): the token head predicts the relabeled skill token of step t.
         out = {"loss_ce": nn.functional.cross_entropy(logits, target)}
@@ -234,7 +253,9 @@ class SkillPolicy(PriseLightningModule):
             self.hparams.horizon,
         )
         per_token = per_token * self.decoder_weight
-        return (torch.softmax(logits.float(), -1) * per_token).sum(-1).mean()
+        # masked tokens weigh 0; where= keeps 0 * (a huge loss) from becoming nan
+        weights = torch.softmax(logits.float(), -1)
+        return torch.where(weights > 0, weights * per_token, 0.0).sum(-1).mean()
 
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         out = self.losses(batch)
@@ -268,6 +289,8 @@ class SkillPolicy(PriseLightningModule):
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         super().on_load_checkpoint(checkpoint)
         state = checkpoint.get("state_dict", {})
+        if state and "allowed_tokens" not in state:  # saved before `token_set`: pi chose among all |V|
+            state["allowed_tokens"] = torch.ones_like(self.allowed_tokens)
         if any(k.startswith("prise.") for k in state):
             checkpoint["state_dict"] = {
                 new: v for k, v in state.items() if (new := _current_key(k)) is not None
@@ -285,8 +308,8 @@ class SkillPolicy(PriseLightningModule):
 
     @torch.no_grad()
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
-        """Greedy token choice ``argmax pi(z)`` for a batch of latents."""
-        return self.head(z).argmax(-1)
+        """Greedy token choice ``argmax pi(z)`` among the allowed tokens, for a batch of latents."""
+        return self.token_logits(z).argmax(-1)
 
     @torch.no_grad()
     def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor:
