@@ -38,10 +38,11 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e ".[$(EXTRAS)]"
 	@touch $(STAMP)
 
-# One pytest worker per core (pytest-xdist): 10.5-11.7 min on 2 cores (one process: 18 min 23 s, before
-# the slowest tests were trimmed; docs/results.md).
+# One pytest worker per core (pytest-xdist), one thread each: the workers already fill the cores, and
+# tests that start processes of their own (DDP ranks, a study's runs) would otherwise oversubscribe
+# them with spinning OpenMP threads. Slow tests go first; docs/results.md has the timings.
 test: setup
-	$(BIN)/python -m pytest -q -ra -n auto --dist loadgroup --durations=20
+	OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -ra -n auto --dist loadgroup --durations=20
 
 # Demos -> stage I + II -> 5-shot PRISE vs BC on two held-out tasks -> results table (runs/quickstart).
 quickstart: setup
