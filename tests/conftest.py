@@ -160,15 +160,10 @@ def _finish_wandb_runs():
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the groups
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Order and group the tests for pytest-xdist (`make test` runs ``--dist loadgroup``).
-
-    - The slow tests go first (a stable sort keeps the rest in file order): xdist hands tests out
-      in this order, so the short ones fill in beside the long ones instead of one long test
-      running alone at the end while the other worker idles.
-    - Every test of the session's stage-I run is one group on one worker, so the run is trained
-      once rather than once per worker.
-    """
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """Every test of the session's stage-I run is one pytest-xdist group (`make test` runs
+    ``--dist loadgroup``), on one worker, so the run is trained once rather than once per worker.
+    (Sorting the slow tests first was tried and measured slower on 2 cores: the tests that start
+    processes of their own then ran side by side.)"""
     for item in items:
         if "stage1_run" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.xdist_group("stage1_run"))

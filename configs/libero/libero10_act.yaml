@@ -7,6 +7,7 @@ experiment: libero10_act
 model:
   class_path: prise.policies.act.policy.ActPolicy
   init_args:
+    freeze_encoder: true  # ACT pretrained keeps the stage-I encoder frozen, as the paper (issue 32)
     pretrained: null
     network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1}
     chunk_size: 8  # the k the PRISE paper states for its ACT baseline (this config used 10 before)

@@ -23,7 +23,7 @@ trainer.max_steps: 30000
 checkpoint.every_n_train_steps: 3000
 trainer.callbacks:
   - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
-    init_args: {episodes_per_task: 40, every_n_steps: 3000, num_envs: 8, video: true}
+    init_args: {episodes_per_task: 40, every_n_steps: 3000, num_envs: 8, video: true, test_seed: 2000}
 model.init_args.mode: fewshot
 data.init_args.tasks: [LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket]
 data.init_args.max_demos_per_task: 5

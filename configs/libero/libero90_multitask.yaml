@@ -9,10 +9,11 @@ trainer.max_epochs: 50
 trainer.log_every_n_steps: 50
 trainer.callbacks:
   - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
-    init_args: {episodes_per_task: 20, every_n_epochs: 0, num_envs: 8, video: true}
+    init_args: {episodes_per_task: 20, every_n_epochs: 0, num_envs: 8, video: true, test_seed: 2000}
 model:
   class_path: prise.policies.prise.skill_policy.SkillPolicy
   init_args:
+    token_set: targets  # pi chooses among the demos' target tokens, as the authors' code (issue 32)
     pretrained: runs/libero90_pretrain/pretrain-libero-libero_90-s0/checkpoints/prise_stage1.ckpt
     mode: multitask
     vocabulary: bpe

@@ -15,6 +15,7 @@ trainer.callbacks:
 model:
   class_path: prise.actions.prise.pretraining.PrisePretraining
   init_args:
+    loss_form: authors  # Eq. 4's terms reduced as the authors' code (issue 32)
     network: {encoders: {agentview_rgb: resnet_film, eye_in_hand_rgb: resnet_film, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: gmm, decoder_hidden: 1024, gmm_modes: 5}
     beta: 0.01
     lr: 0.0001

@@ -14,6 +14,7 @@ experiment: metaworld_act_state
 model:
   class_path: prise.policies.act.policy.ActPolicy
   init_args:
+    freeze_encoder: true  # ACT pretrained keeps the stage-I encoder frozen, as the paper (issue 32)
     pretrained: null
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0}
     chunk_size: 3

@@ -17,10 +17,11 @@ trainer.log_every_n_steps: 50
 checkpoint.every_n_train_steps: 600  # one per evaluation (few-shot epochs are a few steps long)
 trainer.callbacks:
   - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
-    init_args: {episodes_per_task: 40, every_n_steps: 600, num_envs: 10, video: true, video_every_n_evals: 5}
+    init_args: {episodes_per_task: 40, every_n_steps: 600, num_envs: 10, video: true, video_every_n_evals: 5, test_seed: 2000}
 model:
   class_path: prise.policies.prise.skill_policy.SkillPolicy
   init_args:
+    token_set: targets  # pi chooses among the demos' target tokens, as the authors' code (issue 32)
     pretrained: runs/metaworld_pretrain_state/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
     mode: fewshot
     vocabulary: bpe

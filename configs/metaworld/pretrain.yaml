@@ -17,6 +17,7 @@ trainer.callbacks:
 model:
   class_path: prise.actions.prise.pretraining.PrisePretraining
   init_args:
+    loss_form: authors  # Eq. 4's terms reduced as the authors' code (issue 32)
     network: {encoders: {corner_rgb: drq, proprio: linear}, latent_dim: 64, depth: 4, heads: 8, dropout: 0.1, num_codes: 10, code_dim: 64, decoder: deterministic, decoder_hidden: 1024}
     beta: 1.0
     lr: 0.0001

@@ -8,10 +8,11 @@ trainer.max_epochs: 30
 checkpoint.every_n_epochs: 15
 trainer.callbacks:
   - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation
-    init_args: {episodes_per_task: 10, every_n_epochs: 15, num_envs: 10, video: true}
+    init_args: {episodes_per_task: 10, every_n_epochs: 15, num_envs: 10, video: true, test_seed: 2000}
 model:
   class_path: prise.policies.prise.skill_policy.SkillPolicy
   init_args:
+    token_set: targets  # pi chooses among the demos' target tokens, as the authors' code (issue 32)
     pretrained: runs/quickstart_pretrain/pretrain-metaworld-10tasks-s0/checkpoints/prise_stage1.ckpt
     mode: fewshot
     vocabulary: bpe

@@ -14,6 +14,7 @@ trainer.callbacks:
 model:
   class_path: prise.actions.prise.pretraining.PrisePretraining
   init_args:
+    loss_form: authors  # Eq. 4's terms reduced as the authors' code (issue 32)
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, num_codes: 10, code_dim: 32, decoder: deterministic, decoder_hidden: 128}
     beta: 1.0
     lr: 0.0003

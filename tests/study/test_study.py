@@ -209,10 +209,11 @@ def test_the_dry_runs_list_every_planned_run(tmp_path: Path, capfd: pytest.Captu
     assert {"tables/report_libero90", "tables/report_libero10"} <= planned
 
 
-def test_a_restored_archive_trains_nothing(tmp_path: Path, record: Path) -> None:
-    """The committed horizon ablation (results/cpu, 2 seeds x 3 values x 5 tasks) restored into a
-    fresh root: every run counts as finished with today's settings, so no demos, no stage I and
-    no run is made; only its table is, from the restored results."""
+def test_a_restored_archive_of_the_earlier_protocol_is_not_taken_for_todays(tmp_path: Path) -> None:
+    """The committed horizon ablation (results/cpu, 2 seeds x 3 values x 5 tasks) ran before issue
+    32's protocol (test episodes, each seed's own 5 demos, pi over the demos' tokens, the authors'
+    stage-I loss): restored into a fresh root, every run is found with other settings, so none
+    counts as done and a start would train them anew, the restored ones moved aside, never over."""
     archive = shutil.copytree(ROOT / "results" / "cpu", tmp_path / "archive")
     args = build_parser().parse_args(
         [
@@ -229,16 +230,11 @@ def test_a_restored_archive_trains_nothing(tmp_path: Path, record: Path) -> None
         ]
     )
     plan = plan_of(args, ROOT)
-    plan.commands = {
-        "fit": [sys.executable, "-c", "raise SystemExit('trained')"],
-        "data": [sys.executable, "-c", "raise SystemExit('generated')"],
-    }
     from prise.study.archive import restore_results
+    from prise.study.engine import find_done
 
-    restore_results(plan.archive, plan.root)
-    assert run(plan) == 0
-    assert _calls(record) == []
-    fewshot = [j.id for j in plan.jobs if j.kind == "fit" and not j.pretraining]
-    assert len(fewshot) == 30 and set(fewshot) <= set(plan.done)
-    table = (tmp_path / "runs" / "ablations" / "horizon.md").read_text()
-    assert table.splitlines()[4].split("|")[1].strip() == "1" and "| 2 | 10 |" in table  # 2 seeds, 10 runs
+    restored = restore_results(plan.archive, plan.root)
+    runs = [j.id for j in plan.jobs if j.kind == "fit"]
+    assert len([j for j in runs if j.startswith(("fewshot/", "ablations/horizon-"))]) >= 30
+    assert {f.parent for f in restored if f.name == "results.json"}  # the archive's results are there
+    assert not set(runs) & set(find_done(plan))  # but none is today's protocol
