@@ -1,9 +1,13 @@
-# Stage I + II on MetaWorld MT45 with state observations, sized for 2 CPU cores (~20 min).
+# Stage I + II on MetaWorld MT45 with state observations, sized for 2 CPU cores (~45 min).
 # Data: prise-data metaworld --tasks mt45 --demos 100 --obs state --out data/metaworld_state
 # Run:  prise fit --config configs/metaworld/pretrain_state.yaml
 config: data_state.yaml
 experiment: metaworld_pretrain_state
-trainer.max_epochs: 3  # ~3,750 steps; a step budget (not max_time) keeps runs reproducible
+# The budget (issue 32): 7 epochs (~8,700 steps) is the ~45-minute cap of one pretraining on 2
+# cores; the rule keeps the epoch of seed 0's lowest validation loss within it (on the MT45 demos
+# held out of training, never on held-out tasks: `prise.experiments.stage1_budget`; the curve is in
+# docs/results.md). A step budget, not max_time, keeps runs reproducible. (Before: 3 epochs.)
+trainer.max_epochs: 7
 trainer.log_every_n_steps: 25
 trainer.limit_val_batches: 20
 trainer.callbacks:

@@ -81,3 +81,70 @@ def test_the_table_takes_each_runs_last_value_and_the_lowest_mean(tmp_path: Path
 def test_choose_and_ablation_are_separate(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["cpu", "--choose", "act_chunk", "--ablation", "act_chunk"]) == 1
     assert "give one" in capsys.readouterr().err
+
+
+def _write_curve(folder: Path, values: dict[int, float]) -> Path:
+    """A metrics.csv with a validation row after each of ``values``' steps (1-based counts)."""
+    return _write_metrics(folder, [(steps - 1, v) for steps, v in values.items()])
+
+
+def test_the_budget_choice_trains_both_methods_at_each_lr_on_pretraining_tasks(tmp_path: Path) -> None:
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+    plan = Plan(tmp_path / "study", ROOT, PlanBuilder(scale, [0]).choice("fewshot_budget"))
+    runs = [j for j in plan.jobs if j.id.startswith("choices/")]
+    # 2 learning rates x 2 methods x 2 tasks, each from seed 0's stage I, which the study reuses
+    assert len(runs) == 8
+    assert {j.id.split("/")[-1].split("-metaworld")[0] for j in runs} == {"prise", "bc_pretrained"}
+    assert all(j.stage1_of == "pretrain/pretrain-metaworld-mt45-s0" for j in runs)
+    for job in runs:
+        overrides = fit_args(plan, job)
+        assert "--trainer.max_steps=10000" in overrides and "--trainer.val_check_interval=1000" in overrides
+        assert not any(t in o for o in overrides for t in HELDOUT5)
+    assert {o for j in runs for o in j.args if o.startswith("--model.init_args.lr=")} == {
+        "--model.init_args.lr=0.0001",
+        "--model.init_args.lr=0.0003",
+    }
+    assert plan["tables/stage1-epochs"].needs == ("pretrain/pretrain-metaworld-mt45-s0",)
+
+
+def test_the_budget_is_the_value_and_step_of_the_lowest_normalized_mean(tmp_path: Path) -> None:
+    choice = dataclasses.replace(CHOICES["fewshot_budget"], steps=3000)
+    # two runs per value (say PRISE and BC on one task) on different scales: normalizing each by
+    # its own lowest keeps BC's larger L1 from deciding alone
+    fast = [
+        _write_curve(tmp_path / "fast" / "prise", {1000: 0.10, 2000: 0.05, 3000: 0.06}),
+        _write_curve(tmp_path / "fast" / "bc", {1000: 2.0, 2000: 1.2, 3000: 1.1}),
+    ]
+    slow = [
+        _write_curve(tmp_path / "slow" / "prise", {1000: 0.20, 2000: 0.08, 3000: 0.07}),
+        _write_curve(tmp_path / "slow" / "bc", {1000: 3.0, 2000: 1.0, 3000: 1.05}),
+    ]
+    unfinished = [
+        _write_curve(tmp_path / "u" / "prise", {1000: 0.01}),
+        _write_curve(tmp_path / "u" / "bc", {1000: 0.1}),
+    ]
+    text, chosen = choice_table(choice, {"0.0003": fast, "0.0001": slow, "0.001": unfinished})
+    # lowest: prise 0.05 (fast@2000), bc 1.0 (slow@2000); fast@2000 = (1 + 1.2) / 2 = 1.1 is lowest
+    assert chosen == "0.0003@2000"
+    assert "| 0.0003 | 2.000 | 1.100 | 1.150 |" in text and "| 0.0001 | 3.500 | 1.300 | 1.225 |" in text
+    assert "| 0.001 | - | - | - | (not finished)" in text
+    assert "| bc | 1.0000 | 0.0001, 2,000 |" in text and "| prise | 0.0500 | 0.0003, 2,000 |" in text
+
+
+def test_the_stage1_budget_is_seed_0s_lowest_validation_epoch(tmp_path: Path) -> None:
+    from prise.experiments.stage1_budget import stage1_curve_table
+
+    def run(name: str, losses: list[float]) -> Path:
+        folder = tmp_path / name
+        folder.mkdir()
+        rows = ["step,epoch,train/loss,val/loss,val/loss_act_decode"]
+        for e, loss in enumerate(losses):
+            rows += [f"{e * 100 + 50},{e},1.0,,", f"{e * 100 + 99},{e},,{loss},{loss / 10}"]
+        (folder / "metrics.csv").write_text("\n".join(rows) + "\n")
+        return folder
+
+    text, chosen = stage1_curve_table({1: run("s1", [0.5, 0.3, 0.2]), 0: run("s0", [0.5, 0.2, 0.25])})
+    assert chosen == 2  # seed 0's lowest, though seed 1 still fell at epoch 3
+    assert "| 0 | 0.5000 (0.0500) | 0.2000 (0.0200) | 0.2500 (0.0250) | 2 | - |" in text
+    assert "| 1 | 0.5000 (0.0500) | 0.3000 (0.0300) | 0.2000 (0.0200) | 3 | - |" in text
+    assert stage1_curve_table({0: tmp_path / "none"})[1] is None

@@ -85,6 +85,49 @@ def test_fewshot_gradients_reach_pi_and_psi(stage1_run, pretrain_data: Path) -> 
     assert all(not p.requires_grad for p in policy.actions.quantizer.parameters())
 
 
+def test_first_action_l1_is_the_error_of_the_action_pi_would_play(stage1_run, pretrain_data: Path) -> None:
+    """The budget choice's validation number: psi(z_t, first code of pi's token) against a_t, so it
+    follows pi's choice (a favoured token's first code) and is what a rollout would play."""
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot").eval()
+    dm = state_datamodule(pretrain_data)
+    policy.relabel_demos(dm)
+    batch = next(iter(dm.train_dataloader()))
+    z, actions, _ = policy.batch_latents(batch)
+    by_code = [
+        float((policy.decode(z[:, 0], torch.full((len(z),), c)) - actions[:, 0]).abs().mean())
+        for c in range(policy.actions.quantizer.num_codes)
+    ]
+    allowed = torch.nonzero(policy.allowed_tokens).flatten().tolist()
+    firsts = {int(policy.codes_table[t, 0]) for t in allowed}
+    assert len(firsts) > 1  # tokens that start with different codes play different actions
+    bias = [m for m in policy.head.modules() if isinstance(m, torch.nn.Linear)][-1].bias
+    original = bias.detach().clone()
+    for token in allowed[:12]:
+        _favour(policy, token)
+        got = float(policy.first_action_l1(batch))
+        assert got == pytest.approx(by_code[int(policy.codes_table[token, 0])], rel=1e-5)
+        with torch.no_grad():
+            bias.copy_(original)
+
+
+def test_bc_first_action_l1_is_its_l1_loss_per_action_dimension(pretrain_data: Path) -> None:
+    model = BCPolicy(
+        network=NetworkSpec(encoders={"state": "mlp"}, latent_dim=32, depth=1, heads=2, decoder_hidden=64),
+        data_spec=state_datamodule(pretrain_data).data_spec,
+    ).eval()
+    dm = state_datamodule(pretrain_data)
+    dm.setup("fit")
+    batch = next(iter(dm.train_dataloader()))
+    assert bool(batch["valid"][:, 0].all())
+    obs = {k: v[:, : model.history] for k, v in batch["obs"].items()}
+    with torch.no_grad():
+        z = model.latent_from_tokens(model.step_tokens(obs, batch.get("task_emb")))
+        loss_act = model.head.loss(z, z.new_zeros(len(z), model.code_dim), batch["actions"][:, 0]).mean()
+    action_dim = batch["actions"].shape[-1]
+    got = model.first_action_l1(z, batch["actions"][:, 0])
+    assert float(got) * action_dim == pytest.approx(float(loss_act), rel=1e-5)  # the head's L1 sums dims
+
+
 def test_fewshot_without_bpe(stage1_run, pretrain_data: Path) -> None:
     """With single-code tokens, the decoder loss covers one step whatever K is: only a_t counts."""
     policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot", vocabulary="codes", horizon=3)

@@ -1,7 +1,8 @@
 """Which observation keys a model sees: model key -> source keys, the same for files and envs.
 
 A model key maps to one source key (renamed) or to several low-dim keys concatenated in order,
-e.g. LIBERO's 9-d proprio ``{"proprio": ["gripper_states", "joint_states"]}``.
+e.g. LIBERO's 9-d proprio ``{"proprio": ["gripper_states", "joint_states"]}``. A source may be a
+derived key (`prise.core.derived_obs`), computed from a stored one.
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+
+from prise.core.derived_obs import source_value
 
 ObsKeys = Mapping[str, "str | Sequence[str]"]
 
@@ -23,7 +26,9 @@ def select_obs(obs: Mapping[str, np.ndarray], obs_keys: Mapping[str, Sequence[st
     out = {}
     for name, sources in obs_keys.items():
         if len(sources) == 1:
-            out[name] = obs[sources[0]]
+            out[name] = source_value(obs, sources[0])
         else:
-            out[name] = np.concatenate([np.asarray(obs[s], dtype=np.float32).reshape(-1) for s in sources])
+            out[name] = np.concatenate(
+                [np.asarray(source_value(obs, s), dtype=np.float32).reshape(-1) for s in sources]
+            )
     return out

@@ -14,6 +14,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from prise.core.derived_obs import DERIVED_KEYS, stored_key
 from prise.core.image_convention import LIBERO_DEFAULT, to_upright, upright_view
 from prise.core.obs_keys import ObsKeys, normalize_obs_keys
 from prise.core.seeding import task_rng
@@ -39,7 +40,8 @@ class DemoReader:
     Args:
         path: a ``{task}_demo.hdf5`` file in LIBERO's layout.
         obs_keys: model key -> file key under ``obs/`` (or a list of low-dim file keys, concatenated
-            in order, e.g. LIBERO's 9-d proprio ``[gripper_states, joint_states]``). ``None`` keeps
+            in order, e.g. LIBERO's 9-d proprio ``[gripper_states, joint_states]``), or a key
+            computed from one (`prise.core.derived_obs`, e.g. ``state_goal_hidden``). ``None`` keeps
             every key of the file under its own name.
         max_demos: read only ``max_demos`` demos; ``None`` reads all.
         cache_images: keep decoded images in memory too (fast, but pixel datasets can be large).
@@ -92,8 +94,12 @@ class DemoReader:
             self.obs_keys: dict[str, list[str]] = self._resolve_keys(obs_keys, list(first_obs.keys()))
             self.image_keys: set[str] = set()
             for name, sources in self.obs_keys.items():
-                ds = first_obs[sources[0]]
+                ds = first_obs[stored_key(sources[0])]
                 if is_image(ds.shape, ds.dtype):
+                    if sources[0] in DERIVED_KEYS:
+                        raise DemoFileError(
+                            self.path, f"{sources[0]} is computed from a low-dim key", key=f"obs_keys.{name}"
+                        )
                     if len(sources) > 1:
                         raise DemoFileError(
                             self.path, "images cannot be concatenated", key=f"obs_keys.{name}"
@@ -129,7 +135,7 @@ class DemoReader:
         """Every demo's observations have the first demo's per-step shapes (else batches of two
         demos would fail in ``torch.stack`` without naming the file)."""
         for sources in self.obs_keys.values():
-            for src in sources:
+            for src in map(stored_key, sources):
                 ds = d.get(f"obs/{src}")
                 if ds is None:
                     raise DemoFileError(self.path, "missing key", demo, f"obs/{src}")
@@ -142,24 +148,30 @@ class DemoReader:
         resolved = normalize_obs_keys(obs_keys)
         for name, sources in resolved.items():
             for s in sources:
-                if s not in available:
+                if stored_key(s) not in available:
                     raise DemoFileError(
                         self.path,
                         f"missing key (asked for by obs_keys.{name}); the file has {available}",
-                        key=f"obs/{s}",
+                        key=f"obs/{stored_key(s)}",
                     )
         return resolved
 
     def _read_full(self, d: h5py.Group, demo: str, n: int, name: str, sources: list[str]) -> np.ndarray:
         parts = []
         for s in sources:
-            if s not in d["obs"]:
-                raise DemoFileError(self.path, "missing key", demo, f"obs/{s}")
-            arr = d["obs"][s][()]
+            key = stored_key(s)
+            if key not in d["obs"]:
+                raise DemoFileError(self.path, "missing key", demo, f"obs/{key}")
+            arr = d["obs"][key][()]
             if arr.shape[0] != n:
                 raise DemoFileError(
-                    self.path, f"length {arr.shape[0]}; expected {n} like actions", demo, f"obs/{s}"
+                    self.path, f"length {arr.shape[0]}; expected {n} like actions", demo, f"obs/{key}"
                 )
+            if s in DERIVED_KEYS:
+                try:
+                    arr = DERIVED_KEYS[s].compute(arr)
+                except ValueError as err:
+                    raise DemoFileError(self.path, str(err), demo, f"obs/{key}") from err
             parts.append(arr)
         if name in self.image_keys:
             return to_upright(parts[0], self.image_convention)

@@ -9,6 +9,7 @@ import numpy as np
 
 from prise.core.benchmark import benchmark_of
 from prise.core.config_error import ConfigError
+from prise.core.derived_obs import stored_key
 from prise.core.obs_keys import select_obs
 
 
@@ -48,7 +49,9 @@ def make_selected_env(
 ) -> ObservationSelector:
     """`make_env`, yielding the model's observation keys (built inside a rollout worker); a LIBERO
     env renders only the cameras those keys read (and agentview for a video)."""
-    needed = {k for keys in obs_keys.values() for k in ([keys] if isinstance(keys, str) else keys)}
+    needed = {
+        stored_key(k) for keys in obs_keys.values() for k in ([keys] if isinstance(keys, str) else keys)
+    }
     env = make_env(task, env_args, seed, renderable, max_steps, needed)
     return ObservationSelector(env, obs_keys)
 

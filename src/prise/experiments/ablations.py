@@ -64,6 +64,12 @@ def _bool(value: str) -> str:
     return "true" if value.lower() in ("true", "on") else "false"
 
 
+def _positive(value: str) -> str:
+    if not float(value) > 0:
+        raise ValueError("expected a positive number")
+    return value
+
+
 def _frozen(value: str) -> str:
     if value not in ("finetuned", "frozen"):
         raise ValueError("expected finetuned or frozen")
@@ -130,6 +136,14 @@ ABLATIONS: dict[str, Ablation] = {
             ],
             config_key="model.init_args.chunk_size",
             about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})",
+        ),
+        Ablation(
+            "fewshot_lr",
+            ("0.0001", "0.0003"),  # as the configs write them, so the main study's runs are a row
+            "0.0003",
+            fewshot=lambda v: [f"--model.init_args.lr={_positive(v)}"],
+            config_key="model.init_args.lr",
+            about="the few-shot learning rate (the paper: 1e-4 for 30,000 steps)",
         ),
     )
 }

@@ -1,9 +1,11 @@
 """Choosing a setting without the held-out tasks: `prise-study cpu --choose act_chunk`.
 
-A setting the paper tuned (ACT's chunk size k in {3, 5, 8, 10, 15}) must not be picked by the
-held-out tasks' success. A choice trains the method on a few *pretraining* tasks in the few-shot
-shape (5 demos each) and compares a validation number on 20 other demos of the same tasks; the
-value with the lowest mean wins. No rollouts, no held-out task is touched.
+A setting the paper tuned (ACT's chunk size k in {3, 5, 8, 10, 15}) or did not fix for CPU (the
+few-shot step budget and learning rate) must not be picked by the held-out tasks' success. A
+choice trains the method(s) on a few *pretraining* tasks in the few-shot shape (5 demos each) and
+compares a validation number on 20 other demos of the same tasks: the value with the lowest mean
+wins, or for a budget, the (value, step) with the lowest mean over the validation curve. No
+rollouts, no held-out task is touched.
 """
 
 from __future__ import annotations
@@ -27,6 +29,11 @@ class Choice:
         val_demos: other demos of the same task validated on.
         steps: training steps per run.
         why: one line on why the metric is the right one, for the table.
+        methods: the methods trained (`Method.name`s); empty: the ablation's own method.
+        val_every: training steps between validations (0: four per run).
+        curve: choose over the whole validation curve: the (value, step) whose metric, each
+            (method, task) divided by its own lowest, has the lowest mean. The step is then the
+            budget; without ``curve`` the value's last validation is compared.
     """
 
     ablation: Ablation
@@ -36,6 +43,14 @@ class Choice:
     val_demos: int = 20
     steps: int = 2000
     why: str = ""
+    methods: tuple[str, ...] = ()
+    val_every: int = 0
+    curve: bool = False
+
+    @property
+    def method_names(self) -> tuple[str, ...]:
+        """The methods this choice trains."""
+        return self.methods or (self.ablation.method,)
 
     def overrides(self) -> list[str]:
         """What turns the method's few-shot config into a validation-only run of this shape."""
@@ -44,7 +59,7 @@ class Choice:
             f"--data.init_args.max_demos_per_task={demos}",
             f"--data.init_args.val_fraction={self.val_demos / demos}",
             f"--trainer.max_steps={self.steps}",
-            f"--trainer.val_check_interval={self.steps // 4}",
+            f"--trainer.val_check_interval={self.val_every or self.steps // 4}",
             "--trainer.check_val_every_n_epoch=null",  # val_check_interval then counts global steps
             f"--checkpoint.every_n_train_steps={self.steps}",
             "--trainer.callbacks=[]",  # no rollouts
@@ -57,6 +72,20 @@ CHOICES: dict[str, Choice] = {
         metric="val/first_action_l1",
         tasks=("peg-insert-side-v3", "assembly-v3"),  # pretraining tasks nearest the held-out five
         why="L1 of the test-time (s = 0) chunk's first action: unlike the chunk loss it does not grow with k",
+    ),
+    "fewshot_budget": Choice(
+        ABLATIONS["fewshot_lr"],
+        metric="val/first_action_l1",
+        tasks=("peg-insert-side-v3", "assembly-v3"),
+        steps=10_000,
+        val_every=1_000,
+        methods=("prise", "bc_pretrained"),
+        curve=True,
+        why=(
+            "L1 of the action a rollout plays at step t (PRISE: psi of the chosen token's first code),"
+            " the same number for both methods; each (method, task) is divided by its own lowest so"
+            " neither method's scale dominates. 10,000 steps bounds what the study can afford here"
+        ),
     ),
 }
 
@@ -82,6 +111,8 @@ def choice_finished(folder: Path, metric: str, steps: int) -> bool:
 
 def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]:
     """The table (per task and mean, one row per value) and the chosen value."""
+    if choice.curve:
+        return curve_table(choice, rows)
     name = choice.ablation.name
     head = " | ".join(t.removesuffix("-v3") for t in choice.tasks)
     lines = [
@@ -110,4 +141,67 @@ def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]
         raise ValueError(f"no run of the {name} choice logged {choice.metric}")
     chosen = min(means, key=means.__getitem__)
     lines += ["", f"Chosen: **{name} = {chosen}** (lowest mean {choice.metric})."]
+    return "\n".join(lines), chosen
+
+
+def metric_curve(folder: Path, metric: str) -> dict[int, float]:
+    """Every logged ``metric`` of ``folder/metrics.csv`` by training steps done (``step + 1``)."""
+    path = folder / "metrics.csv"
+    if not path.is_file():
+        return {}
+    with path.open(newline="") as f:
+        return {int(row["step"]) + 1: float(row[metric]) for row in csv.DictReader(f) if row.get(metric)}
+
+
+def curve_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]:
+    """The normalized validation curve of each value (one row per value, one column per
+    validation step) and the chosen ``"value@steps"``. Only finished runs count."""
+    name = choice.ablation.name
+    curves = {v: [metric_curve(f, choice.metric) for f in folders] for v, folders in rows.items()}
+    done = {v: all(c and max(c) >= choice.steps for c in cs) and bool(cs) for v, cs in curves.items()}
+    finished = [v for v in rows if done[v]]
+    if not finished:
+        raise ValueError(f"no value of the {name} choice has finished runs logging {choice.metric}")
+    groups = len(rows[finished[0]])
+    if any(len(rows[v]) != groups for v in finished):
+        raise ValueError(f"the {name} choice's values have different numbers of runs")
+    # each (method, task) is divided by its own lowest over every finished value and step
+    lowest = [min(x for v in finished for x in curves[v][i].values()) for i in range(groups)]
+    steps = sorted(set.intersection(*(set(c) for v in finished for c in curves[v])))
+    score = {
+        (v, s): sum(curves[v][i][s] / lowest[i] for i in range(groups)) / groups
+        for v in finished
+        for s in steps
+    }
+    chosen_value, chosen_steps = min(score, key=score.__getitem__)
+    labels = [f.name for f in rows[finished[0]]]
+    lines = [
+        f"Choice of `{name}` ({choice.ablation.about}) and the step budget on pretraining tasks, never "
+        f"the held-out ones: {', '.join(choice.method_names)} on {choice.train_demos} demos of each of "
+        f"{', '.join(t.removesuffix('-v3') for t in choice.tasks)}, `{choice.metric}` on "
+        f"{choice.val_demos} other demos of the same task every {choice.val_every or choice.steps // 4} "
+        f"steps. Each cell is the mean over the {groups} runs of the metric divided by that run's "
+        f"lowest (1.000 = every run at its best; lower is better). {choice.why}.",
+        "",
+        f"| {name} \\ steps | " + " | ".join(f"{s:,}" for s in steps) + " |",
+        "|---" * (len(steps) + 1) + "|",
+    ]
+    for v in rows:
+        if v in finished:
+            lines.append(f"| {v} | " + " | ".join(f"{score[(v, s)]:.3f}" for s in steps) + " |")
+        else:
+            lines.append(f"| {v} | " + " | ".join("-" for _ in steps) + " | (not finished)")
+    lines += [
+        "",
+        f"| run | lowest `{choice.metric}` | at ({name}, steps) |",
+        "|---|---|---|",
+    ]
+    for i, label in enumerate(labels):
+        at = min(((v, s) for v in finished for s in curves[v][i]), key=lambda vs: curves[vs[0]][i][vs[1]])
+        lines.append(f"| {label} | {lowest[i]:.4f} | {at[0]}, {at[1]:,} |")
+    chosen = f"{chosen_value}@{chosen_steps}"
+    lines += [
+        "",
+        f"Chosen: **{name} = {chosen_value}, {chosen_steps:,} steps** (lowest mean normalized score).",
+    ]
     return "\n".join(lines), chosen

@@ -12,6 +12,7 @@ Job ids are paths below the study root: ``demos/pretrain``, ``pretrain/pretrain-
 
 from __future__ import annotations
 
+import itertools
 import json
 import sys
 from collections.abc import Sequence
@@ -248,6 +249,7 @@ class PlanBuilder:
         args = [
             f"--seed_everything={seed}",
             "--data.init_args.tasks=[" + ",".join(s.pretrain_tasks) + "]",
+            *s.fit_overrides,
             *overrides,
         ]
         return _fit(
@@ -276,6 +278,7 @@ class PlanBuilder:
             f"--seed_everything={seed}",
             f"--data.init_args.tasks=[{task}]",
             *self._fewshot_demos(seed),
+            *self.scale.fit_overrides,
             *method.overrides,
             *overrides,
         ]
@@ -310,6 +313,13 @@ class PlanBuilder:
             self.pretrain_id(seed) if method.pretrained else None,
         )
 
+    def stage1_table(self) -> Job:
+        """The pretrainings' validation curves and the stage-I budget they choose
+        (`prise.experiments.stage1_budget`)."""
+        rows = {str(seed): self.pretrain_id(seed) for seed in self.seeds}
+        table = {"type": "stage1_curve", "rows": rows}
+        return Job("tables/stage1-epochs", "table", needs=tuple(rows.values()), group="tables", table=table)
+
     @staticmethod
     def report(job_id: str, runs: Sequence[Job], out: str, paper: str | None) -> Job:
         table = {"type": "report", "runs": [r.id for r in runs], "out": out, "paper": paper}
@@ -325,7 +335,11 @@ class PlanBuilder:
             runs += [self.fewshot(m, t, seed) for t in self.tasks for m in self.methods]
         jobs += runs
         if not isinstance(self.scale, LiberoScale):
-            return [*jobs, self.report("tables/report", runs, "report.md", self.scale.paper)]
+            return [
+                *jobs,
+                self.stage1_table(),
+                self.report("tables/report", runs, "report.md", self.scale.paper),
+            ]
         multitask = [self.multitask_run(m, seed) for seed in self.seeds for m in self.multitask]
         return [
             *jobs,
@@ -417,28 +431,32 @@ class PlanBuilder:
         leaked = sorted(set(choice.tasks) & (set(self.scale.fewshot_tasks) | set(self.tasks)))
         if leaked:
             raise ValueError(f"the {name} choice would train on held-out tasks {leaked}")
-        method = next(m for m in self.scale.methods if m.name == ablation.method)
+        trained = [m for n in choice.method_names for m in self.scale.methods if m.name == n]
+        if len(trained) != len(choice.method_names):
+            raise ValueError(
+                f"the {name} choice trains {list(choice.method_names)}; this scale has "
+                f"{[m.name for m in self.scale.methods]}"
+            )
         jobs, rows = self.demos(), {}
         for value in check_values(ablation, values or ablation.values):
             base = f"choices/{name}-{value}"
             rows[value] = []
-            for seed in self.seeds:
+            for seed, method, task in itertools.product(self.seeds, trained, choice.tasks):
                 if method.pretrained:
                     jobs.append(self.pretrain(seed))
-                for task in choice.tasks:
-                    run = self.fewshot(
-                        method, task, seed, base, [*ablation.fewshot(value), *choice.overrides()]
-                    )
-                    needs = (
-                        *(n for n in run.needs if n != "demos/fewshot"),
-                        "demos/pretrain",
-                    )  # pretraining tasks
-                    jobs.append(replace(run, needs=needs, metric=(choice.metric, choice.steps)))
-                    rows[value].append(run.id)
+                run = self.fewshot(method, task, seed, base, [*ablation.fewshot(value), *choice.overrides()])
+                needs = (
+                    *(n for n in run.needs if n != "demos/fewshot"),
+                    "demos/pretrain",
+                )  # pretraining tasks
+                jobs.append(replace(run, needs=needs, metric=(choice.metric, choice.steps)))
+                rows[value].append(run.id)
         jobs = list({j.id: j for j in jobs}.values())
         table = {"type": "choice", "name": name, "rows": rows}
+        pretrained = any(m.pretrained for m in trained)
         return [
             *jobs,
+            *([self.stage1_table()] if pretrained else []),
             Job(
                 f"tables/choice-{name}",
                 "table",

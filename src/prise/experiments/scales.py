@@ -4,7 +4,7 @@ methods of the paper's 5-shot table, and each scale's measured time per run."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from prise.core.suites import HELDOUT5
 from prise.experiments.methods import FEWSHOT_TABLE, Method, methods
@@ -42,6 +42,9 @@ class Scale:
     fewshot_pool: int = 5
     generate_args: list[str] = field(default_factory=list)
     paper: str | None = None  # the report's paper column (a benchmark of `prise.report.tables.PAPER`)
+    # arguments every `prise fit` of the scale gets, stage I and few-shot alike (the same
+    # observation for both: a stage-I checkpoint refuses data of other `obs_keys`)
+    fit_overrides: list[str] = field(default_factory=list)
     benchmark: str = "metaworld"  # the suite part of run names (`prise.training.tracking.run_naming`)
 
 
@@ -52,6 +55,21 @@ def _configs(folder: str, suffix: str) -> dict[str, str]:
         "act": f"{folder}/act{suffix}.yaml",
         "prise": f"{folder}/fewshot{suffix}.yaml",
     }
+
+
+# The CPU study: MT45 state pretraining, the paper's five held-out tasks.
+CPU = Scale(
+    root="runs/metaworld_cpu",
+    data_dir="data/metaworld_state",
+    obs="state",
+    pretrain_tasks=("mt45",),
+    pretrain_demos=100,
+    fewshot_tasks=HELDOUT5,
+    pretrain_config="configs/metaworld/pretrain_state.yaml",
+    methods=methods(FEWSHOT_TABLE, _configs("configs/metaworld", "_state")),
+    fewshot_pool=25,
+    paper="metaworld",
+)
 
 
 SCALES: dict[str, Scale] = {
@@ -65,17 +83,14 @@ SCALES: dict[str, Scale] = {
         pretrain_config="configs/quickstart/pretrain.yaml",
         methods=methods(("bc_scratch", "prise"), _configs("configs/quickstart", "")),
     ),
-    "cpu": Scale(
-        root="runs/metaworld_cpu",
-        data_dir="data/metaworld_state",
-        obs="state",
-        pretrain_tasks=("mt45",),
-        pretrain_demos=100,
-        fewshot_tasks=HELDOUT5,
-        pretrain_config="configs/metaworld/pretrain_state.yaml",
-        methods=methods(FEWSHOT_TABLE, _configs("configs/metaworld", "_state")),
-        fewshot_pool=25,
-        paper="metaworld",
+    "cpu": CPU,
+    # The observation diagnostic (issue 32): the CPU study with MetaWorld's partially observable
+    # state, the goal position zeroed as its ML benchmarks do (`prise.core.derived_obs`), stage I
+    # included. Run for PRISE, PRISE w/o BPE and BC pretrained at 2 seeds against the main study.
+    "cpu_goal_hidden": replace(
+        CPU,
+        root="runs/metaworld_cpu_goal_hidden",
+        fit_overrides=["--data.init_args.obs_keys={state: state_goal_hidden}"],
     ),
     "paper": Scale(
         root="runs/metaworld_paper",

@@ -3,7 +3,8 @@
 A study's root holds gigabytes (checkpoints, videos, wandb runs) that no repository should carry,
 and a few kilobytes that are its result: each finished run's ``eval/results.json``, the settings
 it ran with (``study_settings.json``) and, for a pretraining, stage II's ``skill_vocabulary_stats.json``
-(zeta), its wall time by phase (``timing.json``) and its resolved config (``config.yaml``), plus
+(zeta), its wall time by phase (``timing.json``), its resolved config (``config.yaml``) and its
+logged curves (``metrics.csv``), plus
 its tables and each job's wall time
 (Snakemake's ``.study/benchmarks/``, archived as ``benchmarks/``). `save_results` copies those into an
 archive with the root's layout; `restore_results` copies them back into a root (a fresh clone's,
@@ -31,7 +32,8 @@ from prise.experiments.settings import SETTINGS_FILE
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
 RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
 # copied where absent, never replaced: a run's times, and its resolved config (machine paths in it)
-RUN_RECORDS = (TIMING_FILE, "config.yaml")
+# and its logged curves (``metrics.csv``: the choices' tables and the stage-I budget read them)
+RUN_RECORDS = (TIMING_FILE, "config.yaml", "metrics.csv")
 TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
 BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
 

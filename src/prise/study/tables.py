@@ -10,6 +10,7 @@ from prise.core.atomic_write import write_text_atomic
 from prise.experiments.ablations import ABLATIONS, ablation_table
 from prise.experiments.choices import CHOICES, choice_table
 from prise.experiments.plan import Job, Plan
+from prise.experiments.stage1_budget import stage1_curve_table
 from prise.report.tables import report
 from prise.study.layout import folder_of
 
@@ -44,6 +45,10 @@ def write_table(plan: Plan, job: Job) -> str:
             zetas if table["method"] == "prise" else None,
         )
         out = plan.root / "ablations" / f"{table['name']}.md"
+        write_text_atomic(out, text + "\n")
+    elif table["type"] == "stage1_curve":
+        text, _ = stage1_curve_table({int(s): folder_of(plan, r) for s, r in table["rows"].items()})
+        out = plan.root / "choices" / "stage1_epochs.md"
         write_text_atomic(out, text + "\n")
     else:
         rows = {v: [folder_of(plan, r) for r in ids] for v, ids in table["rows"].items()}

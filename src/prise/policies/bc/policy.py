@@ -117,5 +117,14 @@ class BCPolicy(PriseLightningModule):
         z = self.latent_from_tokens(self.step_tokens(obs, batch.get("task_emb")))
         code = z.new_zeros(z.shape[0], self.code_dim)
         loss_act = masked_mean(self.head.loss(z, code, batch["actions"][:, 0]), batch["valid"][:, 0])
-        self.log_losses(split, {"loss_act": loss_act}, z.shape[0], prog_bar="loss_act")
+        logged = {"loss_act": loss_act}
+        if split == "val":
+            logged["first_action_l1"] = self.first_action_l1(z, batch["actions"][:, 0])
+        self.log_losses(split, logged, z.shape[0], prog_bar="loss_act")
         return loss_act
+
+    @torch.no_grad()
+    def first_action_l1(self, z: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """L1 (mean over action dimensions) of the action a rollout plays for latents ``z`` against
+        ``action``: the validation number ACT and PRISE log too (the few-shot budget's choice)."""
+        return (self.act_from_latent(z).float() - action.float()).abs().mean()

@@ -260,8 +260,21 @@ class SkillPolicy(PriseLightningModule):
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         out = self.losses(batch)
         loss = out["loss_ce"] + self.hparams.ft_weight * out.get("loss_ft_decoder", 0.0)
-        self.log_losses(split, {**out, "loss": loss}, batch["step"].shape[0])
+        logged = {**out, "loss": loss}
+        if split == "val":
+            logged["first_action_l1"] = self.first_action_l1(batch)
+        self.log_losses(split, logged, batch["step"].shape[0])
         return loss
+
+    @torch.no_grad()
+    def first_action_l1(self, batch: dict[str, Any]) -> torch.Tensor:
+        """L1 (mean over action dimensions) of the action a rollout would play at step t against
+        a_t: psi(z_t, first code of argmax pi(z_t)). The same number as BC's and ACT's, so the
+        few-shot budget can be chosen on validation demos for all of them (docs/results.md)."""
+        z, actions, _ = self.batch_latents(batch)
+        first_code = self.codes_table[self.pick_tokens(z[:, 0]), 0]
+        played = self.decode(z[:, 0], first_code)
+        return (played.float() - actions[:, 0].float()).abs().mean()
 
     def on_train_epoch_start(self) -> None:
         self.encoder.eval()  # frozen parts stay in eval mode (no dropout, no code tracking)
