@@ -18,6 +18,7 @@ model:
     vocabulary: bpe
     relabel: greedy
     horizon: 3
+    hidden_dim: 256  # the token head (the authors': 1024), sized for 2 CPU cores
     lr: 0.0003
 data.init_args.tasks: [stick-pull-v3]
 data.init_args.max_demos_per_task: 5

@@ -20,7 +20,9 @@ SpecT = TypeVar("SpecT", bound="EncoderSpec")
 @dataclass(frozen=True)
 class EncoderSpec:
     """Sizes and kinds of the state encoder G. Defaults are the paper's (Zheng et al., 2024,
-    App. B: a 4-layer, 8-head transformer).
+    App. B: a 4-layer, 8-head transformer) and the authors' code's (``feature_dim: 64``; dropout
+    0.1, `nn.TransformerEncoderLayer`'s default). The CPU configs set smaller ones
+    (docs/FIDELITY.md).
 
     Args:
         encoders: per observation key, ``drq`` (84x84 frames), ``resnet_film`` (LIBERO 128x128
@@ -33,7 +35,7 @@ class EncoderSpec:
     """
 
     encoders: dict[str, EncoderKind] | None = None
-    latent_dim: int = 256
+    latent_dim: int = 64
     depth: int = 4
     heads: int = 8
     dropout: float = 0.1

@@ -67,7 +67,8 @@ class SkillPolicy(PriseLightningModule):
             unscaled it would pull pi toward long tokens).
         cache_latents: train on cached ``z_t`` instead of re-encoding windows (exact with a frozen
             encoder and unaugmented inputs). Default: on when the datamodule does not augment.
-        hidden_dim: width of the token head.
+        hidden_dim: width of the token head (the authors' ``hidden_dim``, 1024; the CPU configs
+            set 256).
         layers: depth of the token head.
         lr: Adam learning rate of the token head (and of the decoder in few-shot mode).
         weight_decay: Adam weight decay.
@@ -90,7 +91,7 @@ class SkillPolicy(PriseLightningModule):
         ft_weight: float = 1.0,
         decoder_weight: float | None = None,
         cache_latents: bool | None = None,
-        hidden_dim: int = 256,
+        hidden_dim: int = 1024,
         layers: int = 3,
         lr: float = 1e-4,
         weight_decay: float = 0.0,
