@@ -2,6 +2,7 @@
 
 prise-data metaworld --tasks mt45 --demos 100 --obs pixels --out data/metaworld
 prise-data inspect data/metaworld
+prise-data hashes data/metaworld_state --against results/cpu2/demo_hashes.json
 """
 
 from __future__ import annotations
@@ -116,6 +117,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--json",
         action="store_true",
         help="print one JSON object per file (invalid files: valid=false, error)",
+    )
+    hashes = sub.add_parser(
+        "hashes",
+        help="print each demo file's hashes as JSON (bytes and contents), or compare them with a "
+        "record; exits 1 when a file differs",
+    )
+    hashes.add_argument("paths", nargs="+", type=Path, help="files or folders of demo files")
+    hashes.add_argument(
+        "--against",
+        type=Path,
+        help="a JSON of this command's output, or a results.json (its provenance's demo hashes): "
+        "compare with it instead of printing",
     )
     return parser
 
@@ -260,11 +273,39 @@ def run_inspect(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def run_hashes(args: argparse.Namespace) -> int:
+    from prise.data.demo_hashes import compare_hashes, demo_hashes, read_hash_record
+
+    files = find_demo_files(args.paths)
+    if not files:
+        console.print(f"[red]prise: error:[/red] no .hdf5 files under {', '.join(map(str, args.paths))}")
+        return 1
+    try:
+        record = read_hash_record(args.against) if args.against else None
+        got = demo_hashes(files)
+    except (DemoFileError, ValueError) as err:
+        console.print(f"prise: error: {escape(str(err))}", markup=True, highlight=False)
+        return 1
+    if record is None:
+        print(json.dumps(got, indent=1))
+        return 0
+    lines, differing = compare_hashes(got, record)
+    out = unwrapped_console()
+    for line in lines:
+        out.print(line, markup=False, highlight=False)
+    if differing:
+        console.print(f"prise: error: {differing} of {len(lines)} file(s) differ from {args.against}")
+        return 1
+    return 0
+
+
 @stops_quietly_on_closed_pipe
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "metaworld":
         return run_metaworld(args)
+    if args.command == "hashes":
+        return run_hashes(args)
     return run_inspect(args)
 
 

@@ -12,6 +12,7 @@ Layout (LIBERO's ``scripts/create_dataset.py``; our MetaWorld generator writes t
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -374,3 +375,35 @@ def read_instruction(path: str | Path) -> str:
         if "data" not in f:
             raise DemoFileError(path, "missing group; expected LIBERO's layout", key="data")
         return language_of(path, read_json_attr(path, f["data"].attrs, "problem_info"))
+
+
+def content_sha256(path: str | Path) -> str:
+    """``sha256:<hex>`` of what a demo file holds, not how HDF5 laid it out: every dataset (name,
+    dtype, shape, values) and every attribute, in name order. Two files of the same demos
+    written by other h5py or HDF5 versions, or chunked otherwise, hash the same here even where
+    their bytes differ (`prise.core.file_hash` is of the bytes)."""
+    digest = hashlib.sha256()
+
+    def add_attrs(name: str, obj: h5py.HLObject) -> None:
+        for key in sorted(obj.attrs):
+            value = obj.attrs[key]
+            digest.update(f"{name}@{key}={value.decode() if isinstance(value, bytes) else value!r}".encode())
+
+    def visit(name: str, obj: h5py.HLObject) -> None:
+        add_attrs(name, obj)
+        if isinstance(obj, h5py.Dataset):
+            arr = np.ascontiguousarray(obj[()])
+            digest.update(f"{name}:{arr.dtype.str}:{arr.shape}".encode())
+            digest.update(arr.tobytes())
+
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise DemoFileError(path, f"cannot be opened as HDF5 ({err})") from err
+    with f:
+        add_attrs("", f)
+        names: list[str] = []
+        f.visit(names.append)  # visits in name order within each group
+        for name in sorted(names):
+            visit(name, f[name])
+    return "sha256:" + digest.hexdigest()

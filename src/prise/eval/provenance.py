@@ -15,33 +15,21 @@ the numbers, the machine, and every evaluation setting. `prise-report` compares 
 
 from __future__ import annotations
 
-import hashlib
 import os
 import platform
 import subprocess
 from collections.abc import Iterable, Mapping
-from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from prise.core.file_hash import file_hash
+
 # The packages whose versions can move a success rate (simulators, learning code, numerics).
 VERSIONED = ("prise", "torch", "lightning", "numpy", "mujoco", "metaworld", "gymnasium", "tokenizers")
 REPO = Path(__file__).resolve().parents[3]  # the checkout of an editable install (src layout)
-
-
-@lru_cache(maxsize=256)
-def _file_sha256(path: str, size: int, mtime_ns: int) -> str:
-    with open(path, "rb") as f:
-        return "sha256:" + hashlib.file_digest(f, "sha256").hexdigest()
-
-
-def file_hash(path: str | Path) -> str:
-    """``sha256:<hex>`` of a file's bytes (cached per process while its size and mtime hold)."""
-    st = os.stat(path)
-    return _file_sha256(str(Path(path).resolve()), st.st_size, st.st_mtime_ns)
 
 
 def code_version(repo: Path = REPO) -> dict[str, Any]:
