@@ -13,6 +13,7 @@ import torch
 
 from prise.cli.eval import main as eval_main
 from prise.cli.fit import cli_main
+from prise.core.file_hash import file_hash
 from prise.core.phase_clock import RUN_CLOCK
 from prise.eval.results import ResultsFile
 from prise.policies.bc.policy import BCPolicy
@@ -102,11 +103,14 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
     assert policy.eval_tasks[0].name == "reach-v3" and len(policy.tokenizer) > 10
     assert policy.hparams.stage1["vocabulary"] is not None
 
-    argv = ["--ckpt_path", str(ckpt), *QUICK_ROLLOUTS, "--max_steps", "30"]
+    argv = ["--ckpt_path", str(ckpt), *QUICK_ROLLOUTS, "--max_steps", "30", "--seed", "1000"]
     capsys.readouterr()
-    assert eval_main(argv) == 0
+    assert eval_main(argv) == 0  # the validation episodes' seed: the fit's own final evaluation again
     (written,) = (run / "eval").glob("eval-step*-2ep-seed1000.json")
-    evaluated = ResultsFile.read(written).final()
+    record = ResultsFile.read(written)
+    evaluated = record.final()
+    assert record.provenance["checkpoint"] == file_hash(ckpt) and record.provenance["data"] == {}
+    assert record.provenance["evaluation"]["seed"] == 1000 and record.provenance["code"]["commit"]
     assert evaluated.tasks["reach-v3"] == final
     said = capsys.readouterr().out  # what runs, then one line: step, mean success, seconds
     step = f"eval step {evaluated.step}"

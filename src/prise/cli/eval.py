@@ -18,6 +18,8 @@ from pathlib import Path
 
 from prise.cli.argument_parser import PriseArgumentParser
 from prise.core.atomic_write import free_path
+from prise.core.file_hash import file_hash
+from prise.eval.provenance import run_provenance
 from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import TaskEnvs, evaluate
@@ -48,7 +50,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--num_envs", type=int, default=10, help="environments stepped together (default: 10)"
     )
     parser.add_argument(
-        "--seed", type=int, default=1000, help="evaluation seed (default: 1000, as in training)"
+        "--seed",
+        type=int,
+        default=2000,
+        help="evaluation seed (default: 2000, the test episodes' seed of training; 1000 replays the "
+        "validation episodes that picked its checkpoint, which overstate a picked one's success)",
     )
     parser.add_argument("--tasks", nargs="+", help="tasks to evaluate (default: the checkpoint's)")
     parser.add_argument("--max_steps", type=int, help="episode step limit (default: the environment's)")
@@ -99,7 +105,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         seed, finished = trained.seed, trained.finished
     except ResultsError:
         pass
-    ResultsFile(policy.method_name, seed, args.episodes, args.seed, finished, [result]).write(out)
+    evaluation = {
+        "episodes_per_task": args.episodes,
+        "seed": args.seed,
+        "max_steps": args.max_steps,
+        "agent_options": dict(sorted(_agent_options(args).items())),
+        "envs": {t: known[t].env_args.get("env_name", t) for t in names},
+    }
+    provenance = {**run_provenance([], None, evaluation), "checkpoint": file_hash(ckpt)}
+    ResultsFile(
+        policy.method_name, seed, args.episodes, args.seed, finished, [result], provenance=provenance
+    ).write(out)
     print(evaluation_line(f"eval step {step}", result.mean_success, len(names), progress.seconds))
     print(table(result))
     print(f"\nwritten: {out}")
