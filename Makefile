@@ -40,7 +40,7 @@ $(STAMP): pyproject.toml
 
 # One pytest worker per core (pytest-xdist), one thread each: the workers already fill the cores, and
 # tests that start processes of their own (DDP ranks, a study's runs) would otherwise oversubscribe
-# them with spinning OpenMP threads. docs/results.md has the timings.
+# them with spinning OpenMP threads. docs/PERFORMANCE.md has the timings.
 test: setup
 	OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -q -ra -n auto --dist loadgroup --durations=20
 

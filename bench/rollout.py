@@ -75,7 +75,7 @@ MODES: dict[str, dict[str, Any]] = {
             "latent_dim": 256,
             "depth": 4,
             "heads": 8,
-            "decoder_hidden": 256,  # as when docs/results.md was measured
+            "decoder_hidden": 256,  # as when docs/PERFORMANCE.md was measured
         },
     },
 }

@@ -11,7 +11,7 @@ on its own codes; 5 scripted demos of one task are generated into a temporary fo
 go through a Lightning Trainer (fit, batch 128, no logger or checkpoints).
 
 Prints JSON: ``steps_per_s`` before and after, their ``speedup``, and the projected minutes of a
-30,000-step run for each (training only; see docs/results.md for a full run with evaluations).
+30,000-step run for each (training only; see docs/PERFORMANCE.md for a full run with evaluations).
 
     python bench/stage3.py [--steps 300] [--batch 128] [--task stick-pull-v3]
 """

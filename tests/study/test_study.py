@@ -210,11 +210,11 @@ def test_the_dry_runs_list_every_planned_run(tmp_path: Path, capfd: pytest.Captu
 
 
 def test_a_restored_archive_of_the_earlier_protocol_is_not_taken_for_todays(tmp_path: Path) -> None:
-    """The committed horizon ablation (results/cpu, 2 seeds x 3 values x 5 tasks) ran before issue
+    """The committed horizon ablation (results/cpu_earlier, 2 seeds x 3 values x 5 tasks) ran before issue
     32's protocol (test episodes, each seed's own 5 demos, pi over the demos' tokens, the authors'
     stage-I loss): restored into a fresh root, every run is found with other settings, so none
     counts as done and a start would train them anew, the restored ones moved aside, never over."""
-    archive = shutil.copytree(ROOT / "results" / "cpu", tmp_path / "archive")
+    archive = shutil.copytree(ROOT / "results" / "cpu_earlier", tmp_path / "archive")
     args = build_parser().parse_args(
         [
             "cpu",

@@ -238,7 +238,7 @@ class PriseCLI(LightningCLI):
 
 def _say_slow_precision(accelerator: str, precision: str) -> None:
     """bf16 autocast on a CPU without bf16 units is emulated: a LIBERO stage-I step took 6.3x as
-    long under bf16-mixed as under 32-true on this project's 2-core machine (docs/results.md)."""
+    long under bf16-mixed as under 32-true on this project's 2-core machine (docs/PERFORMANCE.md)."""
     on_cpu = accelerator == "cpu" or (accelerator == "auto" and not torch.cuda.is_available())
     if on_cpu and precision.startswith("bf16"):
         warn_user(

@@ -219,7 +219,7 @@ class DemoReader:
         A batch's frames are copied once, from the file's mapped pages (`MappedFrames`) or the
         read block straight into the batch, flipped upright in that one copy; ``obs`` makes two
         more copies (gather, flip) and the batch's stack a third, which kept LIBERO windows below
-        1,000/s (docs/results.md)."""
+        1,000/s (docs/PERFORMANCE.md)."""
         cached = self._cache[key]
         if cached:
             copy_steps(cached[episode], 0, steps, out)

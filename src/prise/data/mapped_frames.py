@@ -5,7 +5,7 @@ LIBERO writes its frames uncompressed and unchunked, so each dataset is one run 
 known offset in the file. Mapped, a window's frames are a slice of that memory, copied once into
 the batch (and flipped upright in that copy). Read through h5py, the same window cost a read into
 a new array, a gather, a flip and a stack: ~0.23 ms per camera against ~0.07 ms mapped (13 frames
-of 128x128x3, page cache, docs/results.md). Chunked or compressed datasets have no single offset:
+of 128x128x3, page cache, docs/PERFORMANCE.md). Chunked or compressed datasets have no single offset:
 they are read through h5py as before.
 """
 

@@ -2,7 +2,7 @@
 
 All frames share one 256-colour palette, made from a mosaic of a few frames spread over the
 episode. PIL's default quantizes every frame on its own: 2.92 s for a 500-step MetaWorld episode,
-against 0.28 s this way, at a mean error of 1.6/255 per pixel (docs/results.md).
+against 0.28 s this way, at a mean error of 1.6/255 per pixel (docs/PERFORMANCE.md).
 """
 
 from __future__ import annotations

@@ -3,11 +3,11 @@
 A markdown file marks each generated table with a block; `update_docs` rewrites what is between the
 markers, and ``check=True`` (CI's test) names every block whose committed text differs:
 
-    <!-- prise-report: results/cpu/fewshot --paper metaworld -->
+    <!-- prise-report: results/cpu_earlier/fewshot --paper metaworld -->
     (the report of those runs: `prise.report.tables.report`, arguments as `prise-report`'s)
     <!-- /prise-report -->
 
-    <!-- include: results/cpu/ablations/horizon.md -->
+    <!-- include: results/cpu_earlier/ablations/horizon.md -->
     (an archived table, as the study wrote it from its runs)
     <!-- /include -->
 
