@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from prise.cli.study import build_parser, main, plan_of
+from prise.core.suites import HELDOUT5
 from prise.experiments.plan import Plan, PlanBuilder
 from prise.experiments.scales import SCALES
 from prise.study.job import fit_args, stage1_checkpoint
@@ -179,3 +180,37 @@ def test_the_plan_holds_the_main_runs_an_ablation_needs(tmp_path: Path) -> None:
     ]
     own = [j.id for j in builder.ablation("num_codes", ["20"]) if j.kind == "fit"]  # its own stage I only
     assert own[0] == "ablations/num_codes-20/pretrain/pretrain-metaworld-mt45-s0" and len(own) == 4
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "method", "wanted"),
+    [
+        ("token_set", "vocabulary", "prise", "--model.init_args.token_set=vocabulary"),
+        ("act_encoder", "finetuned", "act_pretrained_finetuned", "--model.init_args.freeze_encoder=false"),
+        ("demo_draw", "first", "prise", "--data.init_args.demo_seed=null"),
+    ],
+)
+def test_a_fidelity_fix_runs_its_earlier_choice_beside_the_main_runs(
+    tmp_path: Path, name: str, value: str, method: str, wanted: str
+) -> None:
+    """The second fidelity pass's before / after: the earlier choice gets its own runs, the new
+    default's row is the main study's runs (nothing trained twice)."""
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path))
+    jobs = PlanBuilder(scale, [0], cwd=ROOT).ablation(name)
+    runs = [j for j in jobs if j.kind == "fit" and not j.pretraining]
+    earlier = [j for j in runs if j.id.startswith(f"ablations/{name}-{value}/")]
+    main = [j for j in runs if j.id.startswith("fewshot/")]
+    assert len(earlier) == len(main) == len(HELDOUT5)
+    assert all(wanted in j.args for j in earlier) and not any(wanted in j.args for j in main)
+    assert {j.id.split("/")[-1].split("-metaworld")[0] for j in earlier} == {method}
+    # the demo draw comes after the seed's own (--data.init_args.demo_seed=0), so it wins
+    if name == "demo_draw":
+        assert all(j.args.index(wanted) > j.args.index("--data.init_args.demo_seed=0") for j in earlier)
+
+
+def test_the_loss_form_ablation_pretrains_its_own_stage_one(tmp_path: Path) -> None:
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path))
+    jobs = PlanBuilder(scale, [0], cwd=ROOT).ablation("loss_form", ["mean"])
+    (stage,) = [j for j in jobs if j.pretraining]
+    assert stage.id.startswith("ablations/loss_form-mean/")
+    assert "--model.init_args.loss_form=mean" in stage.args

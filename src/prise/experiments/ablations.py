@@ -64,6 +64,12 @@ def _bool(value: str) -> str:
     return "true" if value.lower() in ("true", "on") else "false"
 
 
+def _one_of(value: str, options: tuple[str, ...]) -> str:
+    if value not in options:
+        raise ValueError(f"expected one of {', '.join(options)}")
+    return value
+
+
 def _positive(value: str) -> str:
     if not float(value) > 0:
         raise ValueError("expected a positive number")
@@ -136,6 +142,41 @@ ABLATIONS: dict[str, Ablation] = {
             ],
             config_key="model.init_args.chunk_size",
             about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})",
+        ),
+        # The second fidelity pass (issue 32): each fix's before / after, the earlier choice a value.
+        Ablation(
+            "token_set",
+            ("targets", "vocabulary"),
+            "targets",
+            fewshot=lambda v: [f"--model.init_args.token_set={_one_of(v, ('targets', 'vocabulary'))}"],
+            config_key="model.init_args.token_set",
+            about="the tokens pi chooses among: the demos' target tokens (the authors') or all |V| "
+            "(this project's earlier choice)",
+        ),
+        Ablation(
+            "act_encoder",
+            ("frozen", "finetuned"),
+            "frozen",
+            method="act_pretrained",
+            run_method=lambda v: "act_pretrained" if _frozen(v) == "true" else "act_pretrained_finetuned",
+            fewshot=lambda v: [f"--model.init_args.freeze_encoder={_frozen(v)}"],
+            about="ACT pretrained's stage-I encoder frozen (the paper's) or fine-tuned (the earlier choice)",
+        ),
+        Ablation(
+            "loss_form",
+            ("authors", "mean"),
+            "authors",
+            pretrain=lambda v: [f"--model.init_args.loss_form={_one_of(v, ('authors', 'mean'))}"],
+            about="how stage I's Eq. 4 terms are reduced: the authors' sums or the earlier means",
+        ),
+        Ablation(
+            "demo_draw",
+            ("own", "first"),
+            "own",
+            fewshot=lambda v: (
+                [] if _one_of(v, ("own", "first")) == "own" else ["--data.init_args.demo_seed=null"]
+            ),
+            about="each seed's own 5 demos of the pool (the authors') or the same first 5 for every seed",
         ),
         Ablation(
             "fewshot_lr",
