@@ -4,8 +4,12 @@ path of any `ActionRepresentation` subclass (a representation of your own needs 
 from __future__ import annotations
 
 import importlib
+from typing import TypeVar
 
+from prise.actions.chunk_representation import ChunkRepresentation
 from prise.actions.representation import ActionRepresentation
+
+T = TypeVar("T")
 
 
 class UnknownRepresentationError(ValueError):
@@ -16,18 +20,32 @@ REPRESENTATIONS: dict[str, str] = {
     "prise": "prise.actions.prise.representation.PriseRepresentation",
 }
 
+# Chunk representations (`ChunkRepresentation`: an H-step chunk <-> several tokens).
+CHUNK_REPRESENTATIONS: dict[str, str] = {
+    "fast": "prise.actions.fast.representation.FastRepresentation",
+    "bins": "prise.actions.bins.representation.BinsRepresentation",
+}
 
-def representation_class(name: str) -> type[ActionRepresentation]:
-    """The `ActionRepresentation` subclass called ``name`` (registry name or class path)."""
-    path = REPRESENTATIONS.get(name, name)
+
+def _find_class(name: str, registry: dict[str, str], base: type[T], what: str) -> type[T]:
+    path = registry.get(name, name)
     module, _, cls_name = path.rpartition(".")
     try:
         cls = getattr(importlib.import_module(module), cls_name) if module else None
     except (ImportError, AttributeError):
         cls = None
-    if not (isinstance(cls, type) and issubclass(cls, ActionRepresentation)):
+    if not (isinstance(cls, type) and issubclass(cls, base)):
         raise UnknownRepresentationError(
-            f"representation {name!r}: not one of {sorted(REPRESENTATIONS)} nor the class path of an "
-            "ActionRepresentation subclass"
+            f"{what} {name!r}: not one of {sorted(registry)} nor the class path of a {base.__name__} subclass"
         )
     return cls
+
+
+def representation_class(name: str) -> type[ActionRepresentation]:
+    """The `ActionRepresentation` subclass called ``name`` (registry name or class path)."""
+    return _find_class(name, REPRESENTATIONS, ActionRepresentation, "representation")
+
+
+def chunk_representation_class(name: str) -> type[ChunkRepresentation]:
+    """The `ChunkRepresentation` subclass called ``name`` (registry name or class path)."""
+    return _find_class(name, CHUNK_REPRESENTATIONS, ChunkRepresentation, "chunk representation")

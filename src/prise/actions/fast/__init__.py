@@ -1,0 +1,1 @@
+"""FAST (Pertsch et al., 2025): an action chunk's DCT, scaled and rounded, compressed with BPE."""

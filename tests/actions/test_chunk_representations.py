@@ -1,0 +1,118 @@
+"""The chunk representations (FAST, per-dimension bins) on known signals: what they encode,
+that decoding inverts it, how a malformed sequence is repaired and counted, and that the state
+rebuilds a fitted one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.fft import dct
+
+from prise.actions.bins.representation import BinsRepresentation
+from prise.actions.fast.representation import FastRepresentation
+from prise.actions.registry import UnknownRepresentationError, chunk_representation_class
+
+H, A = 10, 4
+
+
+def _smooth_chunks(n: int = 200, seed: int = 0) -> np.ndarray:
+    """Chunks like a scripted policy's: slow ramps and offsets, in [-1, 1]."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 1, H)[None, :, None]
+    return np.clip(rng.uniform(-0.5, 0.5, (n, 1, A)) + rng.uniform(-0.4, 0.4, (n, 1, A)) * t, -1, 1)
+
+
+def _cosine(k: int, amplitude: float) -> np.ndarray:
+    """One chunk whose every dimension is the k-th DCT-II basis vector times ``amplitude``."""
+    t = np.arange(H)
+    basis = np.cos(np.pi * (t + 0.5) * k / H) * np.sqrt((1 if k == 0 else 2) / H)
+    return (amplitude * basis)[None, :, None].repeat(A, axis=2)
+
+
+def test_fast_puts_a_cosine_in_its_one_coefficient_and_decodes_it_back() -> None:
+    fast = FastRepresentation(A, H, scale=10.0, vocab_size=256)
+    fast.fit(np.concatenate([_smooth_chunks(), _cosine(3, 0.9)]))
+    q = fast.coefficients(_cosine(3, 0.9)).reshape(H, A)
+    assert np.all(q[3] == 9) and not np.delete(q, 3, axis=0).any()  # 0.9 x scale 10, nothing else
+    decoded = fast.decode(fast.encode(_cosine(3, 0.9)))
+    np.testing.assert_allclose(decoded.actions.numpy()[0], _cosine(3, 0.9)[0], atol=1e-6)
+    assert not decoded.malformed.any()
+
+
+def test_fast_round_trip_is_the_rounding_of_the_dct_and_bpe_compresses() -> None:
+    chunks = _smooth_chunks()
+    fast = FastRepresentation(A, H, scale=10.0, vocab_size=256)
+    fast.fit(chunks)
+    decoded = fast.decode(fast.encode(chunks)).actions.numpy()
+    # exact up to the rounding of each coefficient: |error| of a coefficient <= 0.5 / scale
+    err = dct(decoded - chunks, type=2, axis=1, norm="ortho")
+    assert np.abs(err).max() <= 0.5 / 10.0 + 1e-9
+    # 40 coefficients per chunk; BPE merges the runs of zero high frequencies into few tokens
+    assert fast.tokens_per_step(chunks) < 1.0
+    again = FastRepresentation(**fast.state())  # a checkpoint's rebuild, no refit
+    assert again.encode(chunks[:20]) == fast.encode(chunks[:20])
+
+
+def test_fast_repairs_a_short_or_invalid_sequence_and_counts_it() -> None:
+    chunks = _smooth_chunks()
+    fast = FastRepresentation(A, H, scale=10.0, vocab_size=256)
+    fast.fit(chunks)
+    tokens = fast.encode(chunks[:1])[0]
+    low = fast.coefficients(chunks[:1]).reshape(H, A)
+    short = []  # the tokens of the first 2 frequencies only
+    held = 0
+    for t in tokens:
+        held += len(fast.tokenizer.token_codes(t))
+        if held > 2 * A:
+            break
+        short.append(t)
+    decoded = fast.decode([short, tokens, [*tokens, fast.vocab_size + 5]])
+    assert decoded.malformed.tolist() == [True, False, True]
+    kept = len([c for t in short for c in fast.tokenizer.token_codes(t)])
+    want = low.reshape(-1).astype(float)
+    want[kept:] = 0  # the missing high frequencies are 0: a low-pass chunk
+    got = dct(decoded.actions.numpy()[0].astype(np.float64), type=2, axis=0, norm="ortho") * 10.0
+    np.testing.assert_allclose(got.reshape(-1), want, atol=1e-3)
+
+
+def test_fast_refuses_a_vocabulary_smaller_than_its_coefficients_range() -> None:
+    with pytest.raises(ValueError, match="span .* values \\(scale 100.0\\).*raise vocab_size or lower scale"):
+        FastRepresentation(A, H, scale=100.0, vocab_size=16).fit(_smooth_chunks())
+
+
+def test_bins_decode_their_centres_exactly_and_clip_outside_the_percentiles() -> None:
+    bins = BinsRepresentation(A, horizon=2, bins=8)
+    bins.fit(_smooth_chunks().reshape(-1, 2, A))
+    centres = bins.centres()
+    idx = np.array([[0, 3, 7, 5], [1, 1, 6, 2]])
+    chunk = centres[idx, np.arange(A)][None]  # (1, 2, A) of bin centres
+    (tokens,) = bins.encode(chunk)
+    assert tokens == idx.reshape(-1).tolist()  # step by step, dimension by dimension
+    decoded = bins.decode([tokens])
+    np.testing.assert_allclose(decoded.actions.numpy()[0], chunk[0], rtol=1e-6)
+    far = np.stack([bins.low - 5, bins.high + 5])[None]  # beyond the 1st / 99th percentiles
+    assert bins.encode(far)[0] == [0] * A + [7] * A
+    assert BinsRepresentation(**bins.state()).encode(chunk) == [tokens]
+
+
+def test_bins_hold_the_last_whole_step_of_a_short_sequence() -> None:
+    bins = BinsRepresentation(A, horizon=3, bins=8)
+    bins.fit(_smooth_chunks().reshape(-1, 2, A)[:, :1].repeat(3, axis=1))
+    decoded = bins.decode([[1, 2, 3, 4, 5, 6], [9, 9, 9, 9]])
+    assert decoded.malformed.tolist() == [True, True]
+    steps = decoded.actions.numpy()
+    np.testing.assert_array_equal(steps[0, 1], steps[0, 0]) and np.testing.assert_array_equal(
+        steps[0, 2], steps[0, 0]
+    )
+    np.testing.assert_allclose(steps[0, 0], bins.centres()[[1, 2, 3, 4], np.arange(A)], rtol=1e-6)
+    np.testing.assert_allclose(steps[1, 0], bins.centres()[4, :], rtol=1e-6)  # no whole step: middle bins
+
+
+def test_the_registry_finds_chunk_representations_by_name_only() -> None:
+    assert chunk_representation_class("fast") is FastRepresentation
+    assert (
+        chunk_representation_class("prise.actions.bins.representation.BinsRepresentation")
+        is BinsRepresentation
+    )
+    with pytest.raises(UnknownRepresentationError, match="'prise'.*\\['bins', 'fast'\\]"):
+        chunk_representation_class("prise")
