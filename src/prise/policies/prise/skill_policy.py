@@ -26,15 +26,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from prise.actions.prise.stage1_record import check_data, load_stage1_checkpoint, stage1_model
+from prise.actions.prise.stage1_record import check_data, stage1_model
 from prise.actions.registry import representation_class
 from prise.actions.representation import ActionRepresentation
 from prise.actions.skill_tokenizer import RelabelMode, SkillTokenizer
 from prise.core.config_error import ConfigError
 from prise.core.phase_clock import RUN_CLOCK
-from prise.data.checkpoint_data import datamodule_of
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
+from prise.policies.pretraining_demos import pretraining_episodes
 from prise.policies.prise.agent import SkillAgent
 from prise.policies.prise.demo_latents import DemoLatents
 from prise.policies.prise.token_decoder_loss import per_code_decoder_loss
@@ -119,7 +119,7 @@ class SkillPolicy(PriseLightningModule):
             stage1_network, record, vocabulary, representation_state
         )
         if self.actions.needs_fit:
-            self.actions.fit(_pretraining_episodes(record))
+            self.actions.fit(pretraining_episodes(record))
         self.hparams["representation_state"] = self.actions.state()
         if decoder_weight is None:
             gmm = stage1_network.spec.decoder == "gmm"
@@ -347,9 +347,3 @@ def _current_key(key: str) -> str | None:
         if key.startswith(old):
             return new + key.removeprefix(old)
     return None if key.startswith("prise.") else key
-
-
-def _pretraining_episodes(record: dict[str, Any]) -> Any:
-    """The pretraining demos of a stage-I record (a representation that learns is fitted on them)."""
-    path = record["path"]
-    return datamodule_of(load_stage1_checkpoint(path), path).episodes("train")

@@ -1,0 +1,203 @@
+"""`ChunkTokenPolicy`: a policy over a chunk representation's tokens (FAST, per-dimension bins)
+on the frozen stage-I encoder of the seed, so the action representation is the only difference
+from PRISE's rows (issue 33).
+
+Every training window's next H actions (a_t .. a_{t+H-1}; past the episode's end, its last
+action repeated, as the representation was fitted) are encoded into a token sequence, and an
+autoregressive decoder over ``z_t`` learns it teacher-forced: ``loss_ce_chunk``, the summed
+cross-entropy of the sequence's tokens and its end. At rollout the decoder writes each chunk's
+sequence greedily (or sampled), the representation decodes it, and the chunk plays open loop.
+Unlike PRISE's decoder psi, the token decoder is not pretrained: it learns on the few-shot demos
+alone (pi0-FAST pretrains its decoder on large data first; here it would be MT45, not built).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from prise.actions.chunk_representation import ChunkRepresentation
+from prise.actions.prise.stage1_record import check_data, stage1_model
+from prise.actions.registry import chunk_representation_class
+from prise.core.config_error import ConfigError
+from prise.nn.state_encoder import StateEncoder
+from prise.nn.token_sequence_decoder import TokenSequenceDecoder
+from prise.policies.chunk_tokens.agent import ChunkTokenAgent
+from prise.policies.pretraining_demos import pretraining_episodes
+from prise.training.module import PriseLightningModule
+
+
+def episode_chunks(actions: np.ndarray, horizon: int, stride: int = 1) -> np.ndarray:
+    """The ``(n, H, A)`` chunks ``a_t .. a_{t+H-1}`` of one episode's ``(T, A)`` actions, every
+    ``stride`` steps; past the end the last action is repeated."""
+    a = np.asarray(actions, dtype=np.float64)
+    padded = np.concatenate([a, np.repeat(a[-1:], horizon - 1, axis=0)])
+    starts = np.arange(0, len(a), stride)
+    return padded[starts[:, None] + np.arange(horizon)]
+
+
+def batch_chunks(actions: torch.Tensor, valid: torch.Tensor) -> np.ndarray:
+    """A batch's chunks ``(B, H, A)`` with the steps past each episode's end (``valid`` False)
+    holding its last valid action, as `episode_chunks` pads them."""
+    a, v = actions.detach().cpu().double().numpy(), valid.detach().cpu().numpy().astype(bool)
+    last = np.maximum(v.sum(1) - 1, 0)
+    held = a[np.arange(len(a)), last][:, None]
+    return np.where(v[..., None], a, held)
+
+
+class ChunkTokenPolicy(PriseLightningModule):
+    """An autoregressive policy over chunk tokens; see the module docstring.
+
+    Args:
+        pretrained: path of the seed's stage-I checkpoint: its encoder G, frozen.
+        representation: the chunk representation, by name (`prise.actions.registry`: ``fast``,
+            ``bins``) or class path.
+        horizon: ``H``, actions per chunk (the datamodule's ``future`` must be at least H - 1).
+        representation_options: the representation's own arguments (FAST's ``scale``,
+            ``vocab_size``; bins' ``bins``).
+        replan_every: at rollout, play at most this many actions of a chunk before planning again
+            (``None``: the whole chunk).
+        sample: at rollout, sample tokens instead of the greedy argmax.
+        width: the token decoder's width.
+        depth: its layers.
+        heads: its attention heads.
+        dropout: its dropout.
+        lr: Adam learning rate of the token decoder.
+        weight_decay: Adam weight decay.
+        fit_stride: the pretraining chunks the representation is fitted on start every this many
+            steps of each demo.
+        data_spec: what the data looks like (linked from the datamodule; must match stage I).
+        stage1: filled in from ``pretrained`` and saved; leave unset.
+        representation_state: the fitted representation (`ChunkRepresentation.state`), saved so
+            a checkpoint rebuilds it without refitting; leave unset.
+    """
+
+    def __init__(
+        self,
+        pretrained: str | None = None,
+        representation: str = "fast",
+        horizon: int = 10,
+        representation_options: dict[str, Any] | None = None,
+        replan_every: int | None = None,
+        sample: bool = False,
+        width: int = 128,
+        depth: int = 2,
+        heads: int = 4,
+        dropout: float = 0.0,
+        lr: float = 3e-4,
+        weight_decay: float = 0.0,
+        fit_stride: int = 2,
+        data_spec: dict[str, Any] | None = None,
+        stage1: dict[str, Any] | None = None,
+        representation_state: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        record, network = stage1_model(pretrained, stage1)
+        self.hparams["stage1"] = record
+        if data_spec is not None:
+            check_data(record, data_spec)
+        self.encoder = StateEncoder(network.obs_encoder, network.transformer, network.history)
+        for p in self.encoder.parameters():
+            p.requires_grad_(False)
+        cls = chunk_representation_class(representation)
+        action_dim = int(record["data_spec"]["action_dim"])
+        options = dict(
+            representation_state
+            or {"action_dim": action_dim, "horizon": horizon, **(representation_options or {})}
+        )
+        self.actions: ChunkRepresentation = cls(**options)
+        if self.actions.horizon != horizon:
+            raise ConfigError(f"representation_state is of H = {self.actions.horizon}, not horizon={horizon}")
+        if not self.actions.fitted:
+            chunks = [
+                episode_chunks(ep["actions"], horizon, fit_stride) for ep in pretraining_episodes(record)
+            ]
+            self.actions.fit(np.concatenate(chunks))
+        self.hparams["representation_state"] = self.actions.state()
+        self.decoder = TokenSequenceDecoder(
+            self.encoder.latent_dim,
+            self.actions.vocab_size,
+            self.actions.max_tokens,
+            width,
+            depth,
+            heads,
+            dropout,
+        )
+
+    @property
+    def method_name(self) -> str:  # type: ignore[override]
+        return self.actions.name
+
+    @property
+    def history(self) -> int:
+        return self.encoder.history
+
+    def setup(self, stage: str) -> None:
+        super().setup(stage)
+        dm = self.trainer.datamodule
+        if dm is not None and int(getattr(dm, "future", 0)) + 1 < self.hparams.horizon:
+            raise ConfigError(
+                f"model.init_args.horizon={self.hparams.horizon} needs data.init_args.future >= "
+                f"{self.hparams.horizon - 1} (it is {dm.future})"
+            )
+
+    def on_train_epoch_start(self) -> None:
+        self.encoder.eval()  # frozen: no dropout
+
+    # --- latents and targets ----------------------------------------------------------------
+    @torch.no_grad()
+    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
+        """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
+        return self.encoder.obs_encoder(obs, task_emb)
+
+    @torch.no_grad()
+    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
+        """``z_t`` ``(N, D)`` of a ``T``-step token window."""
+        return self.encoder.transformer.latest(tokens)
+
+    def batch_latent(self, batch: dict[str, Any]) -> torch.Tensor:
+        """``z_t`` ``(B, D)`` of a batch's windows (the encoder is frozen)."""
+        obs = {k: v[:, : self.history] for k, v in batch["obs"].items()}
+        return self.latent_from_tokens(self.step_tokens(obs, batch.get("task_emb")))
+
+    def target_tokens(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each window's chunk as tokens, padded ``(B, L)``, and the lengths ``(B,)``."""
+        h = self.hparams.horizon
+        sequences = self.actions.encode(batch_chunks(batch["actions"][:, :h], batch["valid"][:, :h]))
+        lengths = torch.tensor([len(s) for s in sequences], dtype=torch.long)
+        tokens = torch.zeros(len(sequences), int(lengths.max()), dtype=torch.long)
+        for i, s in enumerate(sequences):
+            tokens[i, : len(s)] = torch.as_tensor(s, dtype=torch.long)
+        return tokens.to(self.device), lengths.to(self.device)
+
+    # --- losses -----------------------------------------------------------------------------
+    def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
+        z = self.batch_latent(batch)
+        tokens, lengths = self.target_tokens(batch)
+        # loss_ce_chunk: -log p(x_1..x_L, EOS | z_t), the chunk's tokens teacher-forced
+        loss = self.decoder.loss(z, tokens, lengths)
+        logged = {"loss_ce_chunk": loss, "tokens_per_step": lengths.float().mean() / self.hparams.horizon}
+        if split == "val":
+            chunks, malformed = self.plan_chunks(z)
+            logged["first_action_l1"] = (chunks[:, 0] - batch["actions"][:, 0].float()).abs().mean()
+            logged["malformed"] = malformed.float().mean()
+        self.log_losses(split, logged, len(z), prog_bar="loss_ce_chunk")
+        return loss
+
+    # --- acting -----------------------------------------------------------------------------
+    @torch.no_grad()
+    def plan_chunks(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Chunks ``(N, H, A)`` for latents ``z``, and which decoded from malformed sequences."""
+        sequences = self.decoder.generate(z, sample=bool(self.hparams.sample))
+        decoded = self.actions.decode(sequences, z)
+        return decoded.actions.to(z.device), decoded.malformed
+
+    def make_agent(  # type: ignore[override]
+        self, task_emb: np.ndarray | None, replan_every: int | None = None
+    ) -> ChunkTokenAgent:
+        """Plans chunks by decoding their tokens, plays them open loop."""
+        every = replan_every if replan_every is not None else self.hparams.replan_every
+        return ChunkTokenAgent(self, task_emb, self.history, every, self.device)

@@ -1,0 +1,71 @@
+"""`ChunkTokenPolicy` over FAST and bins: fitted on the stage-I checkpoint's pretraining demos,
+trained through `prise`'s harness with rollouts, played open loop (or re-planned), and rebuilt
+from its own checkpoint without refitting."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from prise.policies.chunk_tokens.policy import ChunkTokenPolicy, batch_chunks, episode_chunks
+from tests.builders import FEWSHOT_TASK, fit_with_rollouts, stage1_checkpoint, state_datamodule
+
+H = 4  # the tests' windows hold a_t .. a_{t+3}
+
+
+def test_chunks_past_the_end_hold_the_last_action() -> None:
+    actions = np.arange(10, dtype=float).reshape(5, 2)
+    chunks = episode_chunks(actions, 3, stride=2)
+    assert chunks.shape == (3, 3, 2)
+    np.testing.assert_array_equal(chunks[2], [[8, 9], [8, 9], [8, 9]])
+    valid = torch.tensor([[True, True, False], [True, True, True]])
+    batch = torch.as_tensor(episode_chunks(actions, 3)[[3, 1]])
+    batch[0, 2] = -1.0  # past the end in the batch: replaced by the last valid action
+    np.testing.assert_array_equal(batch_chunks(batch, valid), episode_chunks(actions, 3)[[3, 1]])
+
+
+@pytest.mark.parametrize("representation", ["fast", "bins"])
+def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
+    stage1_run, pretrain_data: Path, tmp_path: Path, representation: str
+) -> None:
+    options = {"vocab_size": 256} if representation == "fast" else {"bins": 32}
+    policy = ChunkTokenPolicy(
+        stage1_checkpoint(stage1_run),
+        representation=representation,
+        horizon=H,
+        representation_options=options,
+        width=32,
+        depth=1,
+        heads=2,
+        lr=1e-3,
+        data_spec=state_datamodule(pretrain_data).data_spec,
+    )
+    assert policy.actions.fitted and all(not p.requires_grad for p in policy.encoder.parameters())
+    trainer = fit_with_rollouts(policy, pretrain_data, tmp_path)
+    results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
+    task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
+    assert results["method"] == representation and task["episodes"] == 1 and 1 <= task["mean_length"] <= 40
+    # the chunk plays open loop: one plan per H steps, or per step with replan_every=1
+    dm = state_datamodule(pretrain_data)
+    batch = next(iter(dm.train_dataloader()))
+    obs = {k: v[:2, -1].numpy() for k, v in batch["obs"].items()}
+    for every, plans in ((None, 1), (1, H)):
+        agent = policy.eval().make_agent(
+            None if batch.get("task_emb") is None else batch["task_emb"][0].numpy(), replan_every=every
+        )
+        agent.reset(2)
+        for _ in range(H):
+            assert agent.act(obs).shape == (2, 4)
+        assert agent.plans == 2 * plans
+    # a checkpoint rebuilds the fitted representation: same tokens, same plan
+    loaded = ChunkTokenPolicy.load_from_checkpoint(
+        trainer.checkpoint_callback.best_model_path, map_location="cpu"
+    )
+    chunks = np.asarray(batch_chunks(batch["actions"][:, :H], batch["valid"][:, :H]))
+    assert loaded.actions.encode(chunks) == policy.actions.encode(chunks)
+    z = policy.batch_latent(batch)
+    assert torch.allclose(loaded.eval().plan_chunks(z)[0], policy.plan_chunks(z)[0], atol=1e-6)
