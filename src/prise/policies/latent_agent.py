@@ -14,6 +14,7 @@ codes are queued; every step decodes the next code on the *current* observation,
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Protocol
 
@@ -127,3 +128,25 @@ class LatentAgent:
     ) -> tuple[list[int], torch.Tensor]:
         idx, window = self._windows(obs, idx)
         return idx, self.policy.latent_from_tokens(window)
+
+
+class QueueAgent(LatentAgent):
+    """A `LatentAgent` with each environment's queue of what it plays next (a skill token's
+    codes, a decoded chunk's actions), emptied when its episode restarts."""
+
+    def __init__(
+        self, policy: LatentPolicy, task_emb: np.ndarray | None, history: int, device: torch.device | str
+    ) -> None:
+        super().__init__(policy, task_emb, history, device)
+        self.queues: list[deque] = []
+
+    def reset(self, n: int) -> None:
+        """Start ``n`` new episodes."""
+        super().reset(n)
+        self.queues = [deque() for _ in range(n)]
+
+    def restart(self, idx: Sequence[int]) -> None:
+        """Environments ``idx`` start new episodes."""
+        super().restart(idx)
+        for i in idx:
+            self.queues[i].clear()

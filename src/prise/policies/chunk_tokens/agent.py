@@ -3,14 +3,13 @@ plays it open loop, and plans again when it is used up (or every ``replan_every`
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
 import torch
 
-from prise.policies.latent_agent import LatentAgent, LatentPolicy
+from prise.policies.latent_agent import LatentPolicy, QueueAgent
 
 
 class ChunkPlanner(LatentPolicy, Protocol):
@@ -19,7 +18,7 @@ class ChunkPlanner(LatentPolicy, Protocol):
     def plan_chunks(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
 
 
-class ChunkTokenAgent(LatentAgent):
+class ChunkTokenAgent(QueueAgent):
     """Plays decoded chunks in ``n`` environments at once.
 
     Args:
@@ -45,20 +44,8 @@ class ChunkTokenAgent(LatentAgent):
         if replan_every is not None and replan_every < 1:
             raise ValueError(f"replan_every must be >= 1, got {replan_every}")
         self.replan_every = replan_every
-        self.queues: list[deque[np.ndarray]] = []
         self.plans = 0  # chunks planned, and how many of them decoded from malformed sequences
         self.malformed = 0
-
-    def reset(self, n: int) -> None:
-        """Start ``n`` new episodes."""
-        super().reset(n)
-        self.queues = [deque() for _ in range(n)]
-
-    def restart(self, idx: Sequence[int]) -> None:
-        """Environments ``idx`` start new episodes."""
-        super().restart(idx)
-        for i in idx:
-            self.queues[i].clear()
 
     @torch.no_grad()
     def act(self, obs: Mapping[str, np.ndarray], idx: Sequence[int] | None = None) -> np.ndarray:

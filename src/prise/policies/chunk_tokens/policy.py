@@ -25,6 +25,7 @@ from prise.core.config_error import ConfigError
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
+from prise.policies.frozen_encoder import FrozenEncoderActing
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
 
@@ -47,7 +48,7 @@ def batch_chunks(actions: torch.Tensor, valid: torch.Tensor) -> np.ndarray:
     return np.where(v[..., None], a, held)
 
 
-class ChunkTokenPolicy(PriseLightningModule):
+class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
     """An autoregressive policy over chunk tokens; see the module docstring.
 
     Args:
@@ -148,16 +149,6 @@ class ChunkTokenPolicy(PriseLightningModule):
         self.encoder.eval()  # frozen: no dropout
 
     # --- latents and targets ----------------------------------------------------------------
-    @torch.no_grad()
-    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
-        return self.encoder.obs_encoder(obs, task_emb)
-
-    @torch.no_grad()
-    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
-        """``z_t`` ``(N, D)`` of a ``T``-step token window."""
-        return self.encoder.transformer.latest(tokens)
-
     def batch_latent(self, batch: dict[str, Any]) -> torch.Tensor:
         """``z_t`` ``(B, D)`` of a batch's windows (the encoder is frozen)."""
         obs = {k: v[:, : self.history] for k, v in batch["obs"].items()}

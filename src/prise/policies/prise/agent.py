@@ -4,14 +4,13 @@
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from prise.policies.latent_agent import LatentAgent, LatentPolicy
+from prise.policies.latent_agent import LatentPolicy, QueueAgent
 
 
 class TokenPolicy(LatentPolicy, Protocol):
@@ -23,7 +22,7 @@ class TokenPolicy(LatentPolicy, Protocol):
     def decode(self, z: torch.Tensor, codes: torch.Tensor) -> torch.Tensor: ...
 
 
-class SkillAgent(LatentAgent):
+class SkillAgent(QueueAgent):
     """Plays skill tokens code by code in ``n`` environments at once.
 
     Args:
@@ -47,18 +46,6 @@ class SkillAgent(LatentAgent):
     ) -> None:
         super().__init__(policy, task_emb, history, device)
         self.max_open_loop = max_open_loop
-        self.queues: list[deque[int]] = []
-
-    def reset(self, n: int) -> None:
-        """Start ``n`` new episodes."""
-        super().reset(n)
-        self.queues = [deque() for _ in range(n)]
-
-    def restart(self, idx: Sequence[int]) -> None:
-        """Environments ``idx`` start new episodes."""
-        super().restart(idx)
-        for i in idx:
-            self.queues[i].clear()
 
     def picked(self, env: int, token: int) -> None:
         """Called with each token pi picks, and the environment it is for (a hook; `prise

@@ -34,6 +34,7 @@ from prise.core.config_error import ConfigError
 from prise.core.phase_clock import RUN_CLOCK
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
+from prise.policies.frozen_encoder import FrozenEncoderActing
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.policies.prise.agent import SkillAgent
 from prise.policies.prise.demo_latents import DemoLatents
@@ -41,7 +42,7 @@ from prise.policies.prise.token_decoder_loss import per_code_decoder_loss
 from prise.training.module import PriseLightningModule
 
 
-class SkillPolicy(PriseLightningModule):
+class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
     """A skill-token policy with a frozen PRISE encoder and (few-shot) a fine-tuned action decoder.
 
     Args:
@@ -309,16 +310,6 @@ class SkillPolicy(PriseLightningModule):
             checkpoint["state_dict"] = {
                 new: v for k, v in state.items() if (new := _current_key(k)) is not None
             }
-
-    @torch.no_grad()
-    def step_tokens(self, obs: dict[str, torch.Tensor], task_emb: torch.Tensor | None) -> torch.Tensor:
-        """Per-step modality tokens ``(N, L, M, D)`` of observations ``obs[key]: (N, L, ...)``."""
-        return self.encoder.obs_encoder(obs, task_emb)
-
-    @torch.no_grad()
-    def latent_from_tokens(self, tokens: torch.Tensor) -> torch.Tensor:
-        """``z_t`` ``(N, D)`` of a ``T``-step token window."""
-        return self.encoder.transformer.latest(tokens)
 
     @torch.no_grad()
     def pick_tokens(self, z: torch.Tensor) -> torch.Tensor:
