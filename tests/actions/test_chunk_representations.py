@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from scipy.fft import dct
 
 from prise.actions.bins.representation import BinsRepresentation
@@ -114,5 +115,30 @@ def test_the_registry_finds_chunk_representations_by_name_only() -> None:
         chunk_representation_class("prise.actions.bins.representation.BinsRepresentation")
         is BinsRepresentation
     )
-    with pytest.raises(UnknownRepresentationError, match="'prise'.*\\['bins', 'fast'\\]"):
+    with pytest.raises(UnknownRepresentationError, match="'prise'.*\\['bins', 'fast', 'fsq'\\]"):
         chunk_representation_class("prise")
+
+
+def test_fsq_learns_chunks_on_the_state_and_rebuilds_from_its_state_and_weights() -> None:
+    from prise.actions.fsq.representation import FsqRepresentation
+
+    torch.manual_seed(0)
+    chunks = _smooth_chunks(400)
+    z = torch.randn(len(chunks), 8)
+    fsq = FsqRepresentation(A, H, latent_dim=8, levels=(5, 5), num_tokens=2, width=32, fit_steps=400)
+    untrained = (
+        (fsq.reconstruct(torch.as_tensor(chunks).float(), z)[0] - torch.as_tensor(chunks)).abs().mean()
+    )
+    fsq.fit(chunks, z)
+    tokens = fsq.encode(chunks)
+    assert all(len(t) == 2 and all(0 <= c < 25 for c in t) for t in tokens)
+    decoded = fsq.decode(tokens, z)
+    err = (decoded.actions - torch.as_tensor(chunks).float()).abs().mean()
+    assert err < 0.5 * untrained and not decoded.malformed.any()  # it learned the chunks
+    again = FsqRepresentation(**fsq.state())
+    again.load_state_dict(fsq.state_dict())
+    assert again.fitted and again.encode(chunks[:30]) == tokens[:30]
+    bad = fsq.decode([tokens[0][:1], [*tokens[0], 3], [99, 0]], z[:3])
+    assert bad.malformed.tolist() == [True, True, True]
+    with pytest.raises(ValueError, match="decoded on the state"):
+        fsq.decode(tokens[:1])

@@ -6,7 +6,9 @@ subclasses implement code a fixed-length *chunk* of H actions into several token
 then predicts one after another (an autoregressive token decoder) and plays open loop:
 
 - FAST (Pertsch et al., 2025): DCT of the chunk, scaled and rounded, then BPE (`actions/fast`);
-- per-dimension bins (RT-2, OpenVLA): one token per action dimension per step (`actions/bins`).
+- per-dimension bins (RT-2, OpenVLA): one token per action dimension per step (`actions/bins`);
+- FSQ chunk codes (QueST, Mete et al., 2024): a causal encoder of the chunk into a few finite
+  scalar-quantized codes, decoded on the state z_t (`actions/fsq`).
 
 A chunk representation is fitted on the pretraining demos' actions (``fit``), encodes a batch of
 chunks into token sequences (``encode``), and decodes token sequences back to chunks
@@ -53,6 +55,8 @@ class ChunkRepresentation(nn.Module, ABC):
     """
 
     name: ClassVar[str]  # registry name
+    # decoded on the state: `fit` and `decode` take the latents z_t of the chunks' first steps
+    conditioned: ClassVar[bool] = False
 
     def __init__(self, action_dim: int, horizon: int) -> None:
         super().__init__()
@@ -76,8 +80,9 @@ class ChunkRepresentation(nn.Module, ABC):
         """Whether `fit` has run (or the state of a fitted one was given)."""
 
     @abstractmethod
-    def fit(self, chunks: np.ndarray) -> None:
-        """Fit on pretraining chunks ``(N, H, A)``."""
+    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
+        """Fit on pretraining chunks ``(N, H, A)`` (and, for a `conditioned` one, the latents
+        ``(N, D)`` of their first steps)."""
 
     @abstractmethod
     def encode(self, chunks: np.ndarray) -> list[list[int]]:

@@ -24,6 +24,7 @@ REPRESENTATIONS: dict[str, str] = {
 CHUNK_REPRESENTATIONS: dict[str, str] = {
     "fast": "prise.actions.fast.representation.FastRepresentation",
     "bins": "prise.actions.bins.representation.BinsRepresentation",
+    "fsq": "prise.actions.fsq.representation.FsqRepresentation",
 }
 
 

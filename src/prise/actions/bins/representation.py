@@ -61,7 +61,7 @@ class BinsRepresentation(ChunkRepresentation):
     def fitted(self) -> bool:
         return self.low is not None
 
-    def fit(self, chunks: np.ndarray) -> None:
+    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
         steps = self._check_chunks(chunks).reshape(-1, self.action_dim)
         if not len(steps):
             raise ValueError("bins need at least one chunk to fit")

@@ -83,7 +83,7 @@ class FastRepresentation(ChunkRepresentation):
         q = np.around(dct(arr, type=2, axis=1, norm="ortho") * self.scale).astype(np.int64)
         return q.reshape(len(arr), -1)  # (N, H, A) row-major: frequency-major across dimensions
 
-    def fit(self, chunks: np.ndarray) -> None:
+    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
         q = self.coefficients(chunks)
         if q.size == 0:
             raise ValueError("FAST needs at least one chunk to fit")

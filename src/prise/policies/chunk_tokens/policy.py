@@ -104,19 +104,18 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         for p in self.encoder.parameters():
             p.requires_grad_(False)
         cls = chunk_representation_class(representation)
-        action_dim = int(record["data_spec"]["action_dim"])
-        options = dict(
-            representation_state
-            or {"action_dim": action_dim, "horizon": horizon, **(representation_options or {})}
+        given = {"action_dim": int(record["data_spec"]["action_dim"]), "horizon": horizon}
+        if cls.conditioned:
+            given["latent_dim"] = self.encoder.latent_dim
+        self.actions: ChunkRepresentation = cls(
+            **(representation_state or {**given, **(representation_options or {})})
         )
-        self.actions: ChunkRepresentation = cls(**options)
         if self.actions.horizon != horizon:
             raise ConfigError(f"representation_state is of H = {self.actions.horizon}, not horizon={horizon}")
         if not self.actions.fitted:
-            chunks = [
-                episode_chunks(ep["actions"], horizon, fit_stride) for ep in pretraining_episodes(record)
-            ]
-            self.actions.fit(np.concatenate(chunks))
+            self._fit_representation(record, fit_stride)
+        for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
+            p.requires_grad_(False)
         self.hparams["representation_state"] = self.actions.state()
         self.decoder = TokenSequenceDecoder(
             self.encoder.latent_dim,
@@ -127,6 +126,24 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             heads,
             dropout,
         )
+
+    @torch.no_grad()
+    def _fit_representation(self, record: dict[str, Any], stride: int) -> None:
+        """Fit on the stage-I checkpoint's pretraining demos: their chunks every ``stride`` steps
+        (and, for a representation decoded on the state, the latents of the chunks' first steps)."""
+        h = self.hparams.horizon
+        chunks, latents = [], []
+        for ep in pretraining_episodes(record):
+            chunks.append(episode_chunks(ep["actions"], h, stride))
+            if self.actions.conditioned:
+                task_emb = ep.get("task_emb")
+                z = self.encoder.episode_latents(
+                    ep["obs"], None if task_emb is None else torch.as_tensor(task_emb)
+                )
+                latents.append(z[::stride])
+        z = torch.cat(latents) if latents else None
+        with torch.enable_grad():
+            self.actions.fit(np.concatenate(chunks), z)
 
     @property
     def method_name(self) -> str:  # type: ignore[override]

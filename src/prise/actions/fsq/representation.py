@@ -1,0 +1,164 @@
+"""FSQ chunk codes, after QueST (Mete et al., "QueST: Self-Supervised Skill Abstractions for
+Learning Continuous Control", NeurIPS 2024).
+
+An H-step chunk goes through a causal 1-D convolution and a causally masked transformer; the
+outputs at the ends of ``num_tokens`` equal segments are projected to ``len(levels)`` dimensions
+and finite-scalar quantized (`FiniteScalarQuantizer`): a chunk is ``num_tokens`` tokens of a
+``prod(levels)`` vocabulary. The decoder reads the codes *and the state z_t* of the chunk's first
+step, so a code means "this motion, here". Encoder, quantizer and decoder are trained together on
+the pretraining chunks by the L1 of the reconstruction (``fit``), and then frozen.
+
+Where ours differs from QueST: its decoder is a transformer that cross-attends to the
+observation tokens; ours is an MLP on ``[z_t, codes]`` (the same z_t every representation here
+gets). A sequence of other than ``num_tokens`` tokens is repaired (extra dropped, missing ones the
+middle code, all zeros) and counted as malformed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from prise.actions.chunk_representation import ChunkRepresentation, DecodedChunks
+from prise.actions.fsq.quantizer import FiniteScalarQuantizer
+from prise.nn.mlp import MLP
+
+
+class CausalChunkEncoder(nn.Module):
+    """Conv1d over time (left-padded: step t sees steps <= t), then a causal transformer; the
+    outputs at each segment's last step are the chunk's ``num_tokens`` latents."""
+
+    def __init__(self, action_dim: int, horizon: int, num_tokens: int, width: int, out_dim: int) -> None:
+        super().__init__()
+        self.horizon, self.num_tokens = horizon, num_tokens
+        self.conv = nn.Conv1d(action_dim, width, kernel_size=3)
+        layer = nn.TransformerEncoderLayer(width, 2, 2 * width, 0.0, activation="gelu", batch_first=True)
+        self.blocks = nn.TransformerEncoder(layer, 2, enable_nested_tensor=False)
+        self.position = nn.Parameter(torch.zeros(horizon, width))
+        self.out = nn.Linear(width, out_dim)
+
+    def forward(self, chunks: torch.Tensor) -> torch.Tensor:
+        x = nn.functional.pad(chunks.transpose(1, 2), (2, 0))  # (N, A, 2 + H): causal
+        x = nn.functional.gelu(self.conv(x)).transpose(1, 2) + self.position  # (N, H, W)
+        mask = nn.Transformer.generate_square_subsequent_mask(self.horizon, device=x.device, dtype=x.dtype)
+        x = self.blocks(x, mask=mask, is_causal=True)
+        ends = torch.arange(1, self.num_tokens + 1, device=x.device) * (self.horizon // self.num_tokens) - 1
+        return self.out(x[:, ends])  # (N, n, d)
+
+
+class FsqRepresentation(ChunkRepresentation):
+    """FSQ codes of H-step chunks, decoded on z_t; see the module docstring.
+
+    Args:
+        action_dim: ``A``.
+        horizon: ``H``, steps per chunk (a multiple of ``num_tokens``).
+        latent_dim: width of z_t (the stage-I encoder's).
+        levels: FSQ levels per code dimension (QueST: 8, 5, 5, 5; 1,000 codes).
+        num_tokens: codes per chunk (QueST downsamples its chunk by 4 or 8).
+        width: the encoder's and decoder's width.
+        fit_steps: training steps of `fit`.
+        fit_lr: Adam learning rate of `fit`.
+        fitted: the weights are trained (set by `fit`; a checkpoint's state dict holds them).
+    """
+
+    name = "fsq"
+    conditioned = True
+
+    def __init__(
+        self,
+        action_dim: int,
+        horizon: int = 10,
+        latent_dim: int = 64,
+        levels: Sequence[int] = (8, 5, 5, 5),
+        num_tokens: int = 2,
+        width: int = 64,
+        fit_steps: int = 3000,
+        fit_lr: float = 1e-3,
+        fitted: bool = False,
+    ) -> None:
+        super().__init__(action_dim, horizon)
+        if num_tokens < 1 or horizon % num_tokens:
+            raise ValueError(f"horizon {horizon} must be a multiple of num_tokens {num_tokens}")
+        self.latent_dim, self.num_tokens, self.width = int(latent_dim), int(num_tokens), int(width)
+        self.fit_steps, self.fit_lr, self._fitted = int(fit_steps), float(fit_lr), bool(fitted)
+        self.quantizer = FiniteScalarQuantizer(levels)
+        self.encoder = CausalChunkEncoder(action_dim, horizon, num_tokens, width, self.quantizer.dim)
+        self.decoder = MLP(latent_dim + num_tokens * self.quantizer.dim, horizon * action_dim, 4 * width, 3)
+
+    @property
+    def vocab_size(self) -> int:
+        return self.quantizer.num_codes
+
+    @property
+    def max_tokens(self) -> int:
+        return self.num_tokens
+
+    @property
+    def fitted(self) -> bool:
+        return self._fitted
+
+    def reconstruct(self, chunks: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The decoded chunks ``(N, H, A)`` of chunks through the codes, and the codes ``(N, n)``."""
+        values, index = self.quantizer(self.encoder(chunks))
+        flat = torch.cat([z, values.flatten(1)], dim=-1)
+        return self.decoder(flat).view(-1, self.horizon, self.action_dim), index
+
+    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
+        if z is None:
+            raise ValueError("fsq is decoded on the state: fit needs the latents z of the chunks")
+        target = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
+        z = torch.as_tensor(z, dtype=torch.float32)
+        if len(z) != len(target):
+            raise ValueError(f"{len(target)} chunks but {len(z)} latents")
+        optim = torch.optim.Adam([*self.encoder.parameters(), *self.decoder.parameters()], lr=self.fit_lr)
+        generator = torch.Generator().manual_seed(0)
+        self.train()
+        for _ in range(self.fit_steps):
+            rows = torch.randint(len(target), (min(256, len(target)),), generator=generator)
+            decoded, _ = self.reconstruct(target[rows], z[rows])
+            loss = (decoded - target[rows]).abs().mean()  # L1 reconstruction, as QueST's
+            optim.zero_grad()
+            loss.backward()
+            optim.step()
+        self.eval()
+        self._fitted = True
+
+    @torch.no_grad()
+    def encode(self, chunks: np.ndarray) -> list[list[int]]:
+        self._check_fitted()
+        x = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
+        return self.quantizer(self.encoder(x))[1].tolist()
+
+    @torch.no_grad()
+    def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:
+        self._check_fitted()
+        if z is None:
+            raise ValueError("fsq is decoded on the state: give the latents z")
+        middle = int(self.quantizer.index(torch.zeros(self.quantizer.dim)))
+        index = torch.full((len(tokens), self.num_tokens), middle, dtype=torch.long)
+        malformed = torch.zeros(len(tokens), dtype=torch.bool)
+        for i, sequence in enumerate(tokens):
+            valid = [int(t) for t in sequence if 0 <= int(t) < self.vocab_size]
+            malformed[i] = len(valid) != len(sequence) or len(valid) != self.num_tokens
+            kept = valid[: self.num_tokens]
+            index[i, : len(kept)] = torch.as_tensor(kept, dtype=torch.long)
+        values = self.quantizer.values(index.to(z.device))
+        flat = torch.cat([z.float(), values.flatten(1)], dim=-1)
+        actions = self.decoder(flat).view(-1, self.horizon, self.action_dim)
+        return DecodedChunks(actions.float(), malformed)
+
+    def state(self) -> dict[str, Any]:
+        return {
+            **super().state(),
+            "latent_dim": self.latent_dim,
+            "levels": [int(n) for n in self.quantizer.levels],
+            "num_tokens": self.num_tokens,
+            "width": self.width,
+            "fit_steps": self.fit_steps,
+            "fit_lr": self.fit_lr,
+            "fitted": self._fitted,
+        }
