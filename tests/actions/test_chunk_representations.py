@@ -115,7 +115,7 @@ def test_the_registry_finds_chunk_representations_by_name_only() -> None:
         chunk_representation_class("prise.actions.bins.representation.BinsRepresentation")
         is BinsRepresentation
     )
-    with pytest.raises(UnknownRepresentationError, match="'prise'.*\\['bins', 'fast', 'fsq'\\]"):
+    with pytest.raises(UnknownRepresentationError, match="'prise'.*\\['bins', 'fast', 'fsq', 'rvq'\\]"):
         chunk_representation_class("prise")
 
 
@@ -142,3 +142,41 @@ def test_fsq_learns_chunks_on_the_state_and_rebuilds_from_its_state_and_weights(
     assert bad.malformed.tolist() == [True, True, True]
     with pytest.raises(ValueError, match="decoded on the state"):
         fsq.decode(tokens[:1])
+
+
+def test_rvq_codes_a_chunk_residually_with_fixed_codebooks() -> None:
+    from prise.actions.rvq.representation import RvqRepresentation
+
+    rvq = RvqRepresentation(2, horizon=2, latent_dim=3, levels=2, codes_per_level=3, code_dim=4, fitted=True)
+    rvq.encoder = torch.nn.Identity()  # the flattened chunk is its own encoding (H x A = 4 = code_dim)
+    big, small = torch.tensor([4.0, 0, 0, 0]), torch.tensor([0, 0.5, 0, 0])
+    with torch.no_grad():
+        rvq.quantizers[0].codebook.weight.copy_(torch.stack([torch.zeros(4), big, -big]))
+        rvq.quantizers[1].codebook.weight.copy_(torch.stack([torch.zeros(4), small, -small]))
+    chunks = torch.stack([big + small, big, -big - small, small]).view(4, 2, 2).numpy()
+    # level 0 takes the big part; level 1 what is left; level 1's ids are offset by 3
+    assert rvq.encode(chunks) == [[1, 4], [1, 3], [2, 5], [0, 4]]
+    z = torch.zeros(4, 3)
+    ok = rvq.decode([[1, 4], [1, 3], [2, 5], [0, 4]], z)
+    bad = rvq.decode([[1, 4], [4, 1], [2], [0, 4, 4]], z)
+    assert not ok.malformed.any() and bad.malformed.tolist() == [False, True, True, True]
+    assert torch.equal(bad.actions[0], ok.actions[0])  # the same tokens decode the same
+
+
+def test_rvq_learns_chunks_and_rebuilds_from_its_state_and_weights() -> None:
+    from prise.actions.rvq.representation import RvqRepresentation
+
+    torch.manual_seed(0)
+    chunks = _smooth_chunks(400)
+    z = torch.randn(len(chunks), 8)
+    rvq = RvqRepresentation(A, H, latent_dim=8, codes_per_level=8, code_dim=16, width=64, fit_steps=400)
+    target = torch.as_tensor(chunks).float()
+    before = (rvq._actions(rvq.quantize(target)[0], z)[1] - target).abs().mean()
+    rvq.fit(chunks, z)
+    tokens = rvq.encode(chunks)
+    assert all(0 <= a < 8 <= b < 16 for a, b in tokens)
+    err = (rvq.decode(tokens, z).actions - target).abs().mean()
+    assert err < 0.5 * before
+    again = RvqRepresentation(**rvq.state())
+    again.load_state_dict(rvq.state_dict())
+    assert again.fitted and again.encode(chunks[:30]) == tokens[:30]

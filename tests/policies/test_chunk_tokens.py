@@ -28,13 +28,16 @@ def test_chunks_past_the_end_hold_the_last_action() -> None:
     np.testing.assert_array_equal(batch_chunks(batch, valid), episode_chunks(actions, 3)[[3, 1]])
 
 
-@pytest.mark.parametrize("representation", ["fast", "bins", "fsq"])
+@pytest.mark.parametrize("representation", ["fast", "bins", "fsq", "rvq"])
 def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     stage1_run, pretrain_data: Path, tmp_path: Path, representation: str
 ) -> None:
-    options = {"fast": {"vocab_size": 256}, "bins": {"bins": 32}, "fsq": {"num_tokens": 2, "fit_steps": 30}}[
-        representation
-    ]
+    options = {
+        "fast": {"vocab_size": 256},
+        "bins": {"bins": 32},
+        "fsq": {"num_tokens": 2, "fit_steps": 30},
+        "rvq": {"fit_steps": 30},
+    }[representation]
     policy = ChunkTokenPolicy(
         stage1_checkpoint(stage1_run),
         representation=representation,

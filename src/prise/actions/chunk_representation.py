@@ -8,7 +8,8 @@ then predicts one after another (an autoregressive token decoder) and plays open
 - FAST (Pertsch et al., 2025): DCT of the chunk, scaled and rounded, then BPE (`actions/fast`);
 - per-dimension bins (RT-2, OpenVLA): one token per action dimension per step (`actions/bins`);
 - FSQ chunk codes (QueST, Mete et al., 2024): a causal encoder of the chunk into a few finite
-  scalar-quantized codes, decoded on the state z_t (`actions/fsq`).
+  scalar-quantized codes, decoded on the state z_t (`actions/fsq`);
+- residual VQ chunk codes with an offset head on z_t (VQ-BeT, Lee et al., 2024; `actions/rvq`).
 
 A chunk representation is fitted on the pretraining demos' actions (``fit``), encodes a batch of
 chunks into token sequences (``encode``), and decodes token sequences back to chunks

@@ -25,6 +25,7 @@ CHUNK_REPRESENTATIONS: dict[str, str] = {
     "fast": "prise.actions.fast.representation.FastRepresentation",
     "bins": "prise.actions.bins.representation.BinsRepresentation",
     "fsq": "prise.actions.fsq.representation.FsqRepresentation",
+    "rvq": "prise.actions.rvq.representation.RvqRepresentation",
 }
 
 

@@ -1,0 +1,174 @@
+"""Residual VQ over action chunks, after VQ-BeT (Lee et al., "Behavior Generation with Latent
+Actions", ICML 2024).
+
+An MLP encodes the flattened H-step chunk; ``levels`` vector quantizers code it residually (the
+first its encoding, the next what the first left over), and an MLP decodes the summed code
+vectors. VQ-BeT's offset head, an MLP on z_t and the code vectors, adds a continuous correction
+to the decoded chunk, so the tokens choose a coarse motion and the state refines it. A chunk is
+``levels`` tokens: level l's code c is token ``l * codes_per_level + c``, so position and id agree.
+
+Where ours differs from VQ-BeT: its offset head is trained with the behaviour policy on the task
+data; ours is fitted on the pretraining chunks with the rest and then frozen, like every other
+representation here. A sequence with a token of the wrong level, or of other than ``levels``
+tokens, is repaired (the level's code taken modulo, missing levels left out of the sum) and
+counted as malformed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from prise.actions.chunk_representation import ChunkRepresentation, DecodedChunks
+from prise.actions.prise.quantizer import VectorQuantizer
+from prise.nn.mlp import MLP
+
+
+class RvqRepresentation(ChunkRepresentation):
+    """Residual VQ codes of H-step chunks with an offset on z_t; see the module docstring.
+
+    Args:
+        action_dim: ``A``.
+        horizon: ``H``, steps per chunk.
+        latent_dim: width of z_t (the stage-I encoder's).
+        levels: residual quantizers (VQ-BeT: 2, a primary and a secondary code).
+        codes_per_level: codes of each quantizer (VQ-BeT: 16).
+        code_dim: width of a code vector.
+        width: hidden width of the encoder, decoder and offset head.
+        fit_steps: training steps of `fit`.
+        fit_lr: Adam learning rate of `fit`.
+        fitted: the weights are trained (set by `fit`; a checkpoint's state dict holds them).
+    """
+
+    name = "rvq"
+    conditioned = True
+
+    def __init__(
+        self,
+        action_dim: int,
+        horizon: int = 10,
+        latent_dim: int = 64,
+        levels: int = 2,
+        codes_per_level: int = 16,
+        code_dim: int = 32,
+        width: int = 128,
+        fit_steps: int = 3000,
+        fit_lr: float = 1e-3,
+        fitted: bool = False,
+    ) -> None:
+        super().__init__(action_dim, horizon)
+        if levels < 1 or codes_per_level < 2:
+            raise ValueError(f"need levels >= 1 and codes_per_level >= 2, got {levels} and {codes_per_level}")
+        self.latent_dim, self.levels, self.codes_per_level = (
+            int(latent_dim),
+            int(levels),
+            int(codes_per_level),
+        )
+        self.code_dim, self.width = int(code_dim), int(width)
+        self.fit_steps, self.fit_lr, self._fitted = int(fit_steps), float(fit_lr), bool(fitted)
+        flat = horizon * action_dim
+        self.encoder = MLP(flat, code_dim, width, 3)
+        self.quantizers = nn.ModuleList(VectorQuantizer(codes_per_level, code_dim) for _ in range(levels))
+        self.decoder = MLP(code_dim, flat, width, 3)
+        self.offset = MLP(latent_dim + levels * code_dim, flat, width, 3)
+
+    @property
+    def vocab_size(self) -> int:
+        return self.levels * self.codes_per_level
+
+    @property
+    def max_tokens(self) -> int:
+        return self.levels
+
+    @property
+    def fitted(self) -> bool:
+        return self._fitted
+
+    def quantize(self, chunks: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per-level code vectors ``(N, levels, d)`` (straight-through), codes ``(N, levels)`` and
+        the VQ loss of residually coding the chunks' encodings."""
+        residual = self.encoder(chunks.flatten(1))
+        vectors, codes, loss = [], [], residual.new_zeros(())
+        for quantizer in self.quantizers:
+            e, c, loss_vq = quantizer(residual)
+            vectors.append(e)
+            codes.append(c)
+            loss = loss + loss_vq
+            residual = residual - e.detach()
+        return torch.stack(vectors, 1), torch.stack(codes, 1), loss
+
+    def _actions(self, vectors: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        coarse = self.decoder(vectors.sum(1)).view(-1, self.horizon, self.action_dim)
+        offset = self.offset(torch.cat([z, vectors.flatten(1)], -1)).view(-1, self.horizon, self.action_dim)
+        return coarse, coarse + offset
+
+    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
+        if z is None:
+            raise ValueError("rvq's offset head reads the state: fit needs the latents z of the chunks")
+        target = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
+        z = torch.as_tensor(z, dtype=torch.float32)
+        if len(z) != len(target):
+            raise ValueError(f"{len(target)} chunks but {len(z)} latents")
+        optim = torch.optim.Adam(self.parameters(), lr=self.fit_lr)
+        generator = torch.Generator().manual_seed(0)
+        self.train()
+        for _ in range(self.fit_steps):
+            rows = torch.randint(len(target), (min(256, len(target)),), generator=generator)
+            vectors, codes, loss_vq = self.quantize(target[rows])
+            coarse, _ = self._actions(vectors, z[rows])
+            _, refined = self._actions(vectors.detach(), z[rows])
+            # the residual VQ-VAE's L1 reconstruction and VQ terms, then the offset head's L1 on top
+            loss = (coarse - target[rows]).abs().mean() + loss_vq + (refined - target[rows]).abs().mean()
+            optim.zero_grad()
+            loss.backward()
+            optim.step()
+            for level, quantizer in enumerate(self.quantizers):  # codes that fall out of use restart
+                dead = quantizer.record_usage(quantizer.code_counts(codes[:, level]))
+                if len(dead):
+                    queries = self.encoder(target[rows].flatten(1)).detach()
+                    pick = torch.randint(len(queries), (len(dead),), generator=generator)
+                    quantizer.restart_codes(dead, queries[pick])
+        self.eval()
+        self._fitted = True
+
+    @torch.no_grad()
+    def encode(self, chunks: np.ndarray) -> list[list[int]]:
+        self._check_fitted()
+        x = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
+        codes = self.quantize(x)[1]
+        return (codes + torch.arange(self.levels) * self.codes_per_level).tolist()
+
+    @torch.no_grad()
+    def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:
+        self._check_fitted()
+        if z is None:
+            raise ValueError("rvq's offset head reads the state: give the latents z")
+        vectors = torch.zeros(len(tokens), self.levels, self.code_dim)
+        malformed = torch.zeros(len(tokens), dtype=torch.bool)
+        for i, sequence in enumerate(tokens):
+            ids = [int(t) for t in sequence]
+            malformed[i] = len(ids) != self.levels or any(
+                t // self.codes_per_level != level for level, t in enumerate(ids)
+            )
+            for level, t in enumerate(ids[: self.levels]):
+                code = torch.tensor(t % self.codes_per_level)
+                vectors[i, level] = self.quantizers[level].embed(code)
+        _, actions = self._actions(vectors.to(z.device), z.float())
+        return DecodedChunks(actions.float(), malformed)
+
+    def state(self) -> dict[str, Any]:
+        return {
+            **super().state(),
+            "latent_dim": self.latent_dim,
+            "levels": self.levels,
+            "codes_per_level": self.codes_per_level,
+            "code_dim": self.code_dim,
+            "width": self.width,
+            "fit_steps": self.fit_steps,
+            "fit_lr": self.fit_lr,
+            "fitted": self._fitted,
+        }
