@@ -140,7 +140,7 @@ def test_fsq_learns_chunks_on_the_state_and_rebuilds_from_its_state_and_weights(
     assert again.fitted and again.encode(chunks[:30]) == tokens[:30]
     bad = fsq.decode([tokens[0][:1], [*tokens[0], 3], [99, 0]], z[:3])
     assert bad.malformed.tolist() == [True, True, True]
-    with pytest.raises(ValueError, match="decoded on the state"):
+    with pytest.raises(ValueError, match="fsq is decoded on the state"):
         fsq.decode(tokens[:1])
 
 

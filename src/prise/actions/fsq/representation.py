@@ -23,8 +23,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from prise.actions.chunk_representation import ChunkRepresentation, DecodedChunks
+from prise.actions.chunk_representation import DecodedChunks
 from prise.actions.fsq.quantizer import FiniteScalarQuantizer
+from prise.actions.learned_chunk_representation import LearnedChunkRepresentation
 from prise.nn.mlp import MLP
 
 
@@ -50,7 +51,7 @@ class CausalChunkEncoder(nn.Module):
         return self.out(x[:, ends])  # (N, n, d)
 
 
-class FsqRepresentation(ChunkRepresentation):
+class FsqRepresentation(LearnedChunkRepresentation):
     """FSQ codes of H-step chunks, decoded on z_t; see the module docstring.
 
     Args:
@@ -66,7 +67,6 @@ class FsqRepresentation(ChunkRepresentation):
     """
 
     name = "fsq"
-    conditioned = True
 
     def __init__(
         self,
@@ -80,11 +80,10 @@ class FsqRepresentation(ChunkRepresentation):
         fit_lr: float = 1e-3,
         fitted: bool = False,
     ) -> None:
-        super().__init__(action_dim, horizon)
+        super().__init__(action_dim, horizon, latent_dim, fit_steps, fit_lr, fitted)
         if num_tokens < 1 or horizon % num_tokens:
             raise ValueError(f"horizon {horizon} must be a multiple of num_tokens {num_tokens}")
-        self.latent_dim, self.num_tokens, self.width = int(latent_dim), int(num_tokens), int(width)
-        self.fit_steps, self.fit_lr, self._fitted = int(fit_steps), float(fit_lr), bool(fitted)
+        self.num_tokens, self.width = int(num_tokens), int(width)
         self.quantizer = FiniteScalarQuantizer(levels)
         self.encoder = CausalChunkEncoder(action_dim, horizon, num_tokens, width, self.quantizer.dim)
         self.decoder = MLP(latent_dim + num_tokens * self.quantizer.dim, horizon * action_dim, 4 * width, 3)
@@ -97,35 +96,15 @@ class FsqRepresentation(ChunkRepresentation):
     def max_tokens(self) -> int:
         return self.num_tokens
 
-    @property
-    def fitted(self) -> bool:
-        return self._fitted
-
     def reconstruct(self, chunks: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The decoded chunks ``(N, H, A)`` of chunks through the codes, and the codes ``(N, n)``."""
         values, index = self.quantizer(self.encoder(chunks))
         flat = torch.cat([z, values.flatten(1)], dim=-1)
         return self.decoder(flat).view(-1, self.horizon, self.action_dim), index
 
-    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
-        if z is None:
-            raise ValueError("fsq is decoded on the state: fit needs the latents z of the chunks")
-        target = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
-        z = torch.as_tensor(z, dtype=torch.float32)
-        if len(z) != len(target):
-            raise ValueError(f"{len(target)} chunks but {len(z)} latents")
-        optim = torch.optim.Adam([*self.encoder.parameters(), *self.decoder.parameters()], lr=self.fit_lr)
-        generator = torch.Generator().manual_seed(0)
-        self.train()
-        for _ in range(self.fit_steps):
-            rows = torch.randint(len(target), (min(256, len(target)),), generator=generator)
-            decoded, _ = self.reconstruct(target[rows], z[rows])
-            loss = (decoded - target[rows]).abs().mean()  # L1 reconstruction, as QueST's
-            optim.zero_grad()
-            loss.backward()
-            optim.step()
-        self.eval()
-        self._fitted = True
+    def fit_loss(self, chunks: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        decoded, codes = self.reconstruct(chunks, z)
+        return (decoded - chunks).abs().mean(), codes  # L1 reconstruction, as QueST's
 
     @torch.no_grad()
     def encode(self, chunks: np.ndarray) -> list[list[int]]:
@@ -136,8 +115,7 @@ class FsqRepresentation(ChunkRepresentation):
     @torch.no_grad()
     def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:
         self._check_fitted()
-        if z is None:
-            raise ValueError("fsq is decoded on the state: give the latents z")
+        z = self.require_latents(z)
         middle = int(self.quantizer.index(torch.zeros(self.quantizer.dim)))
         index = torch.full((len(tokens), self.num_tokens), middle, dtype=torch.long)
         malformed = torch.zeros(len(tokens), dtype=torch.bool)
@@ -154,11 +132,7 @@ class FsqRepresentation(ChunkRepresentation):
     def state(self) -> dict[str, Any]:
         return {
             **super().state(),
-            "latent_dim": self.latent_dim,
             "levels": [int(n) for n in self.quantizer.levels],
             "num_tokens": self.num_tokens,
             "width": self.width,
-            "fit_steps": self.fit_steps,
-            "fit_lr": self.fit_lr,
-            "fitted": self._fitted,
         }

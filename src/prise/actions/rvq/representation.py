@@ -23,12 +23,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from prise.actions.chunk_representation import ChunkRepresentation, DecodedChunks
+from prise.actions.chunk_representation import DecodedChunks
+from prise.actions.learned_chunk_representation import LearnedChunkRepresentation
 from prise.actions.prise.quantizer import VectorQuantizer
 from prise.nn.mlp import MLP
 
 
-class RvqRepresentation(ChunkRepresentation):
+class RvqRepresentation(LearnedChunkRepresentation):
     """Residual VQ codes of H-step chunks with an offset on z_t; see the module docstring.
 
     Args:
@@ -45,7 +46,6 @@ class RvqRepresentation(ChunkRepresentation):
     """
 
     name = "rvq"
-    conditioned = True
 
     def __init__(
         self,
@@ -60,7 +60,7 @@ class RvqRepresentation(ChunkRepresentation):
         fit_lr: float = 1e-3,
         fitted: bool = False,
     ) -> None:
-        super().__init__(action_dim, horizon)
+        super().__init__(action_dim, horizon, latent_dim, fit_steps, fit_lr, fitted)
         if levels < 1 or codes_per_level < 2:
             raise ValueError(f"need levels >= 1 and codes_per_level >= 2, got {levels} and {codes_per_level}")
         self.latent_dim, self.levels, self.codes_per_level = (
@@ -84,10 +84,6 @@ class RvqRepresentation(ChunkRepresentation):
     def max_tokens(self) -> int:
         return self.levels
 
-    @property
-    def fitted(self) -> bool:
-        return self._fitted
-
     def quantize(self, chunks: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-level code vectors ``(N, levels, d)`` (straight-through), codes ``(N, levels)`` and
         the VQ loss of residually coding the chunks' encodings."""
@@ -106,34 +102,21 @@ class RvqRepresentation(ChunkRepresentation):
         offset = self.offset(torch.cat([z, vectors.flatten(1)], -1)).view(-1, self.horizon, self.action_dim)
         return coarse, coarse + offset
 
-    def fit(self, chunks: np.ndarray, z: torch.Tensor | None = None) -> None:
-        if z is None:
-            raise ValueError("rvq's offset head reads the state: fit needs the latents z of the chunks")
-        target = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
-        z = torch.as_tensor(z, dtype=torch.float32)
-        if len(z) != len(target):
-            raise ValueError(f"{len(target)} chunks but {len(z)} latents")
-        optim = torch.optim.Adam(self.parameters(), lr=self.fit_lr)
-        generator = torch.Generator().manual_seed(0)
-        self.train()
-        for _ in range(self.fit_steps):
-            rows = torch.randint(len(target), (min(256, len(target)),), generator=generator)
-            vectors, codes, loss_vq = self.quantize(target[rows])
-            coarse, _ = self._actions(vectors, z[rows])
-            _, refined = self._actions(vectors.detach(), z[rows])
-            # the residual VQ-VAE's L1 reconstruction and VQ terms, then the offset head's L1 on top
-            loss = (coarse - target[rows]).abs().mean() + loss_vq + (refined - target[rows]).abs().mean()
-            optim.zero_grad()
-            loss.backward()
-            optim.step()
-            for level, quantizer in enumerate(self.quantizers):  # codes that fall out of use restart
-                dead = quantizer.record_usage(quantizer.code_counts(codes[:, level]))
-                if len(dead):
-                    queries = self.encoder(target[rows].flatten(1)).detach()
-                    pick = torch.randint(len(queries), (len(dead),), generator=generator)
-                    quantizer.restart_codes(dead, queries[pick])
-        self.eval()
-        self._fitted = True
+    def fit_loss(self, chunks: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        vectors, codes, loss_vq = self.quantize(chunks)
+        coarse, _ = self._actions(vectors, z)
+        _, refined = self._actions(vectors.detach(), z)
+        # the residual VQ-VAE's L1 reconstruction and VQ terms, then the offset head's L1 on top
+        return (coarse - chunks).abs().mean() + loss_vq + (refined - chunks).abs().mean(), codes
+
+    @torch.no_grad()
+    def after_fit_step(self, chunks: torch.Tensor, codes: torch.Tensor, generator: torch.Generator) -> None:
+        for level, quantizer in enumerate(self.quantizers):  # codes that fall out of use restart
+            dead = quantizer.record_usage(quantizer.code_counts(codes[:, level]))
+            if len(dead):
+                queries = self.encoder(chunks.flatten(1))
+                pick = torch.randint(len(queries), (len(dead),), generator=generator)
+                quantizer.restart_codes(dead, queries[pick])
 
     @torch.no_grad()
     def encode(self, chunks: np.ndarray) -> list[list[int]]:
@@ -145,8 +128,7 @@ class RvqRepresentation(ChunkRepresentation):
     @torch.no_grad()
     def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:
         self._check_fitted()
-        if z is None:
-            raise ValueError("rvq's offset head reads the state: give the latents z")
+        z = self.require_latents(z)
         vectors = torch.zeros(len(tokens), self.levels, self.code_dim)
         malformed = torch.zeros(len(tokens), dtype=torch.bool)
         for i, sequence in enumerate(tokens):
@@ -163,12 +145,8 @@ class RvqRepresentation(ChunkRepresentation):
     def state(self) -> dict[str, Any]:
         return {
             **super().state(),
-            "latent_dim": self.latent_dim,
             "levels": self.levels,
             "codes_per_level": self.codes_per_level,
             "code_dim": self.code_dim,
             "width": self.width,
-            "fit_steps": self.fit_steps,
-            "fit_lr": self.fit_lr,
-            "fitted": self._fitted,
         }
