@@ -3,7 +3,7 @@
 # actions (the windows then carry a_t .. a_{t+2}: data future = k - 1), temporal ensembling at
 # rollout (m = 0.01), KL weight 10, CVAE style 32-d, as ACT; transformer sizes for CPU.
 # Run:  prise fit --config configs/metaworld/act_state.yaml --data.init_args.tasks='[hand-insert-v3]'
-# ACT pretrained (PRISE's stage-I encoder, fine-tuned; add freeze_encoder=true to freeze it):
+# ACT pretrained (PRISE's stage-I encoder, frozen as the paper's; freeze_encoder=false fine-tunes it):
 #   --model.init_args.pretrained=runs/metaworld_pretrain_state/pretrain-metaworld-mt45-s0/checkpoints/prise_stage1.ckpt
 # k = 3 is `prise-study cpu --choose act_chunk`'s pick on two MT45 tasks' validation demos (lowest
 # val/first_action_l1 of k in {3, 5, 8, 10, 15}; docs/results.md), never on held-out success;

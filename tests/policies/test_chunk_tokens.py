@@ -74,3 +74,51 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     assert loaded.actions.encode(chunks) == policy.actions.encode(chunks)
     z = policy.batch_latent(batch)
     assert torch.allclose(loaded.eval().plan_chunks(z)[0], policy.plan_chunks(z)[0], atol=1e-6)
+
+
+def test_the_config_runs_a_representation_through_prise_fit(
+    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from prise.cli.fit import cli_main
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.chdir(tmp_path)
+    rollouts = {
+        "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
+        "init_args": {
+            "episodes_per_task": 1,
+            "every_n_epochs": 0,
+            "num_envs": 1,
+            "workers": 0,
+            "max_steps": 20,
+            "video": False,
+            "test_episodes_per_task": 0,
+        },
+    }
+    config = Path(__file__).parents[2] / "configs" / "metaworld" / "chunk_tokens_state.yaml"
+    cli_main(
+        [
+            "fit",
+            "--config",
+            str(config),
+            f"--trainer.default_root_dir={tmp_path / 'runs'}",
+            "--trainer.max_steps=3",
+            "--trainer.logger.init_args.project=t",
+            f"--trainer.callbacks=[{json.dumps(rollouts)}]",
+            f"--data.init_args.data_dir={pretrain_data}",
+            "--data.init_args.tasks=[reach-v3]",
+            "--data.init_args.history=4",
+            "--data.init_args.future=3",
+            "--data.init_args.task_embedding=minilm",
+            f"--model.init_args.pretrained={stage1_checkpoint(stage1_run)}",
+            "--model.init_args.representation=bins",
+            "--model.init_args.horizon=4",
+            "--model.init_args.representation_options={bins: 16}",
+            "--checkpoint.every_n_train_steps=0",
+        ]
+    )
+    run = tmp_path / "runs" / "bins-metaworld-reach-s0"
+    results = json.loads((run / "eval" / "results.json").read_text())
+    assert results["method"] == "bins" and results["evaluations"][-1]["tasks"]["reach-v3"]["episodes"] == 1
+    loaded = ChunkTokenPolicy.load_from_checkpoint(run / "checkpoints" / "last.ckpt", map_location="cpu")
+    assert loaded.actions.bins == 16 and loaded.actions.horizon == 4

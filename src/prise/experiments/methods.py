@@ -35,16 +35,26 @@ METHODS: dict[str, MethodEntry] = {
     "bc_scratch": MethodEntry("BC scratch", "bc", False),
     "bc_pretrained": MethodEntry("BC pretrained", "bc", True),
     # the encoder-ablation's value of BC pretrained (`prise.experiments.ablations`), not a table row
-    "bc_pretrained_frozen": MethodEntry("BC pretrained (frozen)", "bc", True),
+    "bc_pretrained_frozen": MethodEntry(
+        "BC pretrained (frozen)", "bc", True, ("--model.init_args.freeze_encoder=true",)
+    ),
     "act": MethodEntry("ACT", "act", False),
     "act_pretrained": MethodEntry("ACT pretrained", "act", True),  # the paper's: a frozen stage-I encoder
     # ACT pretrained with the encoder fine-tuned (`--model.init_args.freeze_encoder=false`), not a table row
     "act_pretrained_finetuned": MethodEntry("ACT pretrained (fine-tuned)", "act", True),
     "prise_nobpe": MethodEntry("PRISE w/o BPE", "prise", True, (NO_BPE,)),
     "prise": MethodEntry("PRISE", "prise", True),
+    # other action representations on the same frozen encoder (issue 33; `prise.policies.chunk_tokens`)
+    "fast": MethodEntry("FAST", "chunk_tokens", True, ("--model.init_args.representation=fast",)),
+    "bins": MethodEntry("bins", "chunk_tokens", True, ("--model.init_args.representation=bins",)),
+    "fsq": MethodEntry("FSQ (QueST)", "chunk_tokens", True, ("--model.init_args.representation=fsq",)),
+    "rvq": MethodEntry("RVQ (VQ-BeT)", "chunk_tokens", True, ("--model.init_args.representation=rvq",)),
 }
 # The paper's 5-shot table (MetaWorld and LIBERO-LONG), in its order.
 FEWSHOT_TABLE = ("bc_scratch", "bc_pretrained", "act", "act_pretrained", "prise_nobpe", "prise")
+# The representations compared on one harness (issue 33): BC on the same frozen encoder is the
+# continuous reference row.
+REPRESENTATION_TABLE = ("bc_pretrained_frozen", "prise_nobpe", "prise", "bins", "fast", "fsq", "rvq")
 
 
 def method_labels() -> dict[str, str]:

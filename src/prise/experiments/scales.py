@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 from prise.core.suites import HELDOUT5
-from prise.experiments.methods import FEWSHOT_TABLE, Method, methods
+from prise.experiments.methods import FEWSHOT_TABLE, REPRESENTATION_TABLE, Method, methods
 
 QUICKSTART_PRETRAIN_TASKS = (
     "reach-v3",
@@ -54,6 +54,7 @@ def _configs(folder: str, suffix: str) -> dict[str, str]:
         "bc": f"{folder}/bc{suffix}.yaml",
         "act": f"{folder}/act{suffix}.yaml",
         "prise": f"{folder}/fewshot{suffix}.yaml",
+        "chunk_tokens": f"{folder}/chunk_tokens{suffix}.yaml",
     }
 
 
@@ -91,6 +92,11 @@ SCALES: dict[str, Scale] = {
         CPU,
         root="runs/metaworld_cpu_goal_hidden",
         fit_overrides=["--data.init_args.obs_keys={state: state_goal_hidden}"],
+    ),
+    # The representations on one harness (issue 33): the CPU study's data, stage Is and protocol,
+    # and its root, so its PRISE runs and stage Is are the main study's.
+    "cpu_representations": replace(
+        CPU, methods=methods(REPRESENTATION_TABLE, _configs("configs/metaworld", "_state"))
     ),
     "paper": Scale(
         root="runs/metaworld_paper",
