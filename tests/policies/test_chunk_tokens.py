@@ -54,6 +54,17 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
     task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
     assert results["method"] == representation and task["episodes"] == 1 and 1 <= task["mean_length"] <= 40
+    # compression and reconstruction on the few-shot demos, which the representation was not fitted on
+    measured = results["representation"]
+    assert measured["steps"] > 0 and measured["chunks"] >= measured["steps"] / H
+    per_chunk = {"fast": None, "bins": H * 4, "fsq": 2, "rvq": 2}[representation]
+    if per_chunk:  # a fixed number of tokens per chunk
+        assert measured["tokens_per_step"] == pytest.approx(
+            per_chunk * measured["chunks"] / measured["steps"]
+        )
+    if representation == "bins":  # a bin's centre is at most half a bin from what it codes
+        width = float(np.max(policy.actions.high - policy.actions.low)) / 32
+        assert measured["reconstruction_l1"] < width and measured["malformed_chunks"] == 0
     # the chunk plays open loop: one plan per H steps, or per step with replan_every=1
     dm = state_datamodule(pretrain_data)
     batch = next(iter(dm.train_dataloader()))

@@ -190,6 +190,9 @@ def test_rollout_reports_success_and_video(
     assert task["episodes"] == 1 and task["success_rate"] in (0.0, 1.0) and 1 <= task["mean_length"] <= 40
     assert results["final_mean_success"] == evaluation["mean_success"] == task["success_rate"]
     assert results["best_mean_success"] >= results["final_mean_success"]
+    # a token holds one code or more: at most one token per step, and BPE's merges make it fewer
+    measured = results["representation"]
+    assert 0 < measured["tokens_per_step"] < 1 and measured["reconstruction_l1"] > 0
     rate = f"{100 * evaluation['mean_success']:.1f}%"
     assert f"eval step {trainer.global_step}: mean success {rate} over 1 task(s) (best so far {rate})" in said
     gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))

@@ -116,6 +116,9 @@ class ResultsFile:
         test_episodes_per_task: episodes per task of the test scoring (``None``: none ran).
         test_seed: seed of the test episodes (``None``: none ran).
         provenance: what the numbers came from (`prise.eval.provenance.run_provenance`).
+        representation: what the run's action representation measured on its own training demos,
+            which it was not fitted on (``tokens_per_step``, ``reconstruction_l1``; none for a
+            continuous policy).
         version: the schema version.
     """
 
@@ -128,6 +131,7 @@ class ResultsFile:
     test_episodes_per_task: int | None = None
     test_seed: int | None = None
     provenance: dict[str, Any] = field(default_factory=dict)
+    representation: dict[str, Any] = field(default_factory=dict)
     version: int = SCHEMA_VERSION
 
     @property
@@ -173,6 +177,8 @@ class ResultsFile:
                 out[f"{which}_test_mean_success"] = scored.mean_success
         out["evaluations"] = [e.to_dict() for e in self.evaluations]
         out["provenance"] = self.provenance
+        if self.representation:
+            out["representation"] = self.representation
         return out
 
     def write(self, path: str | Path) -> Path:
@@ -215,6 +221,7 @@ class ResultsFile:
             test_episodes_per_task=_optional_int(data.get("test_episodes_per_task")),
             test_seed=_optional_int(data.get("test_seed")),
             provenance=dict(data.get("provenance") or {}),
+            representation=dict(data.get("representation") or {}),
             version=version,
         )
 

@@ -117,6 +117,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
             p.requires_grad_(False)
         self.hparams["representation_state"] = self.actions.state()
+        self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
         self.decoder = TokenSequenceDecoder(
             self.encoder.latent_dim,
             self.actions.vocab_size,
@@ -164,6 +165,44 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
 
     def on_train_epoch_start(self) -> None:
         self.encoder.eval()  # frozen: no dropout
+
+    def on_fit_start(self) -> None:
+        dm = self.trainer.datamodule
+        if dm is not None and hasattr(dm, "episodes"):
+            self.representation_metrics = self.measure_representation(dm.episodes("train"))
+
+    @torch.no_grad()
+    def measure_representation(self, episodes: Any) -> dict[str, Any]:
+        """Compression and reconstruction on demos the representation was not fitted on: each
+        demo cut into the chunks a rollout plays (every H steps), encoded and decoded (on the
+        demo's own latents where the representation reads the state)."""
+        h, tokens, steps, error, malformed, chunks_seen = self.hparams.horizon, 0, 0, 0.0, 0, 0
+        self.encoder.eval()
+        for ep in episodes:
+            actions = np.asarray(ep["actions"], dtype=np.float64)
+            chunks = episode_chunks(actions, h, stride=h)
+            z = None
+            if self.actions.conditioned:
+                obs = {k: v.to(self.device) for k, v in ep["obs"].items()}
+                emb = ep.get("task_emb")
+                z = self.encoder.episode_latents(obs, None if emb is None else emb.to(self.device))[::h]
+            sequences = self.actions.encode(chunks)
+            decoded = self.actions.decode(sequences, z)
+            played = (
+                decoded.actions.cpu().double().numpy().reshape(-1, self.actions.action_dim)[: len(actions)]
+            )
+            tokens += sum(len(q) for q in sequences)
+            steps += len(actions)
+            error += float(np.abs(played - actions).sum())
+            malformed += int(decoded.malformed.sum())
+            chunks_seen += len(chunks)
+        return {
+            "tokens_per_step": tokens / max(steps, 1),
+            "reconstruction_l1": error / max(steps * self.actions.action_dim, 1),
+            "malformed_chunks": malformed,
+            "chunks": chunks_seen,
+            "steps": steps,
+        }
 
     # --- latents and targets ----------------------------------------------------------------
     def batch_latent(self, batch: dict[str, Any]) -> torch.Tensor:

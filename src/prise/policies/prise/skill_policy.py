@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from prise.actions.episode_codes import encode_episodes
 from prise.actions.prise.stage1_record import check_data, stage1_model
 from prise.actions.registry import representation_class
 from prise.actions.representation import ActionRepresentation
@@ -138,6 +139,7 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
         if mode == "fewshot":
             for p in self.actions.finetuned_parameters():
                 p.requires_grad_(True)
+        self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
         self.demos: DemoLatents | None = None  # per-step targets (and latents), built once per run
         self.future = 0  # K of the datamodule's windows (cached-latent batches are rebuilt to it)
 
@@ -164,6 +166,31 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
     # Lightning calls these after moving the module to its device and before building the loaders.
     def on_fit_start(self) -> None:
         self._prepare_demos()
+        self.representation_metrics = self.measure_representation(self.trainer.datamodule.episodes("train"))
+
+    @torch.no_grad()
+    def measure_representation(self, episodes: Any) -> dict[str, Any]:
+        """Compression and reconstruction on demos stage I and II never saw: each demo's step
+        codes tokenized left to right (tokens per action step, as a rollout would play them), and
+        every step's action decoded from its own code on its own latent (the L1 per action dimension),
+        as the chunk representations are measured (`ChunkTokenPolicy.measure_representation`)."""
+        tokens, steps, error, width = 0, 0, 0.0, 1
+        for ep, codes, z in encode_episodes(
+            self.encoder, self.actions, episodes, self.device, "measuring", True
+        ):
+            assert z is not None
+            decoded = self.decode(
+                torch.as_tensor(z, device=self.device), torch.as_tensor(codes, device=self.device)
+            )
+            actions = ep["actions"].to(self.device).float()
+            tokens += len(self.tokenizer.encode(codes))
+            steps, width = steps + len(codes), actions.shape[-1]
+            error += float((decoded.float() - actions).abs().sum())
+        return {
+            "tokens_per_step": tokens / max(steps, 1),
+            "reconstruction_l1": error / max(steps * width, 1),
+            "steps": steps,
+        }
 
     def on_validation_start(self) -> None:
         self._prepare_demos()

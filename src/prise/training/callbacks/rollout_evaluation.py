@@ -366,6 +366,8 @@ class RolloutEvaluation(pl.Callback):
             test_episodes_per_task=tested[0],
             test_seed=tested[1],
             provenance=self.provenance or (before.provenance if before else {}),
+            representation=dict(getattr(module, "representation_metrics", None) or {})
+            or (before.representation if before else {}),
         ).write(path)
 
     def _plot(self, trainer: pl.Trainer, out: Path) -> None:
