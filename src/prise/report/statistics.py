@@ -27,7 +27,17 @@ from prise.report.runs import PROTOCOL_LABELS, RunResult, protocols_of
 
 PROTOCOLS = ("best", "final")  # runs without test episodes; `ScoreGrid.protocols` says which
 # The comparisons the paper's claim rests on (PRISE against its strongest alternatives).
-IMPROVEMENT_PAIRS = (("prise", "prise_nobpe"), ("prise", "act_pretrained"), ("prise", "bc_pretrained"))
+IMPROVEMENT_PAIRS = (
+    ("prise", "prise_nobpe"),
+    ("prise", "act_pretrained"),
+    ("prise", "bc_pretrained"),
+    # the representations on one harness (issue 33): PRISE against each other one
+    ("prise", "bc_pretrained_frozen"),
+    ("prise", "bins"),
+    ("prise", "fast"),
+    ("prise", "fsq"),
+    ("prise", "rvq"),
+)
 BOOTSTRAP_REPS = 50_000  # rliable's default
 BOOTSTRAP_SEED = 0
 
