@@ -87,49 +87,97 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     assert torch.allclose(loaded.eval().plan_chunks(z)[0], policy.plan_chunks(z)[0], atol=1e-6)
 
 
-def test_the_config_runs_a_representation_through_prise_fit(
-    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+TINY_ROLLOUTS = {
+    "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
+    "init_args": {
+        "episodes_per_task": 2,
+        "every_n_epochs": 0,
+        "num_envs": 2,
+        "workers": 0,
+        "max_steps": 20,
+        "video": False,
+        "test_episodes_per_task": 0,
+    },
+}
+CONFIGS = Path(__file__).parents[2] / "configs" / "metaworld"
+
+
+def _tiny_fit(config: str, data: Path, stage1: str, root: Path, *more: str) -> None:
+    """A 3-step `prise fit` of a CPU config on the fixture's reach-v3 demos, rolled out twice."""
     from prise.cli.fit import cli_main
 
-    monkeypatch.setenv("WANDB_MODE", "offline")
-    monkeypatch.chdir(tmp_path)
-    rollouts = {
-        "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
-        "init_args": {
-            "episodes_per_task": 1,
-            "every_n_epochs": 0,
-            "num_envs": 1,
-            "workers": 0,
-            "max_steps": 20,
-            "video": False,
-            "test_episodes_per_task": 0,
-        },
-    }
-    config = Path(__file__).parents[2] / "configs" / "metaworld" / "chunk_tokens_state.yaml"
     cli_main(
         [
             "fit",
             "--config",
-            str(config),
-            f"--trainer.default_root_dir={tmp_path / 'runs'}",
+            str(CONFIGS / config),
+            f"--trainer.default_root_dir={root}",
             "--trainer.max_steps=3",
             "--trainer.logger.init_args.project=t",
-            f"--trainer.callbacks=[{json.dumps(rollouts)}]",
-            f"--data.init_args.data_dir={pretrain_data}",
+            f"--trainer.callbacks=[{json.dumps(TINY_ROLLOUTS)}]",
+            f"--data.init_args.data_dir={data}",
             "--data.init_args.tasks=[reach-v3]",
             "--data.init_args.history=4",
-            "--data.init_args.future=3",
             "--data.init_args.task_embedding=minilm",
-            f"--model.init_args.pretrained={stage1_checkpoint(stage1_run)}",
-            "--model.init_args.representation=bins",
-            "--model.init_args.horizon=4",
-            "--model.init_args.representation_options={bins: 16}",
+            f"--model.init_args.pretrained={stage1}",
             "--checkpoint.every_n_train_steps=0",
+            *more,
         ]
+    )
+
+
+def test_the_config_runs_a_representation_through_prise_fit(
+    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.chdir(tmp_path)
+    _tiny_fit(
+        "chunk_tokens_state.yaml",
+        pretrain_data,
+        stage1_checkpoint(stage1_run),
+        tmp_path / "runs",
+        "--data.init_args.future=3",
+        "--model.init_args.representation=bins",
+        "--model.init_args.horizon=4",
+        "--model.init_args.representation_options={bins: 16}",
     )
     run = tmp_path / "runs" / "bins-metaworld-reach-s0"
     results = json.loads((run / "eval" / "results.json").read_text())
-    assert results["method"] == "bins" and results["evaluations"][-1]["tasks"]["reach-v3"]["episodes"] == 1
+    assert results["method"] == "bins" and results["evaluations"][-1]["tasks"]["reach-v3"]["episodes"] == 2
     loaded = ChunkTokenPolicy.load_from_checkpoint(run / "checkpoints" / "last.ckpt", map_location="cpu")
     assert loaded.actions.bins == 16 and loaded.actions.horizon == 4
+
+
+def test_a_tiny_comparison_runs_and_reports(
+    stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The representations study in miniature: PRISE and each chunk representation through `prise
+    fit` on one stage I, then `prise-report`'s table with compression beside success."""
+    from prise.report.tables import report
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.chdir(tmp_path)
+    stage1, root = stage1_checkpoint(stage1_run), tmp_path / "runs"
+    _tiny_fit("fewshot_state.yaml", pretrain_data, stage1, root, "--data.init_args.future=3")
+    for name, options in (
+        ("bins", "{bins: 16}"),
+        ("fast", "{vocab_size: 256}"),
+        ("fsq", "{fit_steps: 20}"),
+        ("rvq", "{fit_steps: 20}"),
+    ):
+        _tiny_fit(
+            "chunk_tokens_state.yaml",
+            pretrain_data,
+            stage1,
+            root,
+            "--data.init_args.future=3",
+            f"--model.init_args.representation={name}",
+            "--model.init_args.horizon=4",
+            f"--model.init_args.representation_options={options}",
+        )
+    text = report([root], tmp_path / "report.md", reps=200)
+    for label in ("PRISE", "bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):
+        assert f"| {label} |" in text
+    for other in ("bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):
+        assert f"PRISE > {other}" in text
+    assert "tokens per step" in text  # the representations' compression, beside their success

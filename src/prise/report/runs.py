@@ -41,6 +41,7 @@ class RunResult:
     evaluation: dict = field(default_factory=dict)  # provenance's evaluation settings
     test_episodes_per_task: int | None = None
     test_seed: int | None = None
+    representation: dict = field(default_factory=dict)  # compression and reconstruction (results.json)
 
     @property
     def tested(self) -> bool:
@@ -99,4 +100,5 @@ def load_run(path: Path) -> RunResult:
         evaluation=dict(results.provenance.get("evaluation", {})),
         test_episodes_per_task=results.test_episodes_per_task,
         test_seed=results.test_seed,
+        representation=dict(results.representation),
     )

@@ -222,6 +222,9 @@ def report(
             "final: the last checkpoint on the same test episodes."
         )
     methods, _, stats = summarize(runs)
+    compression = representation_table(runs, methods)
+    if compression:
+        text += "\n\n" + compression
     grid = ScoreGrid.of(runs, methods)
     figure = PAPER[paper] if paper else None
     agg = aggregates(grid, reps) if grid.methods else {}
@@ -238,3 +241,36 @@ def report(
         images = "\n".join(map(_image_link, figures))
         write_text_atomic(out, text + f"\n\n{images}\n")
     return text
+
+
+def representation_table(runs: Sequence[RunResult], methods: Sequence[str]) -> str:
+    """Each token method's compression and reconstruction on its runs' own few-shot demos
+    (results.json's ``representation``, means over runs), as markdown; empty when no run has them."""
+    labels = method_labels()
+    rows = []
+    for method in methods:
+        measured = [r.representation for r in runs if r.method == method and r.representation]
+        if not measured:
+            continue
+        tokens = sum(m["tokens_per_step"] for m in measured) / len(measured)
+        l1 = sum(m["reconstruction_l1"] for m in measured) / len(measured)
+        chunks = sum(m.get("chunks", 0) for m in measured)
+        bad = sum(m.get("malformed_chunks", 0) for m in measured)
+        malformed = f"{100 * bad / chunks:.1f}" if chunks else "-"
+        rows.append(
+            f"| {labels.get(method, method)} | {tokens:.3f} | {l1:.4f} | {malformed} | {len(measured)} |"
+        )
+    if not rows:
+        return ""
+    return "\n".join(
+        [
+            "| method | tokens per step | reconstruction L1 | malformed chunks % | runs |",
+            "|---|---|---|---|---|",
+            *rows,
+            "",
+            "Measured on each run's own few-shot demos, which its representation was not fitted on: tokens "
+            "per action step as a rollout plays them, and the L1 per action dimension of the demo's actions "
+            "decoded from their own tokens (on the demo's own states where the representation reads the "
+            "state); mean over runs.",
+        ]
+    )
