@@ -28,6 +28,17 @@ STATE_WINDOWS: dict[str, Any] = {
     "max_demos_per_task": 5,
 }
 
+
+def end_rollouts(max_steps: int = 30, **more: Any) -> dict[str, Any]:
+    """A `RolloutEvaluation` callback (as `--trainer.callbacks` JSON) evaluating only at the end of
+    fit, 2 episodes in-process, no video; ``more`` adds init args."""
+    init_args = {"episodes_per_task": 2, "every_n_epochs": 0, "num_envs": 2, "workers": 0}
+    return {
+        "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
+        "init_args": {**init_args, "max_steps": max_steps, "video": False, **more},
+    }
+
+
 # `prise eval` / `prise diagnose` options for a quick check: 2 episodes per task, 2 envs, in-process.
 QUICK_ROLLOUTS = ["--episodes", "2", "--num_envs", "2", "--workers", "0"]
 

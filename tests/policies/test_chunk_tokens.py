@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy, batch_chunks, episode_chunks
-from tests.builders import FEWSHOT_TASK, fit_with_rollouts, stage1_checkpoint, state_datamodule
+from tests.builders import FEWSHOT_TASK, end_rollouts, fit_with_rollouts, stage1_checkpoint, state_datamodule
 
 H = 4  # the tests' windows hold a_t .. a_{t+3}
 
@@ -87,18 +87,7 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     assert torch.allclose(loaded.eval().plan_chunks(z)[0], policy.plan_chunks(z)[0], atol=1e-6)
 
 
-TINY_ROLLOUTS = {
-    "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
-    "init_args": {
-        "episodes_per_task": 2,
-        "every_n_epochs": 0,
-        "num_envs": 2,
-        "workers": 0,
-        "max_steps": 20,
-        "video": False,
-        "test_episodes_per_task": 0,
-    },
-}
+TINY_ROLLOUTS = end_rollouts(max_steps=20, test_episodes_per_task=0)
 CONFIGS = Path(__file__).parents[2] / "configs" / "metaworld"
 
 

@@ -19,21 +19,11 @@ from prise.eval.results import ResultsFile
 from prise.policies.bc.policy import BCPolicy
 from prise.policies.loading import load_policy
 from prise.policies.prise.skill_policy import SkillPolicy
-from tests.builders import QUICK_ROLLOUTS, quiet_trainer, stage1_checkpoint, state_datamodule
+from tests.builders import QUICK_ROLLOUTS, end_rollouts, quiet_trainer, stage1_checkpoint, state_datamodule
 
 ROOT = Path(__file__).parents[2]
 # evaluated only at the end of fit: after last.ckpt was saved, so only results.json holds it
-ROLLOUTS = {
-    "class_path": "prise.training.callbacks.rollout_evaluation.RolloutEvaluation",
-    "init_args": {
-        "episodes_per_task": 2,
-        "every_n_epochs": 0,
-        "num_envs": 2,
-        "workers": 0,
-        "max_steps": 30,
-        "video": False,
-    },
-}
+ROLLOUTS = end_rollouts(max_steps=30)
 
 
 def _args(data: Path, stage1: Path, root: Path) -> list[str]:
