@@ -134,14 +134,11 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         (and, for a representation decoded on the state, the latents of the chunks' first steps)."""
         h = self.hparams.horizon
         chunks, latents = [], []
+        self.encoder.eval()  # frozen: no dropout
         for ep in pretraining_episodes(record):
             chunks.append(episode_chunks(ep["actions"], h, stride))
             if self.actions.conditioned:
-                task_emb = ep.get("task_emb")
-                z = self.encoder.episode_latents(
-                    ep["obs"], None if task_emb is None else torch.as_tensor(task_emb)
-                )
-                latents.append(z[::stride])
+                latents.append(self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride])
         z = torch.cat(latents) if latents else None
         with torch.enable_grad():
             self.actions.fit(np.concatenate(chunks), z)
