@@ -25,7 +25,7 @@ ABLATION_SEEDS ?= 0 1
 # The study's results without checkpoints (prise.study.archive): a folder to commit, restored first.
 RESULTS ?= results/$(SCALE)
 
-.PHONY: setup test quickstart reproduce-metaworld reproduce-ablations reproduce-libero lint format bench clean
+.PHONY: setup test quickstart reproduce-metaworld reproduce-ablations compare-representations reproduce-libero lint format bench clean
 
 setup: $(STAMP)
 
@@ -56,6 +56,11 @@ reproduce-metaworld: setup
 # core waits at an ablation's end.
 reproduce-ablations: setup
 	$(BIN)/prise-study $(SCALE) --ablation $(ABLATIONS) --seeds $(ABLATION_SEEDS) --results $(RESULTS) --processes $(PROCS)
+
+# PRISE against bins, FAST, FSQ and RVQ on the CPU study's stage Is, data and protocol (issue 33;
+# docs/REPRESENTATIONS.md); its root and archive are the CPU study's, so PRISE's runs are shared.
+compare-representations: setup
+	$(BIN)/prise-study cpu_representations --seeds $(SEEDS) --results results/cpu --processes $(PROCS)
 
 # The paper's two LIBERO protocols (LIBERO-90 multitask, LIBERO-LONG 5-shot) on LIBERO's downloaded
 # libero_90/ and libero_10/ folders under DATA; meant for GPUs (DEVICES per run); resumable.
