@@ -25,5 +25,5 @@ model:
     heads: 4
     kl_weight: 10.0
     temporal_ensemble: true
-    lr: 0.0003
+    lr: 0.0001  # the few-shot budget choice's, as fewshot_state.yaml
 data.init_args.future: 2

@@ -9,4 +9,4 @@ model:
   init_args:
     pretrained: null
     network: {encoders: {state: mlp}, latent_dim: 64, depth: 2, heads: 4, dropout: 0.0, decoder: deterministic, decoder_hidden: 128}
-    lr: 0.0003
+    lr: 0.0001  # the few-shot budget choice's, as fewshot_state.yaml

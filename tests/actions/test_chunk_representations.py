@@ -125,7 +125,7 @@ def test_fsq_learns_chunks_on_the_state_and_rebuilds_from_its_state_and_weights(
     torch.manual_seed(0)
     chunks = _smooth_chunks(400)
     z = torch.randn(len(chunks), 8)
-    fsq = FsqRepresentation(A, H, latent_dim=8, levels=(5, 5), num_tokens=2, width=32, fit_steps=400)
+    fsq = FsqRepresentation(A, H, latent_dim=8, levels=(5, 5), num_tokens=2, width=32, fit_steps=200)
     untrained = (
         (fsq.reconstruct(torch.as_tensor(chunks).float(), z)[0] - torch.as_tensor(chunks)).abs().mean()
     )
@@ -169,7 +169,7 @@ def test_rvq_learns_chunks_and_rebuilds_from_its_state_and_weights() -> None:
     torch.manual_seed(0)
     chunks = _smooth_chunks(400)
     z = torch.randn(len(chunks), 8)
-    rvq = RvqRepresentation(A, H, latent_dim=8, codes_per_level=8, code_dim=16, width=64, fit_steps=400)
+    rvq = RvqRepresentation(A, H, latent_dim=8, codes_per_level=8, code_dim=16, width=64, fit_steps=200)
     target = torch.as_tensor(chunks).float()
     before = (rvq._actions(rvq.quantize(target)[0], z)[1] - target).abs().mean()
     rvq.fit(chunks, z)

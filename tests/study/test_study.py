@@ -194,7 +194,8 @@ def test_the_dry_runs_list_every_planned_run(tmp_path: Path, capfd: pytest.Captu
     }
     assert len(runs) == 120 and runs <= planned
     assert {f"pretrain/pretrain-metaworld-mt45-s{s}" for s in range(4)} <= planned
-    assert "tables/report" in planned and len(planned) == 120 + 4 + 1  # the demos are there
+    # the demos are there; the tables: the report and the stage-I curve
+    assert {"tables/report", "tables/stage1-epochs"} <= planned and len(planned) == 120 + 4 + 2
     assert not (tmp_path / "cpu" / "fewshot").exists()  # a dry run trains nothing
 
     libero = tmp_path / "libero"

@@ -71,6 +71,7 @@ CHOICES: dict[str, Choice] = {
         ABLATIONS["act_chunk"],
         metric="val/first_action_l1",
         tasks=("peg-insert-side-v3", "assembly-v3"),  # pretraining tasks nearest the held-out five
+        steps=10_000,  # the study's few-shot budget (the fewshot_budget choice; was 2,000)
         why="L1 of the test-time (s = 0) chunk's first action: unlike the chunk loss it does not grow with k",
     ),
     "fewshot_budget": Choice(
