@@ -42,3 +42,20 @@ def test_a_record_of_the_earlier_package_layout_is_the_same_setting(tmp_path: Pa
     assert settings_changes(tmp_path, now) == [
         "model.class_path: prise.policies.bc.policy.BCPolicy -> prise.policies.act.policy.ActPolicy"
     ]
+
+
+def test_the_goal_hidden_study_hides_the_goal_in_stage_one_and_every_run(tmp_path: Path) -> None:
+    """The observation diagnostic: its stage I and its few-shot runs all read the goal-zeroed
+    state (a stage-I checkpoint refuses data of other observation keys, so both must)."""
+    import dataclasses
+
+    from prise.experiments.plan import PlanBuilder
+    from prise.experiments.scales import SCALES
+
+    scale = dataclasses.replace(SCALES["cpu_goal_hidden"], root=str(tmp_path))
+    jobs = PlanBuilder(scale, [0], methods=["prise", "bc_pretrained"]).study()
+    fits = [j for j in jobs if j.kind == "fit"]
+    assert len(fits) == 1 + 2 * 5 and any(j.pretraining for j in fits)
+    hidden = "--data.init_args.obs_keys={state: state_goal_hidden}"
+    assert all(hidden in j.args for j in fits)
+    assert scale.root != SCALES["cpu"].root  # its runs never mix with the main study's
