@@ -15,20 +15,27 @@ TASK = "t1-v3"
 EVALUATION = {"episodes_per_task": 10, "seed": 1000, "test_episodes_per_task": 10, "test_seed": 2000}
 
 
-def _rate(rate: float, episodes: int = 10) -> dict[str, TaskResult]:
-    return {TASK: TaskResult(rate, episodes, round(rate * episodes), 100.0)}
+def _rate(rate: float, episodes: int = 10, task: str = TASK) -> dict[str, TaskResult]:
+    return {task: TaskResult(rate, episodes, round(rate * episodes), 100.0)}
 
 
 def _tested_run(
-    folder: Path, method: str, seed: int, val: list[float], selected: float, final: float, **setting: object
+    folder: Path,
+    method: str,
+    seed: int,
+    val: list[float],
+    selected: float,
+    final: float,
+    task: str = TASK,
+    **setting: object,
 ) -> None:
     """A results.json as RolloutEvaluation writes it with test scoring: validation evaluations,
     then the selected (best validation step) and the final checkpoint on test episodes."""
-    evaluations = [Evaluation(i, 10 * (i + 1), _rate(r)) for i, r in enumerate(val)]
+    evaluations = [Evaluation(i, 10 * (i + 1), _rate(r, task=task)) for i, r in enumerate(val)]
     best = max(evaluations, key=lambda e: e.mean_success)
     evaluations += [
-        Evaluation(best.epoch, best.step, _rate(selected), "test_selected"),
-        Evaluation(len(val) - 1, 10 * len(val), _rate(final), "test_final"),
+        Evaluation(best.epoch, best.step, _rate(selected, task=task), "test_selected"),
+        Evaluation(len(val) - 1, 10 * len(val), _rate(final, task=task), "test_final"),
     ]
     ResultsFile(
         method,
@@ -64,6 +71,20 @@ def test_a_run_of_other_evaluation_settings_is_named(tmp_path: Path) -> None:
     _tested_run(tmp_path / "p1", "prise", 1, [0.4], selected=0.4, final=0.4)
     _tested_run(tmp_path / "p2", "prise", 2, [0.4], selected=0.4, final=0.4, max_steps=200)
     with pytest.raises(ValueError, match=r"p2/eval/results.json: evaluation setting 'max_steps' 200"):
+        report([tmp_path], reps=200)
+
+
+def test_runs_of_other_tasks_share_a_table_but_not_another_env_of_one_task(tmp_path: Path) -> None:
+    """Each run records its tasks' environments: two tasks' runs belong in one table (they name
+    different tasks), but two environments of one task do not."""
+    for name, task in (("p0", TASK), ("p1", "t2-v3")):
+        _tested_run(tmp_path / name, "prise", 0, [0.4], selected=0.4, final=0.4, task=task, envs={task: task})
+    text = report([tmp_path / "p0", tmp_path / "p1"], reps=200)
+    assert "| PRISE |" in text
+    _tested_run(tmp_path / "p2", "prise", 1, [0.4], selected=0.4, final=0.4, envs={TASK: "t1-v2"})
+    with pytest.raises(
+        ValueError, match=r"p2/eval/results.json: evaluation setting 'envs' runs t1-v3 in 't1-v2'"
+    ):
         report([tmp_path], reps=200)
 
 

@@ -123,10 +123,21 @@ def check_protocol(runs: Sequence[RunResult]) -> None:
         ("test seed", lambda r: r.test_seed, finished),
         ("evaluated checkpoints", lambda r: r.evaluations, finished),
     ]
-    settings = sorted({k for r in runs for k in r.evaluation})
+    # `envs` names each of a run's tasks' environment: runs of other tasks differ in it by design,
+    # so it is compared task by task below
+    settings = sorted({k for r in runs for k in r.evaluation} - {"envs"})
     recorded = [r for r in runs if r.evaluation]  # runs from before provenance record none
     for k in settings:
         checks.append((f"evaluation setting {k!r}", lambda r, k=k: json.dumps(r.evaluation.get(k)), recorded))
+    env_of: dict[str, tuple[str, Path]] = {}
+    for r in recorded:
+        for task, env in sorted((r.evaluation.get("envs") or {}).items()):
+            first, where = env_of.setdefault(task, (env, r.path))
+            if env != first:
+                raise ValueError(
+                    f"{r.path}: evaluation setting 'envs' runs {task} in {env!r}, but {where} in "
+                    f"{first!r}; a table compares one protocol: report these folders separately"
+                )
     for what, key, among in checks:
         values = Counter(key(r) for r in among)
         if len(values) > 1:
