@@ -49,7 +49,7 @@ def test_fast_round_trip_is_the_rounding_of_the_dct_and_bpe_compresses() -> None
     err = dct(decoded - chunks, type=2, axis=1, norm="ortho")
     assert np.abs(err).max() <= 0.5 / 10.0 + 1e-9
     # 40 coefficients per chunk; BPE merges the runs of zero high frequencies into few tokens
-    assert fast.tokens_per_step(chunks) < 1.0
+    assert sum(len(t) for t in fast.encode(chunks)) / (len(chunks) * H) < 1.0
     again = FastRepresentation(**fast.state())  # a checkpoint's rebuild, no refit
     assert again.encode(chunks[:20]) == fast.encode(chunks[:20])
 

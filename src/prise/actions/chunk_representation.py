@@ -97,11 +97,6 @@ class ChunkRepresentation(nn.Module, ABC):
         """Constructor keyword arguments that rebuild the fitted representation (plain types)."""
         return {"action_dim": self.action_dim, "horizon": self.horizon}
 
-    def tokens_per_step(self, chunks: np.ndarray) -> float:
-        """Compression: tokens per action step, over chunks ``(N, H, A)``."""
-        lengths = [len(t) for t in self.encode(chunks)]
-        return float(np.sum(lengths)) / (len(lengths) * self.horizon) if lengths else 0.0
-
     def _check_fitted(self) -> None:
         if not self.fitted:
             raise RuntimeError(f"the {self.name} representation is not fitted: call fit(chunks) first")
