@@ -106,6 +106,27 @@ def test_a_live_runs_folder_is_never_shared(
 
 
 @pytest.mark.slow
+def test_a_resume_after_a_failed_start_takes_the_real_run(
+    state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "runs"
+    assert _prise(_fit_args(state_data, root), monkeypatch, capsys)[0] == 0
+    (real,) = [p for p in root.iterdir() if p.is_dir()]
+    stub = real.with_name(f"{real.name}-1")  # what a start that failed before its first step leaves
+    stub.mkdir()
+    (stub / "config.yaml").write_text("# a failed start\n")
+    (stub / "wandb_id").write_text("abc")
+    before = _hashes(stub)
+    code, line = _prise(
+        _fit_args(state_data, root, "--ckpt_path=last", "--trainer.max_steps=4"), monkeypatch, capsys
+    )
+    assert code == 0, line
+    assert _hashes(stub) == before and not (stub / "checkpoints").exists()  # the stub is left alone
+    last = torch.load(real / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=False)
+    assert last["global_step"] == 4  # the real run went on from step 2, not a new run from scratch
+
+
+@pytest.mark.slow
 def test_a_full_disk_keeps_the_last_checkpoint_and_a_truncated_one_is_named(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
 
 from prise.cli.data import main as prise_data
+from prise.cli.main import main as prise_main
 from prise.cli.report import main as prise_report
 from prise.data.task_files import resolve_task_files
 from tests.builders import fit_args
@@ -63,12 +65,28 @@ def test_a_task_found_or_named_twice_is_refused(
         assert f"tasks: {TASK} is named twice" in last
 
 
-def test_a_partial_libero_suite_is_said(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_partial_libero_suite_is_said(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     name = "KITCHEN_SCENE3_turn_on_the_stove_and_put_the_moka_pot_on_it_demo.hdf5"
     write_libero_file(tmp_path / "libero_10" / name, lengths=[5])
-    assert len(resolve_task_files(["libero_10"], tmp_path)) == 1
-    err = capsys.readouterr().err
-    assert f"prise: warning: {tmp_path / 'libero_10'}: 1 of libero_10's 10 task files" in err
+    # `prise fit` trains on the one file (0 steps here) and says so before it starts
+    args = fit_args(
+        CONFIGS.parent / "libero" / "libero90_bc.yaml",
+        tmp_path,
+        tmp_path / "runs",
+        "--trainer.max_steps=0",
+        "--trainer.callbacks=[]",
+        "--trainer.precision=32-true",
+        "--data.init_args.num_workers=0",
+        tasks="[libero_10]",
+    )
+    monkeypatch.setattr(sys, "argv", ["prise", *args])
+    assert prise_main() == 0
+    warning = f"prise: warning: {tmp_path / 'libero_10'}: 1 of libero_10's 10 task files"
+    assert warning in capsys.readouterr().err
+    assert len(resolve_task_files(["libero_10"], tmp_path)) == 1  # said once, not at every call
+    assert warning not in capsys.readouterr().err
 
 
 def test_an_impossible_success_rate_is_refused_by_the_report(
