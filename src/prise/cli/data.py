@@ -1,8 +1,10 @@
-"""`prise-data`: generate MetaWorld demonstrations and inspect demo files.
+"""`prise-data`: generate MetaWorld demonstrations, inspect and hash demo files, convert LeRobot sets.
 
 prise-data metaworld --tasks mt45 --demos 100 --obs pixels --out data/metaworld
 prise-data inspect data/metaworld
 prise-data hashes data/metaworld_state --against results/cpu2/demo_hashes.json
+prise-data lerobot import path/to/lerobot_set --out data/imported
+prise-data lerobot export data/metaworld_state --out exports/metaworld_state
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from rich.table import Table
 
 from prise.cli.argument_parser import PriseArgumentParser
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
+from prise.cli.lerobot_commands import add_lerobot_parser, run_lerobot
 from prise.core.suites import DEMO_SUFFIX, expand_metaworld_tasks
 from prise.data.demo_file import DemoFileError, DemoFileSummary, inspect_demo_file
 
@@ -130,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a JSON of this command's output, or a results.json (its provenance's demo hashes): "
         "compare with it instead of printing",
     )
+    add_lerobot_parser(sub)
     return parser
 
 
@@ -306,6 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_metaworld(args)
     if args.command == "hashes":
         return run_hashes(args)
+    if args.command == "lerobot":
+        return run_lerobot(args, console)
     return run_inspect(args)
 
 

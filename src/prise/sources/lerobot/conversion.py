@@ -1,0 +1,186 @@
+"""LeRobotDataset <-> our demo files (one ``{task}_demo.hdf5`` per task, LIBERO's layout).
+
+Import streams episode by episode into one writer per task; each file appears whole or not at all
+(`DemoFileWriter`), and an existing file is never replaced. Export reads each demo file through
+`DemoReader` (frames upright, as LeRobot keeps them) and writes a v3.0 folder with our per-file
+record in ``meta/prise.json``, so an export imports back to the same files' actions, observations,
+``problem_info`` and ``env_args``. A foreign set's tasks are matched to our environments by name:
+a MetaWorld env name (``reach-v3``) or our instruction for one; anything else trains but cannot
+be rolled out, and the import says so.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from prise.core.benchmark import benchmark_of
+from prise.core.image_convention import UPRIGHT
+from prise.core.suites import DEMO_SUFFIX, MT50
+from prise.core.user_warning import warn_user
+from prise.data.demo_file import DemoFileWriter, EpisodeRecord
+from prise.data.demo_reader import DemoReader
+from prise.sources.lerobot.layout import LeRobotFormatError
+from prise.sources.lerobot.reader import LeRobotEpisode, LeRobotReader
+from prise.sources.lerobot.writer import PROVENANCE, LeRobotWriter
+
+# a benchmark's control rate and robot, for info.json (MetaWorld: 5 MuJoCo steps of 2.5 ms per action)
+FPS = {"metaworld": 80.0, "libero": 20.0}
+ROBOT = {"metaworld": "sawyer", "libero": "panda"}
+Progress = Callable[[int, int], None]  # (episodes done, episodes in all)
+
+
+@dataclass
+class ConversionSummary:
+    """What a conversion wrote: files (import) or the dataset (export), episodes and frames."""
+
+    written: list[str]
+    episodes: int
+    frames: int
+    not_evaluable: list[str] = field(default_factory=list)  # tasks with no environment of ours
+
+
+def _metaworld_name(text: str) -> str | None:
+    """The MetaWorld task a LeRobot task text names: its env name, or our instruction for it."""
+    if text in MT50:
+        return text
+    from prise.envs.metaworld import instruction_for
+
+    return next((t for t in MT50 if instruction_for(t) == text), None)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")[:120] or "task"
+
+
+@dataclass
+class _Target:
+    name: str
+    problem_info: dict[str, Any]
+    env_args: dict[str, Any]
+
+
+def _targets(reader: LeRobotReader, src: Path) -> tuple[dict[int, _Target], list[str]]:
+    """Episode index -> the demo file it goes to; and the tasks no environment of ours can run."""
+    source = {"root": str(src), "codebase_version": reader.info.version, "fps": reader.info.fps}
+    record = src / PROVENANCE
+    if record.is_file():  # our own export: each file as it was
+        try:
+            files = json.loads(record.read_text())["files"]
+        except (json.JSONDecodeError, KeyError, TypeError) as err:
+            raise LeRobotFormatError(record, f"not our export's record ({err})") from err
+        out = {}
+        for f in files:
+            target = _Target(f["name"], f["problem_info"], f["env_args"] | {"lerobot_import": source})
+            out |= {i: target for i in range(f["episodes"][0], f["episodes"][1])}
+        return out, []
+    by_text: dict[str, _Target] = {}
+    not_evaluable = []
+    out = {}
+    for entry in reader.episodes:
+        text = entry.tasks[0] if entry.tasks else reader.tasks.get(0, "task")
+        if text not in by_text:
+            name = _metaworld_name(text)
+            if name is not None:
+                env_args = {"type": "metaworld", "env_name": name, "benchmark": "MT1"}
+            else:
+                name = _slug(text)
+                env_args = {"type": "lerobot"}
+                not_evaluable.append(name)
+            problem_info = {"task": name, "language_instruction": text, "domain_name": env_args["type"]}
+            by_text[text] = _Target(
+                name, problem_info, env_args | {"lerobot_import": source | {"task": text}}
+            )
+        out[entry.index] = by_text[text]
+    return out, not_evaluable
+
+
+def import_dataset(src: str | Path, out: str | Path, progress: Progress | None = None) -> ConversionSummary:
+    """Convert the LeRobot dataset at ``src`` into demo files under ``out`` (refusing existing ones)."""
+    src, out = Path(src), Path(out)
+    reader = LeRobotReader(src)
+    targets, not_evaluable = _targets(reader, src)
+    missing = [e.index for e in reader.episodes if e.index not in targets]
+    if missing:
+        raise LeRobotFormatError(src / PROVENANCE, f"episodes {missing[:5]} are in no file of the record")
+    paths = {t.name: out / f"{t.name}{DEMO_SUFFIX}" for t in targets.values()}
+    existing = [str(p) for p in paths.values() if p.exists()]
+    if existing:
+        raise FileExistsError(
+            f"{existing[0]}: exists; import into another --out (demo files are never replaced)"
+        )
+    for name in not_evaluable:
+        warn_user(
+            f"task {name!r} of {src} is no MetaWorld or LIBERO task we know: it trains, but cannot be "
+            "evaluated (no rollout environment)"
+        )
+    frames = 0
+    with ExitStack() as stack:
+        writers: dict[str, DemoFileWriter] = {}
+        for done, episode in enumerate(reader, start=1):
+            target = targets[episode.index]
+            if target.name not in writers:
+                writer = DemoFileWriter(paths[target.name], target.problem_info, target.env_args, UPRIGHT)
+                writers[target.name] = stack.enter_context(writer)
+            writers[target.name].add(
+                EpisodeRecord(episode.actions, episode.obs, episode.rewards, episode.dones)
+            )
+            frames += len(episode.actions)
+            if progress is not None:
+                progress(done, len(reader.episodes))
+    return ConversionSummary(sorted(map(str, paths.values())), len(reader.episodes), frames, not_evaluable)
+
+
+def export_folder(
+    data_dir: str | Path,
+    out: str | Path,
+    fps: float | None = None,
+    episodes_per_file: int = 50,
+    codec: str = "libx264",
+    crf: int = 18,
+    pix_fmt: str = "yuv420p",
+    progress: Progress | None = None,
+) -> ConversionSummary:
+    """Write every demo file under ``data_dir`` as one LeRobot v3.0 dataset at ``out`` (the video
+    settings as :class:`LeRobotWriter`'s)."""
+    data_dir, out = Path(data_dir), Path(out)
+    files = sorted(data_dir.rglob(f"*{DEMO_SUFFIX}"))
+    if not files:
+        raise FileNotFoundError(f"{data_dir}: no *{DEMO_SUFFIX} files to export")
+    readers = [DemoReader(path) for path in files]
+    benchmarks = {benchmark_of(r.env_args) for r in readers}
+    if fps is None:
+        known = {FPS[b] for b in benchmarks if b in FPS}
+        if len(known) != 1:
+            raise ValueError(f"{data_dir}: cannot tell the frame rate of {sorted(benchmarks)}; pass --fps")
+        fps = known.pop()
+    robot = ROBOT.get(next(iter(benchmarks))) if len(benchmarks) == 1 else None
+    total = sum(r.num_episodes for r in readers)
+    record, first, done = [], 0, 0
+    for reader in readers:
+        episodes = [first, first + reader.num_episodes]
+        record.append({"name": reader.task, "problem_info": reader.problem_info, "env_args": reader.env_args,
+                       "episodes": episodes, "source": str(reader.path)})  # fmt: skip
+        first += reader.num_episodes
+    with LeRobotWriter(out, fps, robot, episodes_per_file, codec, crf, pix_fmt, provenance=record) as writer:
+        for reader in readers:
+            for i in range(reader.num_episodes):
+                episode = reader.episode(i)
+                n = len(episode["actions"])
+                dones = np.zeros(n, dtype=np.uint8)
+                dones[-1] = 1
+                writer.add(
+                    LeRobotEpisode(i, reader.language, episode["actions"], episode["obs"],
+                                   np.zeros(n, dtype=np.float32), dones)
+                )  # fmt: skip
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+    return ConversionSummary([str(out)], total, writer.frames)
