@@ -7,22 +7,25 @@ sees and what is left on disk:
 - ``clear``: the tool refused (exit code != 0) and its last line is ``prise: error: ...`` naming
   the culprit (the case's ``culprit`` text), with at most 12 lines of output and no traceback;
   for a case that should warn, it ran and printed ``prise: warning: ...`` naming the culprit;
+- ``fine``: a case whose right answer is to carry on (a resume, a second run, the same settings
+  again) ran to exit code 0, no traceback, nothing of the user's changed;
 - ``unclear``: refused, but with a traceback, a long dump, or a last line that does not name it;
 - ``silently wrong``: it ran (exit code 0) without a word about the culprit;
-- ``data lost``: a file the user made (demos, checkpoints, results, their own files) changed.
+- ``data lost``: a file the user made (demos, checkpoints, results, their own files) changed;
+- ``broken``: a case that should run (and maybe warn) failed.
 
-    python bench/reliability_probe.py            # ~5 min on 2 cores
+The races, full disks and kills are tests through the console tools (bench/reliability_faults.py),
+run after the cases and counted with them.
+
+    python bench/reliability_probe.py            # ~12 min on 2 cores
     python bench/reliability_probe.py --keep DIR # keep the scratch folder to look at
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
-import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -30,13 +33,10 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-import h5py
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reliability_faults import run_faults  # noqa: E402
+from reliability_scratch import OTHER, ROOT, TASK, fit_argv, prepare, run_tool, user_files  # noqa: E402
 
-BIN = Path(sys.executable).parent
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs" / "metaworld"
-TASK, OTHER = "reach-v3", "push-v3"
 MAX_LINES = 12
 
 
@@ -47,48 +47,28 @@ class Case:
     name: str
     argv: list[str]
     culprit: str
-    warns: bool = False  # the right answer is to run and warn, not to refuse
+    expect: str = "refuse"  # or "warn": run and warn naming the culprit; "run": carry on correctly
     in_repo: bool = False  # run from the repository's root (prise-study reads configs/ there)
-
-
-def _run(argv: list[str], cwd: Path, timeout: int = 300) -> tuple[int, str]:
-    tool, *rest = argv
-    env = os.environ | {"WANDB_MODE": "offline", "WANDB_SILENT": "true", "PRISE_DEBUG": ""}
-    done = subprocess.run(
-        [str(BIN / tool), *rest], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
-    )
-    return done.returncode, done.stdout + done.stderr
-
-
-def _hashes(root: Path) -> dict[str, str]:
-    """Every user-made file under ``root`` (what the tools write themselves, runs/ aside)."""
-    return {
-        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(root.rglob("*"))
-        if p.is_file() and not {"runs", "study"} & set(p.relative_to(root).parts) and ".lock" not in p.name
-    }
-
-
-def _fit(config: str, data: Path, *more: str) -> list[str]:
-    return [
-        "prise",
-        "fit",
-        "--config",
-        str(CONFIGS / config),
-        f"--data.init_args.data_dir={data}",
-        f"--data.init_args.tasks=[{TASK}]",
-        "--trainer.max_steps=2",
-        "--trainer.max_epochs=1",
-        *more,
-    ]
 
 
 def cases(s: Path) -> list[Case]:
     """The cases, over the scratch folder ``s`` (``s/data``: demos, ``s/stage1.ckpt``, ...)."""
     data, ckpt = s / "data", str(s / "stage1.ckpt")
-    bc = lambda *m: _fit("bc_state.yaml", data, "--data.init_args.task_embedding=onehot", *m)  # noqa: E731
-    pre = lambda *m: _fit("pretrain_state.yaml", data, *m)  # noqa: E731
-    few = lambda *m: _fit("fewshot_state.yaml", data, f"--model.init_args.pretrained={ckpt}", *m)  # noqa: E731
+    bc = lambda *m: fit_argv("bc_state.yaml", data, "--data.init_args.task_embedding=onehot", *m)  # noqa: E731
+    pre = lambda *m: fit_argv("pretrain_state.yaml", data, *m)  # noqa: E731
+    libero = [
+        "prise", "fit", "--config", str(ROOT / "configs" / "libero" / "libero90_bc.yaml"),
+        f"--data.init_args.data_dir={s / 'libero'}", "--data.init_args.tasks=[libero_10]",
+        "--data.init_args.task_embedding=onehot", "--data.init_args.num_workers=0", "--trainer.max_steps=0",
+        "--trainer.callbacks=[]", "--trainer.precision=32-true",
+    ]  # fmt: skip
+    report_again = [
+        "prise-report",
+        str(s / "good_results"),
+        "--out",
+        str(s / "runs" / "report" / "report.md"),
+    ]
+    few = lambda *m: fit_argv("fewshot_state.yaml", data, f"--model.init_args.pretrained={ckpt}", *m)  # noqa: E731
     return [
         Case(
             "fit: unknown key in a YAML file",
@@ -243,6 +223,50 @@ def cases(s: Path) -> list[Case]:
         Case("report: no results", ["prise-report", str(s / "nowhere")], "nowhere"),
         Case("report: malformed results.json", ["prise-report", str(s / "bad_results")], "results.json"),
         Case("report: impossible success rate", ["prise-report", str(s / "impossible")], "7.5"),
+        # the right answer is to run and say so
+        Case(
+            "fit: num_codes 1 (a collapsed codebook)",
+            pre("--model.init_args.network.num_codes=1"),
+            "num_codes=1",
+            expect="warn",
+        ),
+        Case(
+            "fit: a run name that holds an earlier run",
+            pre(f"--trainer.default_root_dir={s / 'runs'}"),
+            "holds an earlier run",
+            expect="warn",
+        ),
+        Case("fit: bf16 on the CPU", bc("--trainer.precision=bf16-mixed"), "bf16", expect="warn"),
+        Case("fit: a partial LIBERO suite", libero, "1 of libero_10's 10", expect="warn"),
+        Case(
+            "tokenize: vocab_size far above the corpus",
+            ["prise", "tokenize", "--ckpt_path", ckpt, "--vocab_size", "1000000"],
+            "vocabulary reached",
+            expect="warn",
+        ),
+        # the right answer is to carry on correctly, nothing lost
+        Case(
+            "fit: resume a finished stage I (--ckpt_path last)",
+            pre(f"--trainer.default_root_dir={s / 'runs'}", "--ckpt_path=last"),
+            "",
+            expect="run",
+        ),
+        Case(
+            "tokenize: a size made before (written beside)",
+            ["prise", "tokenize", "--ckpt_path", ckpt, "--vocab_size", "1000000"],
+            "",
+            expect="run",
+        ),
+        Case(
+            "data: the same settings again (skipped)",
+            ["prise-data", "metaworld", "--tasks", TASK, "--demos", "2", "--out", str(data)],
+            "",
+            expect="run",
+        ),
+        *(
+            Case(f"report: --out its own report again{when}", report_again, "", expect="run")
+            for when in (" (remade)", ", a second time")
+        ),
         Case(
             "report: --out a user's file",
             ["prise-report", str(s / "good_results"), "--out", str(s / "notes.md")],
@@ -251,98 +275,18 @@ def cases(s: Path) -> list[Case]:
     ]
 
 
-def _demo_file(src: Path, dst: Path, edit: str | None = None) -> None:
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy(src, dst)
-    if edit is None:
-        return
-    with h5py.File(dst, "r+") as f:
-        actions = f["data/demo_0/actions"]
-        if edit == "nan":
-            values = actions[()]
-            values[0, 0] = np.nan
-            actions[...] = values
-        elif edit == "wide":
-            values = actions[()]
-            del f["data/demo_0/actions"]
-            f["data/demo_0/actions"] = np.concatenate([values, values[:, :1]], axis=1)
-
-
-def _prepare(s: Path) -> None:
-    """Demos of two tasks (the second renamed for another task), a tiny stage I, broken files."""
-    data = s / "data"
-    code, out = _run(["prise-data", "metaworld", "--tasks", TASK, "--demos", "2", "--out", str(data)], s)
-    assert code == 0, out
-    reach = data / f"{TASK}_demo.hdf5"
-    _demo_file(reach, data / f"{OTHER}_demo.hdf5")  # holds reach, named push
-    _demo_file(reach, s / "twice" / "a" / f"{TASK}_demo.hdf5")
-    _demo_file(reach, s / "twice" / "b" / f"{TASK}_demo.hdf5")
-    _demo_file(reach, s / "nan" / f"{TASK}_demo.hdf5", "nan")
-    _demo_file(reach, s / "wide" / f"{TASK}_demo.hdf5", "wide")
-    (s / "junk").mkdir()
-    (s / "junk" / f"{TASK}_demo.hdf5").write_bytes(b"not an hdf5 file")
-    (s / "junk.ckpt").write_bytes(b"not a checkpoint")
-    (s / "notes.md").write_text("my own notes\n")
-    fit = _fit("pretrain_state.yaml", data, f"--trainer.default_root_dir={s / 'runs'}")
-    code, out = _run(fit, s)
-    assert code == 0, out[-3000:]
-    (stage1,) = (s / "runs").glob("*/checkpoints/prise_stage1.ckpt")
-    shutil.copy(stage1, s / "stage1.ckpt")
-    (s / "truncated.ckpt").write_bytes(stage1.read_bytes()[:5000])
-    code, out = _run(
-        [
-            "prise-data",
-            "metaworld",
-            "--tasks",
-            TASK,
-            "--demos",
-            "1",
-            "--obs",
-            "pixels",
-            "--size",
-            "32",
-            "--out",
-            str(s / "pixels"),
-        ],
-        s,
-    )
-    assert code == 0, out
-    (s / "bad_key.yaml").write_text(
-        f"config: {CONFIGS / 'bc_state.yaml'}\nmodel:\n  init_args:\n    nonsense: 1\n"
-    )
-    (s / "small_vocab.yaml").write_text(
-        "trainer.callbacks:\n  - class_path: prise.training.callbacks.skill_tokenization.SkillTokenization\n"
-        "    init_args: {vocab_size: 5}\n"
-    )
-    (s / "long_eval.yaml").write_text(
-        "trainer.callbacks:\n  - class_path: prise.training.callbacks.rollout_evaluation.RolloutEvaluation\n"
-        "    init_args: {episodes_per_task: 1, max_steps: 600}\n"
-    )
-    task = {"success_rate": 0.5, "successes": 1, "episodes": 2, "mean_length": 9.0}
-    result = {
-        "version": 1, "method": "bc", "seed": 0, "tasks": [TASK], "episodes_per_task": 2,
-        "eval_seed": 1000, "finished": True,
-        "evaluations": [{"epoch": 0, "step": 10, "mean_success": 0.5, "tasks": {TASK: task}}],
-    }  # fmt: skip
-    for name, rate in (("good_results", 0.5), ("impossible", 7.5)):
-        result["evaluations"][0]["tasks"][TASK]["success_rate"] = rate
-        (s / name / "run" / "eval").mkdir(parents=True)
-        (s / name / "run" / "eval" / "results.json").write_text(json.dumps(result))
-    (s / "bad_results" / "run" / "eval").mkdir(parents=True)
-    (s / "bad_results" / "run" / "eval" / "results.json").write_text('{"method": "bc"')
-
-
 def judge(case: Case, code: int, said: str, lost: list[str]) -> str:
-    """One of clear / unclear / silently wrong / data lost (see the module docstring)."""
+    """One of clear / fine / unclear / silently wrong / data lost / broken (the module docstring)."""
     if lost:
         return "data lost"
     lines = [line for line in said.splitlines() if line.strip() and not line.startswith("wandb:")]
-    if case.warns:
-        return (
-            "clear"
-            if code == 0 and any("prise: warning:" in x and case.culprit in x for x in lines)
-            else "unclear"
-        )
+    if case.expect == "run":
+        return "fine" if code == 0 and "Traceback" not in said else "broken"
+    if case.expect == "warn":
+        if code != 0:
+            return "broken"
+        said_it = any("prise: warning:" in x and case.culprit in x for x in lines)
+        return "clear" if said_it else "silently wrong"
     if code == 0:
         return "silently wrong"
     last = lines[-1] if lines else ""
@@ -356,20 +300,21 @@ def main() -> None:
     )
     parser.add_argument("--keep", type=Path, help="scratch folder to keep (default: a temporary one)")
     parser.add_argument("--only", help="run the cases whose name holds this text")
+    parser.add_argument("--no_faults", action="store_true", help="skip the fault cases (tests, ~5 min)")
     args = parser.parse_args()
     scratch = args.keep or Path(tempfile.mkdtemp(prefix="prise-probe-"))
     scratch.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     if not (scratch / "stage1.ckpt").exists():
-        _prepare(scratch)
+        prepare(scratch)
     rows = []
     for case in cases(scratch):
         if args.only and args.only not in case.name:
             continue
-        before = _hashes(scratch)
+        before = user_files(scratch)
         t = time.perf_counter()
-        code, said = _run(case.argv, ROOT if case.in_repo else scratch)
-        after = _hashes(scratch)
+        code, said = run_tool(case.argv, ROOT if case.in_repo else scratch)
+        after = user_files(scratch)
         lost = sorted(k for k, v in before.items() if after.get(k) != v)
         verdict = judge(case, code, said, lost)
         lines = [x for x in said.splitlines() if x.strip()]
@@ -379,6 +324,10 @@ def main() -> None:
              "seconds": round(time.perf_counter() - t, 1)}
         )  # fmt: skip
         print(f"{verdict:15s} {case.name}: {rows[-1]['last_line'][:150]}", file=sys.stderr, flush=True)
+    if not args.no_faults and not args.only:
+        for row in run_faults():
+            rows.append(row)
+            print(f"{row['verdict']:15s} {row['case']}: {row['test']}", file=sys.stderr, flush=True)
     counts = Counter(r["verdict"] for r in rows)
     print(
         json.dumps(

@@ -5,6 +5,7 @@ refused before training (docs/RELIABILITY.md)."""
 from __future__ import annotations
 
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -36,13 +37,21 @@ def test_a_collapsed_codebook_and_a_short_vocabulary_are_said(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = _pretrain(state_data, tmp_path / "runs", "--model.init_args.network.num_codes=1", vocab_size=1000)
-    code, out, err = _run(args, monkeypatch, capsys)
+    said: list[str] = []  # what Lightning logs (its handler writes to the stream it found at import)
+    handler = logging.Handler()
+    handler.emit = lambda record: said.append(record.getMessage())  # type: ignore[method-assign]
+    logging.getLogger("lightning.pytorch").addHandler(handler)
+    try:
+        code, out, err = _run(args, monkeypatch, capsys)
+    finally:
+        logging.getLogger("lightning.pytorch").removeHandler(handler)
     assert code == 0, err
     summary = next(line for line in out.splitlines() if line.startswith("stage I + II: "))
     assert summary.startswith("stage I + II: 1 of 1 codes used; vocabulary ") and "of 1000 asked" in summary
     assert "tokens per step; zeta " in summary
     assert "prise: warning: num_codes=1: every step gets the same code" in err
     assert "prise: warning: the vocabulary reached " in err and "of the 1000 tokens asked" in err
+    assert not [m for m in said if "`weights_only` was not set" in m]  # stage II's save says what it saves
 
 
 def test_the_warnings_follow_the_numbers() -> None:

@@ -178,7 +178,8 @@ class SkillTokenization(pl.Callback):
         vocab = trainer.strategy.broadcast(vocab, src=0)  # the other ranks wait here, then agree
         pl_module.skill_vocabulary = vocab
         if not dry_run:
-            trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / STAGE1_CKPT)
+            # weights_only said (a full checkpoint, its default): else Lightning logs that it defaulted
+            trainer.save_checkpoint(run_dir(trainer) / "checkpoints" / STAGE1_CKPT, weights_only=False)
 
     def _write(self, trainer: pl.Trainer, tokenizer: SkillTokenizer) -> None:
         out = run_dir(trainer)
