@@ -1,4 +1,5 @@
-"""`prise eval --ckpt_path X`: evaluate any checkpoint by rollouts, from the checkpoint alone.
+"""`prise eval --ckpt_path X` (or `--pretrained DIR`, a folder of `prise export`): evaluate any
+checkpoint by rollouts, from the checkpoint alone.
 
 The checkpoint rebuilds its module (network spec, weights, vocabulary) and names its tasks and
 environments, so no config and no demo file is needed. The result goes to a new file beside the
@@ -24,6 +25,7 @@ from prise.eval.results import RESULTS_FILE, Evaluation, ResultsError, ResultsFi
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import TaskEnvs, evaluate
 from prise.policies.loading import load_policy
+from prise.policies.pretrained_folder import WEIGHTS, PretrainedFolderError, load_pretrained
 
 
 def _agent_options(args: argparse.Namespace) -> dict[str, int]:
@@ -43,7 +45,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = PriseArgumentParser(
         prog="prise eval", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--ckpt_path", required=True, help="a checkpoint written by `prise fit`")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--ckpt_path", help="a checkpoint written by `prise fit`")
+    source.add_argument("--pretrained", type=Path, help="a policy folder written by `prise export`")
     parser.add_argument("--episodes", type=int, default=10, help="episodes per task (default: 10)")
     parser.add_argument("--workers", type=int, default=None, help="env worker processes (default: cores - 1)")
     parser.add_argument(
@@ -63,7 +67,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, help="results file (default: beside the run's eval/results.json)")
     args = parser.parse_args(argv)
     try:
-        policy, checkpoint = load_policy(args.ckpt_path, args.device)
+        if args.pretrained is not None:
+            policy, checkpoint = load_pretrained(args.pretrained, args.device)
+        else:
+            policy, checkpoint = load_policy(args.ckpt_path, args.device)
         known = {t.name: t for t in policy.eval_tasks}
         names = args.tasks or list(known)
         missing = [t for t in names if t not in known]
@@ -87,14 +94,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 )
         finally:
             envs.close()
-    except (FileNotFoundError, ValueError, NotImplementedError) as err:
+    except (FileNotFoundError, ValueError, NotImplementedError, PretrainedFolderError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1
     result = Evaluation(
         int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}, "eval"
     )
-    ckpt = Path(args.ckpt_path).resolve()
-    run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
+    if args.pretrained is not None:  # the folder's own eval/
+        ckpt = (args.pretrained / WEIGHTS).resolve()
+        run = args.pretrained.resolve()
+    else:
+        ckpt = Path(args.ckpt_path).resolve()
+        run = ckpt.parent.parent if ckpt.parent.name == "checkpoints" else ckpt.parent
     out = args.out or free_path(run / "eval" / f"eval-step{step}-{args.episodes}ep-seed{args.seed}.json")
     if out.exists():
         print(f"prise: error: {out} exists; choose another --out", file=sys.stderr)

@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("prise.cli.fit", "run the validation loop of a config or checkpoint"),
     "test": ("prise.cli.fit", "run the test loop of a config or checkpoint"),
     "eval": ("prise.cli.eval", "roll out any checkpoint in its simulator, from the checkpoint alone"),
+    "export": ("prise.cli.export", "a checkpoint's policy as a Hub-ready folder (safetensors, no pickle)"),
     "tokenize": ("prise.cli.tokenize", "stage II (BPE) on a finished stage-I checkpoint, another |V|"),
     "diagnose": (
         "prise.cli.diagnose",
