@@ -93,7 +93,7 @@ def test_both_libero_protocols_run_end_to_end(tmp_path: Path) -> None:
     results = json.loads((multitask / "eval" / "results.json").read_text())
     assert results["finished"] and set(results["evaluations"][-1]["tasks"]) == set(LIBERO90)
     assert all(t["episodes"] == 1 for t in results["evaluations"][-1]["tasks"].values())
-    assert len(list((multitask / "eval" / "videos").glob("*.gif"))) == 2
+    assert len(list((multitask / "eval" / "videos").glob("*.mp4"))) == 2
     assert (multitask / "plots" / "success_rate.png").is_file()
     fewshot = runs / "fewshot" / f"prise-libero-{LIBERO10}-s0"
     results = json.loads((fewshot / "eval" / "results.json").read_text())

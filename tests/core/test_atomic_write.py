@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from prise.core.atomic_write import atomic_path, remove_stale_temp_files, temp_path_for
-from prise.eval.videos import save_gif
+from prise.envs.episode_runner import EpisodeResult
+from prise.eval.videos import save_video
 
 
 def test_a_failed_write_keeps_the_old_file_and_leaves_no_temp(tmp_path: Path) -> None:
@@ -24,14 +25,14 @@ def test_a_failed_write_keeps_the_old_file_and_leaves_no_temp(tmp_path: Path) ->
     assert target.read_text() == "old" and sorted(p.name for p in target.parent.iterdir()) == ["results.json"]
 
 
-def test_a_gif_is_written_through_it_and_its_stale_temp_is_cleared(tmp_path: Path) -> None:
-    frames = [np.full((8, 8, 3), v, dtype=np.uint8) for v in (0, 128, 255)]
-    gif = save_gif(tmp_path / "videos" / "task.gif", frames)
-    assert gif.read_bytes()[:6] == b"GIF89a"
-    # a GIF writer killed halfway leaves a temp file the cleaner recognizes (a pid that is gone)
-    dead = temp_path_for(gif).with_name(f".{gif.name}.999999999.tmp")
-    dead.write_bytes(b"GIF8")
-    mine = temp_path_for(gif)
-    mine.write_bytes(b"GIF8")  # this process's own, still writing: kept
-    assert remove_stale_temp_files(gif.parent) == [dead]
+def test_a_video_is_written_through_a_temp_file_and_its_stale_temp_is_cleared(tmp_path: Path) -> None:
+    frames = [np.full((16, 16, 3), v, dtype=np.uint8) for v in (0, 128, 255)]
+    video = save_video(tmp_path / "videos" / "task.mp4", "task", [EpisodeResult(True, 2, frames)])
+    assert video.read_bytes()[4:8] == b"ftyp"  # an mp4 file
+    # a video writer killed halfway leaves a temp file the cleaner recognizes (a pid that is gone)
+    dead = temp_path_for(video).with_name(f".{video.name}.999999999.tmp")
+    dead.write_bytes(b"half")
+    mine = temp_path_for(video)
+    mine.write_bytes(b"half")  # this process's own, still writing: kept
+    assert remove_stale_temp_files(video.parent) == [dead]
     assert mine.exists() and str(os.getpid()) in mine.name

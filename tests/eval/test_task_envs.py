@@ -22,6 +22,8 @@ def test_a_renderable_pool_serves_unrecorded_evaluations_too() -> None:
         assert recording[0] is not plain[0]
         envs.get(TASK, 2, 0, record=False)  # and it serves the next, unrecorded evaluation as is
         assert list(pool.envs) == recording
+        envs.get(TASK, 2, 0, record=2)  # two episodes on video: both environments render
+        assert all(p is not r for p, r in zip(pool.envs, recording, strict=True))
     finally:
         envs.close()
 

@@ -5,13 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
 from lightning.pytorch.loggers import CSVLogger
-from PIL import Image
 
 from prise.actions.prise.network import NetworkSpec
+from prise.core.video_file import VideoReader
 from prise.policies.bc.policy import BCPolicy
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
@@ -195,11 +194,15 @@ def test_rollout_reports_success_and_video(
     assert 0 < measured["tokens_per_step"] < 1 and measured["reconstruction_l1"] > 0
     rate = f"{100 * evaluation['mean_success']:.1f}%"
     assert f"eval step {trainer.global_step}: mean success {rate} over 1 task(s) (best so far {rate})" in said
-    gif = Image.open(next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.gif")))
-    # the first frame, then one after every step
-    assert gif.n_frames == 1 + (task["mean_length"] if task["success_rate"] else 40) and gif.size == (84, 84)
-    frame = np.asarray(gif.convert("RGB"))
-    assert frame.std() > 10  # a real picture of the scene
+    video = next((run / "eval" / "videos").glob(f"{FEWSHOT_TASK}_step*.mp4"))
+    # the first frame, then one after every step, rendered at 128 px for a state policy's video
+    n = 1 + (task["mean_length"] if task["success_rate"] else 40)
+    reader = VideoReader(video, fps=20)
+    try:
+        frames = reader.read(0.0, int(n))
+    finally:
+        reader.close()
+    assert frames.shape[1:] == (128, 128, 3) and frames[:, 30:].std() > 10  # a real picture of the scene
 
     # `validate` of a checkpoint in a new Trainer (as `prise validate --ckpt_path` does) runs the
     # same evaluation, appends it under the checkpoint's step, and keeps the run marked finished.

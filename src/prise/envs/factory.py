@@ -57,6 +57,7 @@ def make_selected_env(
 
 
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
+METAWORLD_VIDEO_SIZE = 128  # frames of state policies' videos (their observations carry none)
 
 
 def check_step_limit(task: str, env_args: Mapping[str, Any], max_steps: int | None) -> None:
@@ -84,12 +85,16 @@ def _metaworld(
     check_step_limit(task, env_args, max_steps)
     gen = env_args.get("generation", {})
     kw = env_args.get("env_kwargs", {})
+    pixels = gen.get("obs") == "pixels"
+    size = int(kw.get("width", 84))
     return MetaWorldEnv(
         env_args.get("env_name", task),
         seed=seed,
-        pixels=gen.get("obs") == "pixels",
+        pixels=pixels,
         camera=kw.get("camera_name", "corner"),
-        size=int(kw.get("width", 84)),
+        # pixel policies see (and their videos show) the data's frames; state policies' frames
+        # are for videos only, rendered at METAWORLD_VIDEO_SIZE or more
+        size=size if pixels else max(size, METAWORLD_VIDEO_SIZE),
         fast_render=bool(gen.get("fast_render", True)),
         renderable=renderable,
     )

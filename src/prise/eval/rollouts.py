@@ -15,13 +15,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from prise.core.eval_task import EvalTask
 from prise.core.phase_clock import RUN_CLOCK
 from prise.core.seeding import episode_reset, task_seed
 from prise.envs.env_pool import EnvPool
-from prise.envs.episode_runner import Episode, play_all
+from prise.envs.episode_runner import Episode, EpisodeResult, play_all
 from prise.envs.factory import make_selected_env
 from prise.eval.rollout_progress import RolloutProgress
 
@@ -36,35 +34,37 @@ class TaskEnvs:
     Args:
         workers: worker processes (0: in this process; ``None``: ``cpu_count - 1``, at least 1,
             leaving a core for the policy).
-        renderable: build every pool able to record a video, so that a run whose evaluations
-            record now and then builds its pool once (a renderable environment steps as fast).
+        renderable: how many of every pool's environments can record a video (``True``: one), so
+            that a run whose evaluations record now and then builds its pool once (a renderable
+            environment steps as fast).
     """
 
-    def __init__(self, workers: int | None = None, renderable: bool = False) -> None:
+    def __init__(self, workers: int | None = None, renderable: int = 0) -> None:
         self.workers = max(1, (os.cpu_count() or 2) - 1) if workers is None else workers
-        self.renderable = renderable
+        self.renderable = int(renderable)
         self.pool: EnvPool | None = None
-        self.key: tuple[str, bool, int | None] | None = None  # (task, renderable, max_steps) held
+        self.key: tuple[str, int, int | None] | None = None  # (task, renderable envs, max_steps) held
         self.limit = 0
 
     def get(
-        self, task: EvalTask, size: int, seed: int, record: bool, max_steps: int | None = None
+        self, task: EvalTask, size: int, seed: int, record: int, max_steps: int | None = None
     ) -> tuple[EnvPool, int]:
-        """``size`` environments of ``task`` and their episode step limit (``max_steps``, or the
-        environment's default)."""
+        """``size`` environments of ``task``, the first ``record`` of them able to render, and
+        their episode step limit (``max_steps``, or the environment's default)."""
         with RUN_CLOCK.measure("eval/env construction"):
-            return self._get(task, size, seed, record, max_steps)
+            return self._get(task, size, seed, int(record), max_steps)
 
     def _get(
-        self, task: EvalTask, size: int, seed: int, record: bool, max_steps: int | None
+        self, task: EvalTask, size: int, seed: int, record: int, max_steps: int | None
     ) -> tuple[EnvPool, int]:
         if self.pool is None or self.pool.size != size:
             self.close()
             self.pool = EnvPool(size, self.workers)
-        renderable = record or self.renderable
+        renderable = min(size, max(record, self.renderable))
         # a renderable pool plays unrecorded episodes as well: a run's evaluations with and
         # without a video share one pool (a CPU-protocol run, videos at evaluations 5 and 10, built 4)
-        if self.key not in {(task.name, renderable, max_steps), (task.name, True, max_steps)}:
+        held = self.key is not None and self.key[0] == task.name and self.key[2] == max_steps
+        if not (held and self.key is not None and self.key[1] >= renderable):
             env_seed = task_seed(seed, task.name)
             factories = [
                 functools.partial(
@@ -72,7 +72,7 @@ class TaskEnvs:
                     task.name,
                     task.env_args,
                     env_seed,
-                    renderable and j == 0,
+                    j < renderable,
                     task.obs_keys,
                     max_steps,
                 )
@@ -91,10 +91,10 @@ class TaskEnvs:
 @dataclass
 class Rollouts:
     """What `evaluate` played: per task, ``(episode, success, length)`` rows in episode order, and
-    the frames of each task's first episode when recorded."""
+    the recorded episodes (frames, success, length) when asked for."""
 
     episodes: dict[str, list[EpisodeRow]] = field(default_factory=dict)
-    videos: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    videos: dict[str, list[EpisodeResult]] = field(default_factory=dict)
 
 
 def evaluate(
@@ -106,7 +106,7 @@ def evaluate(
     num_envs: int = 10,
     max_steps: int | None = None,
     agent_options: Mapping[str, Any] | None = None,
-    video: bool = False,
+    video_episodes: int = 0,
     progress: RolloutProgress | None = None,
 ) -> Rollouts:
     """Play ``episodes`` (indices) of every task with ``policy.make_agent`` (a PRISE module).
@@ -121,7 +121,8 @@ def evaluate(
         max_steps: episode step limit (default: the environment's own).
         agent_options: options of the policy's agent (a skill policy's ``max_open_loop``); one
             its ``make_agent`` does not take is an error naming it.
-        video: keep the frames of each task's first episode.
+        video_episodes: record each task's first this many episodes (at most ``num_envs``: each
+            environment records its first episode), when ``episodes`` starts at episode 0.
         progress: told of each episode as it ends (a live bar).
     """
     out = Rollouts()
@@ -135,12 +136,13 @@ def evaluate(
     if not episodes:
         return out
     for task in tasks:
-        record = video and episodes[0] == 0
-        pool, limit = envs.get(task, max(1, min(num_envs, len(episodes))), seed, record, max_steps)
+        size = max(1, min(num_envs, len(episodes)))
+        recorded = min(video_episodes, size) if episodes[0] == 0 else 0
+        record = recorded > 0
+        pool, limit = envs.get(task, size, seed, recorded, max_steps)
         agent = policy.make_agent(task.embedding(), **options)
         plays = [
-            Episode(episode_reset(seed, task.name, ep), record=record and j == 0)
-            for j, ep in enumerate(episodes)
+            Episode(episode_reset(seed, task.name, ep), record=j < recorded) for j, ep in enumerate(episodes)
         ]
         results, _ = play_all(
             pool,
@@ -152,5 +154,5 @@ def evaluate(
         )
         out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
         if record:
-            out.videos[task.name] = results[0].frames
+            out.videos[task.name] = list(results[:recorded])
     return out

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from prise.core.video_file import VideoReader
 from prise.sources.lerobot.layout import (
     EpisodeEntry,
     LeRobotFormatError,
@@ -22,7 +23,6 @@ from prise.sources.lerobot.layout import (
     read_parquet,
     read_tasks,
 )
-from prise.sources.lerobot.video import VideoReader
 
 
 @dataclass

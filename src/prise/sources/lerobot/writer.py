@@ -19,6 +19,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from prise.core.video_file import VideoWriter
 from prise.sources.lerobot.layout import (
     DATA_PATH,
     EPISODES_PATH,
@@ -29,7 +30,6 @@ from prise.sources.lerobot.layout import (
     lerobot_key,
 )
 from prise.sources.lerobot.reader import LeRobotEpisode
-from prise.sources.lerobot.video import VideoWriter
 
 PROVENANCE = "meta/prise.json"  # our own record (per demo file: name, env_args); LeRobot ignores it
 

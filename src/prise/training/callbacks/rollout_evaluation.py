@@ -27,12 +27,13 @@ from lightning.pytorch.loggers import WandbLogger
 from prise.core.atomic_write import free_path
 from prise.core.config_error import ConfigError
 from prise.core.phase_clock import RUN_CLOCK
+from prise.envs.episode_runner import EpisodeResult
 from prise.envs.factory import check_step_limit
 from prise.eval.provenance import run_provenance
 from prise.eval.results import RESULTS_FILE, TEST_SOURCES, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
 from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
-from prise.eval.videos import save_gif
+from prise.eval.videos import save_video
 from prise.training.callbacks.plots import line_plot, log_image
 from prise.training.callbacks.run_folder import run_dir
 from prise.training.callbacks.selected_checkpoint import SelectedCheckpoint
@@ -57,7 +58,9 @@ class RolloutEvaluation(pl.Callback):
         test_episodes_per_task: episodes per task on which the selected and the final checkpoint
             are scored at the end of fit (default: ``episodes_per_task``; 0: no test scoring).
         test_seed: seed of the test episodes (must differ from ``seed``).
-        video: save one episode per task as a GIF (and log it to wandb when active).
+        video: save each task's recorded episodes as an mp4 (and log it to wandb as a video when
+            active), each frame labelled with the episode, its step and how it ended.
+        video_episodes: episodes recorded per task and evaluation (at most ``num_envs``).
         video_every_n_evals: record every this many evaluations (1: all). On CPU machines a video
             costs about as much as the evaluation's other 40 episodes (software rendering).
         agent_options: options of the module's rollout agent, e.g. ``{max_open_loop: 3}`` for a
@@ -78,6 +81,7 @@ class RolloutEvaluation(pl.Callback):
         test_episodes_per_task: int | None = None,
         test_seed: int = 2000,
         video: bool = True,
+        video_episodes: int = 1,
         video_every_n_evals: int = 1,
         agent_options: dict[str, Any] | None = None,
         method: str | None = None,
@@ -88,6 +92,7 @@ class RolloutEvaluation(pl.Callback):
             ("episodes_per_task", episodes_per_task, 1),
             ("num_envs", num_envs, 1),
             ("test_episodes_per_task", test_episodes_per_task or 0, 0),
+            ("video_episodes", video_episodes, 1),
         ):
             if value < least:
                 raise ConfigError(f"RolloutEvaluation {name}={value}: expected an integer >= {least}")
@@ -105,7 +110,13 @@ class RolloutEvaluation(pl.Callback):
         self.test_seed = test_seed
         self.video, self.agent_options, self.method = video, dict(agent_options or {}), method
         self.video_every_n_evals = max(1, video_every_n_evals)
-        self.envs = TaskEnvs(workers, renderable=video)  # one pool for the run's evaluations
+        if video_episodes > num_envs:
+            raise ConfigError(
+                f"RolloutEvaluation video_episodes={video_episodes} exceeds num_envs={num_envs}: each "
+                "environment records its first episode; raise num_envs or record fewer"
+            )
+        self.video_episodes = video_episodes
+        self.envs = TaskEnvs(workers, renderable=video_episodes if video else 0)  # one pool for the run
         self.last_evaluated_step: int | None = None
         self.history: list[Evaluation] = []
         self.selected = SelectedCheckpoint()
@@ -246,7 +257,7 @@ class RolloutEvaluation(pl.Callback):
         episodes_per_task: int,
         seed: int,
         video: bool,
-    ) -> tuple[dict[str, TaskResult], dict[str, list[np.ndarray]]]:
+    ) -> tuple[dict[str, TaskResult], dict[str, list[EpisodeResult]]]:
         """Roll out every task (this rank's share of ``episodes_per_task`` episodes of ``seed``)
         and gather the episodes of every rank: per-task results and rank 0's videos."""
         known = {t.name: t for t in pl_module.eval_tasks}
@@ -269,7 +280,7 @@ class RolloutEvaluation(pl.Callback):
                     self.num_envs,
                     self.max_steps,
                     self.agent_options,
-                    video=video and rank == 0,
+                    video_episodes=self.video_episodes if video and rank == 0 else 0,
                     progress=progress,
                 )
         except BaseException:
@@ -311,17 +322,17 @@ class RolloutEvaluation(pl.Callback):
                 which = e.source.removeprefix("test_")
                 print(f"test ({which}, step {e.step}): mean success {e.mean_success:.3f}", flush=True)
 
-    def _write(self, trainer: pl.Trainer, result: Evaluation, videos: dict[str, list[np.ndarray]]) -> None:
+    def _write(self, trainer: pl.Trainer, result: Evaluation, videos: dict[str, list[EpisodeResult]]) -> None:
         out = run_dir(trainer) / "eval"
         with RUN_CLOCK.measure("eval/video"):
-            for task, frames in videos.items():
-                path = save_gif(out / "videos" / f"{task}_step{result.step}.gif", frames)
+            for task, episodes in videos.items():
+                path = save_video(out / "videos" / f"{task}_step{result.step}.mp4", task, episodes)
                 for logger in trainer.loggers:
                     if isinstance(logger, WandbLogger):
                         import wandb
 
                         logger.experiment.log(
-                            {f"eval/video/{task}": wandb.Video(str(path), format="gif")}, step=result.step
+                            {f"eval/video/{task}": wandb.Video(str(path), format="mp4")}, step=result.step
                         )
         self._write_results(trainer)
         metrics = {"eval/mean_success": result.mean_success, "eval/seconds": self._seconds}

@@ -1,5 +1,5 @@
-"""Camera streams as mp4, through PyAV (FFmpeg's libraries): episodes one after another in a file,
-as LeRobotDataset v3.0 stores them, read back by timestamp.
+"""Camera streams as mp4, through PyAV (FFmpeg's libraries): evaluation videos, and LeRobotDataset
+v3.0's cameras (episodes one after another in a file, read back by timestamp).
 
 Frames are RGB ``(H, W, 3)`` uint8, upright. Writing uses H.264 (``libx264``, yuv420p) by default:
 every FFmpeg decodes it, LeRobot's readers included; LeRobot itself records AV1 (``libsvtav1``),
@@ -18,7 +18,15 @@ from types import TracebackType
 import av
 import numpy as np
 
-from prise.sources.lerobot.layout import LeRobotFormatError
+from prise.core.atomic_write import temp_path_for
+
+
+class VideoFileError(ValueError):
+    """A video file that is missing, unreadable or shorter than asked; the message names it."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path = path
 
 
 class VideoWriter:
@@ -38,7 +46,7 @@ class VideoWriter:
     ) -> None:
         self.path = Path(path)
         self.fps, self.codec, self.crf, self.pix_fmt = fps, codec, crf, pix_fmt
-        self.tmp = self.path.with_name(f".{self.path.name}.tmp.mp4")
+        self.tmp = temp_path_for(self.path)  # a rename on a clean close; a stale one is cleared
         self.frames = 0
         self._container: av.container.OutputContainer | None = None
         self._stream: av.video.stream.VideoStream | None = None
@@ -109,12 +117,12 @@ class VideoReader:
     def __init__(self, path: str | Path, fps: float) -> None:
         self.path, self.fps = Path(path), fps
         if not self.path.is_file():
-            raise LeRobotFormatError(self.path, "missing video file")
+            raise VideoFileError(self.path, "missing video file")
         try:
             self._container = av.open(str(self.path))
             self._stream = self._container.streams.video[0]
         except (av.error.FFmpegError, IndexError) as err:
-            raise LeRobotFormatError(self.path, f"not a readable video ({err})") from err
+            raise VideoFileError(self.path, f"not a readable video ({err})") from err
         self._frames = self._container.decode(self._stream)
         self._next = 0  # the frame number the decoder yields next
 
@@ -134,11 +142,11 @@ class VideoReader:
                 if number >= first:
                     out.append(frame.to_ndarray(format="rgb24"))
         except StopIteration:
-            raise LeRobotFormatError(
+            raise VideoFileError(
                 self.path, f"holds too few frames: {len(out)} of {count} from t={start:.3f}s (truncated?)"
             ) from None
         except av.error.FFmpegError as err:
-            raise LeRobotFormatError(self.path, f"cannot be decoded at t={start:.3f}s ({err})") from err
+            raise VideoFileError(self.path, f"cannot be decoded at t={start:.3f}s ({err})") from err
         return np.stack(out)
 
     def close(self) -> None:
