@@ -111,14 +111,14 @@ def _rows(episode: int, start: int) -> dict:
     }  # fmt: skip
 
 
-def _write_v30(root: Path) -> None:
+def _write_v30(root: Path, tasks: list[str] = TASKS) -> None:
     """A v3.0 set by hand: 2 cameras, episodes 0-1 sharing data and video files, a task table."""
     (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
     info = {"codebase_version": "v3.0", "fps": FPS, "features": _features(), "chunks_size": 1000,
             "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
             "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"}  # fmt: skip
     (root / "meta" / "info.json").write_text(json.dumps(info))
-    pq.write_table(pa.table({"task_index": [0, 1], "task": TASKS}), root / "meta" / "tasks.parquet")
+    pq.write_table(pa.table({"task_index": [0, 1], "task": tasks}), root / "meta" / "tasks.parquet")
     episodes, start, files = [], 0, [[0, 1], [2]]
     for file_index, members in enumerate(files):
         tables = []
@@ -130,7 +130,7 @@ def _write_v30(root: Path) -> None:
         offset = 0.0
         for e in members:
             tables.append(pa.table(_rows(e, start)))
-            row = {"episode_index": e, "tasks": [TASKS[0 if e < 2 else 1]], "length": LENGTHS[e],
+            row = {"episode_index": e, "tasks": [tasks[0 if e < 2 else 1]], "length": LENGTHS[e],
                    "data/chunk_index": 0, "data/file_index": file_index,
                    "dataset_from_index": start, "dataset_to_index": start + LENGTHS[e]}  # fmt: skip
             for camera in ("front", "wrist"):
@@ -180,7 +180,10 @@ def test_a_foreign_set_imports_with_its_episode_boundaries(
     write(tmp_path / "set")
     summary = import_dataset(tmp_path / "set", tmp_path / "out")
     assert summary.not_evaluable == ["fold_the_towel"]
-    assert "prise: warning: task 'fold_the_towel'" in capsys.readouterr().err  # trains, no rollouts
+    said = capsys.readouterr().err
+    assert "prise: warning: task 'fold_the_towel'" in said  # trains, no rollouts
+    # reach-v3 is ours, but this set's 3-d state and cameras are not what our MetaWorld env gives
+    assert "observations ['state (3,)', 'front', 'wrist'] are not ones our metaworld environment" in said
     reach, towel = (
         DemoReader(tmp_path / "out" / "reach-v3_demo.hdf5"),
         DemoReader(tmp_path / "out" / "fold_the_towel_demo.hdf5"),
@@ -248,3 +251,14 @@ def test_an_existing_demo_file_or_dataset_is_never_replaced(
     assert prise_data(["lerobot", "import", str(out), "--out", str(mine)]) == 1
     assert f"{mine / first}: exists" in capsys.readouterr().err.strip().splitlines()[-1]
     assert (mine / first).read_bytes() == b"my own file" and len(list(mine.iterdir())) == 1
+
+
+def test_a_libero_instruction_maps_to_its_libero_task(tmp_path: Path) -> None:
+    instruction = "put both the alphabet soup and the tomato sauce in the basket"
+    _write_v30(tmp_path / "set", ["reach-v3", instruction])
+    summary = import_dataset(tmp_path / "set", tmp_path / "out")
+    name = "LIVING_ROOM_SCENE2_put_both_the_alphabet_soup_and_the_tomato_sauce_in_the_basket"
+    assert summary.not_evaluable == []
+    reader = DemoReader(tmp_path / "out" / f"{name}_demo.hdf5")
+    assert reader.env_args["type"] == "libero" and reader.language == instruction
+    assert reader.env_args["env_kwargs"] == {"camera_heights": 16}  # the set's frames

@@ -34,6 +34,23 @@ def find_task(task: str) -> tuple[str, int]:
     raise ValueError(f"{task!r} is not a task of {LIBERO_SUITES}")
 
 
+@cache
+def task_of_instruction(instruction: str) -> str | None:
+    """The LIBERO task (libero_90 or libero_10) whose language instruction this is, or ``None``
+    (also when LIBERO is not installed)."""
+    try:
+        from libero.libero import benchmark
+    except ImportError:
+        return None
+    wanted = instruction.strip().lower().rstrip(".")
+    for suite in LIBERO_SUITES:
+        tasks = benchmark.get_benchmark_dict()[suite]()
+        for i in range(tasks.get_num_tasks()):
+            if tasks.get_task(i).language.strip().lower() == wanted:
+                return tasks.get_task(i).name
+    return None
+
+
 def _quat2axisangle(quat: np.ndarray) -> np.ndarray:
     """robosuite's (x, y, z, w) quaternion -> axis-angle, as LIBERO's dataset script stores ee_ori."""
     w = float(np.clip(quat[3], -1.0, 1.0))

@@ -5,8 +5,10 @@ Import streams episode by episode into one writer per task; each file appears wh
 `DemoReader` (frames upright, as LeRobot keeps them) and writes a v3.0 folder with our per-file
 record in ``meta/prise.json``, so an export imports back to the same files' actions, observations,
 ``problem_info`` and ``env_args``. A foreign set's tasks are matched to our environments by name:
-a MetaWorld env name (``reach-v3``) or our instruction for one; anything else trains but cannot
-be rolled out, and the import says so.
+a MetaWorld env name (``reach-v3``) or our instruction for one, or a LIBERO task's instruction;
+anything else trains but cannot be rolled out, and the import says so. A matched task rolls out
+only if the set's observations are ones our environment gives (our exports' are; a foreign set's
+camera and state keys may not be: the import warns).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from prise.core.suites import DEMO_SUFFIX, MT50
 from prise.core.user_warning import warn_user
 from prise.data.demo_file import DemoFileWriter, EpisodeRecord
 from prise.data.demo_reader import DemoReader
-from prise.sources.lerobot.layout import LeRobotFormatError
+from prise.sources.lerobot.layout import LeRobotFormatError, our_key
 from prise.sources.lerobot.reader import LeRobotEpisode, LeRobotReader
 from prise.sources.lerobot.writer import PROVENANCE, LeRobotWriter
 
@@ -54,6 +56,49 @@ def _metaworld_name(text: str) -> str | None:
     from prise.envs.metaworld import instruction_for
 
     return next((t for t in MT50 if instruction_for(t) == text), None)
+
+
+def _our_task(text: str, reader: LeRobotReader) -> tuple[str | None, dict[str, Any]]:
+    """The task of ours a foreign set's task text names, and the env_args that build it: a
+    MetaWorld env name or our instruction for one, or a LIBERO task's instruction."""
+    name = _metaworld_name(text)
+    if name is not None:
+        return name, {"type": "metaworld", "env_name": name, "benchmark": "MT1"}
+    from prise.envs.libero import task_of_instruction
+
+    name = task_of_instruction(text)
+    if name is not None:
+        sizes = [reader.info.features[k]["shape"][0] for k in reader.info.video_keys + reader.info.image_keys]
+        return name, {
+            "type": "libero",
+            "env_name": name,
+            "env_kwargs": {"camera_heights": max(sizes, default=128)},
+        }
+    return None, {"type": "lerobot"}
+
+
+# what our environments give, per benchmark: low-dim keys with their widths, and camera keys
+ENV_LOWDIM = {
+    "metaworld": {"state": 39, "proprio": 8},
+    "libero": {"gripper_states": 2, "joint_states": 7, "ee_pos": 3, "ee_ori": 3, "ee_states": 6},
+}
+ENV_CAMERAS = {"libero": {"agentview_rgb", "eye_in_hand_rgb"}}  # MetaWorld: any "<camera>_rgb"
+
+
+def _foreign_observations(reader: LeRobotReader, benchmark: str) -> list[str]:
+    """The set's observation keys our ``benchmark`` environment does not give (as it gives them)."""
+    odd = []
+    for feature in reader.info.lowdim_keys:
+        key = our_key(feature)
+        width = int(np.prod(reader.info.features[feature]["shape"]))
+        if feature.startswith("observation.") and ENV_LOWDIM[benchmark].get(key) != width:
+            odd.append(f"{key} ({width},)")
+    for feature in reader.info.video_keys + reader.info.image_keys:
+        key = our_key(feature)
+        known = key in ENV_CAMERAS[benchmark] if benchmark in ENV_CAMERAS else key.endswith("_rgb")
+        if not known:
+            odd.append(key)
+    return odd
 
 
 def _slug(text: str) -> str:
@@ -87,12 +132,9 @@ def _targets(reader: LeRobotReader, src: Path) -> tuple[dict[int, _Target], list
     for entry in reader.episodes:
         text = entry.tasks[0] if entry.tasks else reader.tasks.get(0, "task")
         if text not in by_text:
-            name = _metaworld_name(text)
-            if name is not None:
-                env_args = {"type": "metaworld", "env_name": name, "benchmark": "MT1"}
-            else:
+            name, env_args = _our_task(text, reader)
+            if name is None:
                 name = _slug(text)
-                env_args = {"type": "lerobot"}
                 not_evaluable.append(name)
             problem_info = {"task": name, "language_instruction": text, "domain_name": env_args["type"]}
             by_text[text] = _Target(
@@ -116,6 +158,14 @@ def import_dataset(src: str | Path, out: str | Path, progress: Progress | None =
         raise FileExistsError(
             f"{existing[0]}: exists; import into another --out (demo files are never replaced)"
         )
+    for benchmark in sorted({t.env_args["type"] for t in targets.values()} & set(ENV_LOWDIM)):
+        odd = _foreign_observations(reader, benchmark)
+        if odd:
+            warn_user(
+                f"{src}: observations {odd} are not ones our {benchmark} environment gives (it gives "
+                f"{sorted(ENV_LOWDIM[benchmark])} and cameras): policies train on them, but cannot be "
+                "rolled out in it unless the keys are renamed to ours"
+            )
     for name in not_evaluable:
         warn_user(
             f"task {name!r} of {src} is no MetaWorld or LIBERO task we know: it trains, but cannot be "
