@@ -36,9 +36,18 @@ def add_lerobot_parser(sub: Any) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     exp.add_argument("data_dir", type=Path, help="a folder of *_demo.hdf5 files (searched recursively)")
-    exp.add_argument("--out", type=Path, required=True, help="the dataset folder to make (must not exist)")
     exp.add_argument(
-        "--fps", type=float, help="frame rate (default: the benchmark's: MetaWorld 80, LIBERO 20)"
+        "--out",
+        type=Path,
+        required=True,
+        help="the dataset folder to make (it must not exist)",
+        default=argparse.SUPPRESS,
+    )
+    exp.add_argument(
+        "--fps",
+        type=float,
+        default=argparse.SUPPRESS,
+        help="frame rate; unset: the benchmark's (MetaWorld 80, LIBERO 20)",
     )
     exp.add_argument("--episodes_per_file", type=int, default=50, help="episodes per data and video file")
     exp.add_argument("--codec", default="libx264", help="video encoder (libx264, libsvtav1, mpeg4)")
@@ -72,9 +81,10 @@ def run_lerobot(args: argparse.Namespace, console: Any) -> int:
             if args.verb == "import":
                 summary = import_dataset(args.src, args.out, progress=on_progress)
             else:
+                fps = getattr(args, "fps", None)
                 summary = export_folder(
-                    args.data_dir, args.out, args.fps, args.episodes_per_file, args.codec, args.crf,
-                    args.pix_fmt, progress=on_progress,
+                    args.data_dir, args.out, fps, args.episodes_per_file, args.codec, args.crf, args.pix_fmt,
+                    progress=on_progress,
                 )  # fmt: skip
         except (LeRobotFormatError, DemoFileError, FileExistsError, FileNotFoundError, ValueError) as err:
             failure = str(err)

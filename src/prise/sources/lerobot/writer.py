@@ -144,6 +144,7 @@ class LeRobotWriter:
         entry: dict[str, Any] = {
             "episode_index": index, "tasks": [episode.task], "length": n,
             "data/chunk_index": 0, "data/file_index": self._file,
+            "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
             "dataset_from_index": self.frames, "dataset_to_index": self.frames + n,
         }  # fmt: skip
         for key, values in episode.obs.items():
