@@ -1,7 +1,9 @@
 """LeRobotDataset <-> our demo files (one ``{task}_demo.hdf5`` per task, LIBERO's layout).
 
-Import streams episode by episode into one writer per task; each file appears whole or not at all
-(`DemoFileWriter`), and an existing file is never replaced. Export reads each demo file through
+Import streams episode by episode into one writer per task, each finished after its task's last
+episode (a set grouped by task holds one file open); each file appears whole or not at all
+(`DemoFileWriter`), a failed import removes the files it had finished, and an existing file is
+never replaced. Export reads each demo file through
 `DemoReader` (frames upright, as LeRobot keeps them) and writes a v3.0 folder with our per-file
 record in ``meta/prise.json``, so an export imports back to the same files' actions, observations,
 ``problem_info`` and ``env_args``. A foreign set's tasks are matched to our environments by name:
@@ -16,7 +18,6 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Callable
-from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -172,19 +173,33 @@ def import_dataset(src: str | Path, out: str | Path, progress: Progress | None =
             "evaluated (no rollout environment)"
         )
     frames = 0
-    with ExitStack() as stack:
-        writers: dict[str, DemoFileWriter] = {}
+    # a task's file is finished (renamed into place, its memory freed) after its last episode,
+    # so a set grouped by task holds one file open at a time
+    last = {targets[e.index].name: e.index for e in reader.episodes}
+    writers: dict[str, DemoFileWriter] = {}
+    finished: list[Path] = []
+    try:
         for done, episode in enumerate(reader, start=1):
             target = targets[episode.index]
             if target.name not in writers:
                 writer = DemoFileWriter(paths[target.name], target.problem_info, target.env_args, UPRIGHT)
-                writers[target.name] = stack.enter_context(writer)
+                writers[target.name] = writer.__enter__()
             writers[target.name].add(
                 EpisodeRecord(episode.actions, episode.obs, episode.rewards, episode.dones)
             )
+            if last[target.name] == episode.index:
+                writers.pop(target.name).__exit__(None, None, None)
+                finished.append(paths[target.name])
             frames += len(episode.actions)
             if progress is not None:
                 progress(done, len(reader.episodes))
+    except BaseException as err:
+        for writer in writers.values():  # unfinished files: their temp files go, nothing half-written
+            writer.__exit__(type(err), err, err.__traceback__)
+        for path in finished:  # made by this import (existing files were refused): all or nothing
+            path.unlink(missing_ok=True)
+            path.with_name(f".{path.name}.lock").unlink(missing_ok=True)
+        raise
     return ConversionSummary(sorted(map(str, paths.values())), len(reader.episodes), frames, not_evaluable)
 
 
