@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from prise.core.atomic_write import atomic_path, remove_stale_temp_files, temp_path_for
+from prise.core.atomic_write import atomic_dir, atomic_path, remove_stale_temp_files, temp_path_for
 from prise.envs.episode_runner import EpisodeResult
 from prise.eval.videos import save_video
 
@@ -36,3 +36,20 @@ def test_a_video_is_written_through_a_temp_file_and_its_stale_temp_is_cleared(tm
     mine.write_bytes(b"half")  # this process's own, still writing: kept
     assert remove_stale_temp_files(video.parent) == [dead]
     assert mine.exists() and str(os.getpid()) in mine.name
+
+
+def test_a_folder_appears_whole_or_not_at_all(tmp_path: Path) -> None:
+    target = tmp_path / "exported"
+    with pytest.raises(RuntimeError), atomic_dir(target) as tmp:
+        (tmp / "config.json").write_text("{}")
+        raise RuntimeError("killed halfway")
+    assert list(tmp_path.iterdir()) == []  # neither the folder nor its temp
+    with atomic_dir(target) as tmp:
+        assert tmp != target and not target.exists()
+        (tmp / "config.json").write_text("{}")
+    assert [p.name for p in tmp_path.iterdir()] == ["exported"] and (target / "config.json").is_file()
+    with pytest.raises(OSError), atomic_dir(target) as tmp:  # an existing folder is never written into
+        (tmp / "config.json").write_text("[]")
+    assert (target / "config.json").read_text() == "{}" and [p.name for p in tmp_path.iterdir()] == [
+        "exported"
+    ]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -60,6 +61,22 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise write_failure(path, err) from err
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """Build a folder at the yielded temp path (beside ``path``, made empty); on success it
+    becomes ``path`` in one rename, on an error it is removed, so ``path`` appears whole or not at
+    all (the rename fails if ``path`` appeared meanwhile: a folder is never written into)."""
+    path = Path(path)
+    tmp = temp_path_for(path)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -18,7 +18,7 @@ from types import TracebackType
 import av
 import numpy as np
 
-from prise.core.atomic_write import temp_path_for
+from prise.core.atomic_write import atomic_path
 
 
 class VideoFileError(ValueError):
@@ -46,13 +46,13 @@ class VideoWriter:
     ) -> None:
         self.path = Path(path)
         self.fps, self.codec, self.crf, self.pix_fmt = fps, codec, crf, pix_fmt
-        self.tmp = temp_path_for(self.path)  # a rename on a clean close; a stale one is cleared
+        self._file = atomic_path(self.path)  # a rename on a clean close; a stale temp is cleared
         self.frames = 0
         self._container: av.container.OutputContainer | None = None
         self._stream: av.video.stream.VideoStream | None = None
 
     def __enter__(self) -> VideoWriter:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = self._file.__enter__()
         self._container = av.open(str(self.tmp), mode="w", format="mp4")
         return self
 
@@ -98,12 +98,12 @@ class VideoWriter:
             if self._stream is not None and exc_type is None:
                 for packet in self._stream.encode():
                     self._container.mux(packet)
+        except BaseException as err:
+            exc_type, exc, tb = type(err), err, err.__traceback__
+            raise
         finally:
             self._container.close()
-        if exc_type is None:
-            self.tmp.replace(self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
+            self._file.__exit__(exc_type, exc, tb)  # the rename, or the temp file removed
 
 
 class VideoReader:

@@ -10,14 +10,13 @@ in the hyperparameters). ``push_to_hub`` uploads such a folder with ``huggingfac
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 from typing import Any
 
 import torch
 from safetensors.torch import load_file, save_file
 
+from prise.core.atomic_write import atomic_dir
 from prise.policies.loading import load_policy, module_class
 from prise.training.module import EVAL_TASKS_KEY, MODULE_KEY, PriseLightningModule
 
@@ -65,10 +64,7 @@ def save_pretrained(module: PriseLightningModule, out: str | Path, step: int = 0
         "hyper_parameters": _plain(hparams, "hyper_parameters"),
         EVAL_TASKS_KEY: [t.to_dict() for t in module.eval_tasks],
     }
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with atomic_dir(out) as tmp:
         (tmp / CONFIG).write_text(json.dumps(config, indent=1))
         # a copy of each tensor: safetensors refuses tensors that share memory (tied weights)
         weights = {k: v.detach().cpu().contiguous().clone() for k, v in module.state_dict().items()}
@@ -77,9 +73,6 @@ def save_pretrained(module: PriseLightningModule, out: str | Path, step: int = 0
         if vocabulary is not None:
             (tmp / VOCABULARY).write_text(json.dumps(_plain(vocabulary, "vocabulary")))
         (tmp / CARD).write_text(_model_card(config))
-        os.replace(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 

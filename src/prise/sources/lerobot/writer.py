@@ -8,8 +8,6 @@ complete; an existing destination is never written into.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -19,6 +17,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from prise.core.atomic_write import atomic_dir
 from prise.core.video_file import VideoWriter
 from prise.sources.lerobot.layout import (
     DATA_PATH,
@@ -78,6 +77,8 @@ class LeRobotWriter:
             ``problem_info``, ``env_args``, its ``episodes`` [first, end)); kept in ``meta/prise.json``.
     """
 
+    tmp: Path  # the folder being built (from ``__enter__``)
+
     def __init__(
         self,
         root: str | Path,
@@ -94,7 +95,7 @@ class LeRobotWriter:
             raise FileExistsError(
                 f"{self.root}: exists; choose a new --out (a dataset is never written into)"
             )
-        self.tmp = self.root.with_name(f".{self.root.name}.{os.getpid()}.tmp")
+        self._dir = atomic_dir(self.root)  # built under a temp name, renamed when whole
         self.fps, self.robot_type, self.per_file, self.codec = fps, robot_type, episodes_per_file, codec
         self.provenance = provenance or []
         self.crf, self.pix_fmt = crf, pix_fmt
@@ -109,8 +110,7 @@ class LeRobotWriter:
         self._names: dict[str, str] = {}  # our observation key -> its LeRobot feature
 
     def __enter__(self) -> LeRobotWriter:
-        shutil.rmtree(self.tmp, ignore_errors=True)
-        self.tmp.mkdir(parents=True)
+        self.tmp = self._dir.__enter__()
         return self
 
     def _declare(self, episode: LeRobotEpisode) -> None:
@@ -234,8 +234,10 @@ class LeRobotWriter:
                     raise ValueError(f"{self.root}: no episodes to write")
                 self._flush()
                 self._write_meta()
-                os.replace(self.tmp, self.root)
+        except BaseException as err:
+            exc_type, exc, tb = type(err), err, err.__traceback__
+            raise
         finally:
             for writer in self._videos.values():
                 writer.__exit__(ValueError, None, None)
-            shutil.rmtree(self.tmp, ignore_errors=True)
+            self._dir.__exit__(exc_type, exc, tb)  # the rename, or the temp folder removed
