@@ -63,8 +63,8 @@ class TaskEnvs:
         renderable = min(size, max(record, self.renderable))
         # a renderable pool plays unrecorded episodes as well: a run's evaluations with and
         # without a video share one pool (a CPU-protocol run, videos at evaluations 5 and 10, built 4)
-        held = self.key is not None and self.key[0] == task.name and self.key[2] == max_steps
-        if not (held and self.key is not None and self.key[1] >= renderable):
+        held_task, held_renderable, held_steps = self.key or (None, 0, None)
+        if (held_task, held_steps) != (task.name, max_steps) or held_renderable < renderable:
             env_seed = task_seed(seed, task.name)
             factories = [
                 functools.partial(
@@ -138,7 +138,6 @@ def evaluate(
     for task in tasks:
         size = max(1, min(num_envs, len(episodes)))
         recorded = min(video_episodes, size) if episodes[0] == 0 else 0
-        record = recorded > 0
         pool, limit = envs.get(task, size, seed, recorded, max_steps)
         agent = policy.make_agent(task.embedding(), **options)
         plays = [
@@ -153,6 +152,6 @@ def evaluate(
             on_episode=progress,
         )
         out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
-        if record:
+        if recorded:
             out.videos[task.name] = list(results[:recorded])
     return out

@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 
 from prise.core.atomic_write import atomic_dir
 from prise.core.video_file import VideoWriter
+from prise.data.demo_file import is_image
 from prise.sources.lerobot.layout import (
     DATA_PATH,
     EPISODES_PATH,
@@ -118,8 +119,9 @@ class LeRobotWriter:
             "action": {"dtype": "float32", "shape": [int(episode.actions.shape[1])], "names": None}
         }
         for key, values in episode.obs.items():
-            self._names[key] = lerobot_key(key, image=values.dtype == np.uint8 and values.ndim == 4)
-            if values.dtype == np.uint8 and values.ndim == 4:
+            camera = is_image(values.shape, values.dtype)  # the demo files' own rule
+            self._names[key] = lerobot_key(key, image=camera)
+            if camera:
                 h, w, c = values.shape[1:]
                 features[self._names[key]] = {
                     "dtype": "video", "shape": [h, w, c], "names": ["height", "width", "channels"]
