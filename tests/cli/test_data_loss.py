@@ -52,6 +52,15 @@ def _fit_args(data: Path, root: Path, *more: str) -> list[str]:
     return fit_args(CONFIGS / "bc_state.yaml", data, root, one_episode, *more)
 
 
+def _one_run(
+    data: Path, root: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> Path:
+    """The folder of one finished 2-step BC run under ``root`` (its only run)."""
+    assert _prise(_fit_args(data, root), monkeypatch, capsys)[0] == 0
+    (run,) = [p for p in root.iterdir() if p.is_dir()]
+    return run
+
+
 def _hold_lock(path: Path) -> subprocess.Popen:
     """Another live process holding ``path`` (as a `prise fit` holds its run folder's lock)."""
     code = (
@@ -70,8 +79,7 @@ def test_a_live_runs_folder_is_never_shared(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     root = tmp_path / "runs"
-    assert _prise(_fit_args(state_data, root), monkeypatch, capsys)[0] == 0
-    (first,) = [p for p in root.iterdir() if p.is_dir()]
+    first = _one_run(state_data, root, monkeypatch, capsys)
     # a second run of that name at its start: its folder holds only config.yaml, as a failed start's
     live = first.with_name(f"{first.name}-1")
     live.mkdir()
@@ -110,8 +118,7 @@ def test_a_resume_after_a_failed_start_takes_the_real_run(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     root = tmp_path / "runs"
-    assert _prise(_fit_args(state_data, root), monkeypatch, capsys)[0] == 0
-    (real,) = [p for p in root.iterdir() if p.is_dir()]
+    real = _one_run(state_data, root, monkeypatch, capsys)
     stub = real.with_name(f"{real.name}-1")  # what a start that failed before its first step leaves
     stub.mkdir()
     (stub / "config.yaml").write_text("# a failed start\n")
@@ -131,8 +138,7 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_a_truncated_one_is_named(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     root = tmp_path / "runs"
-    assert _prise(_fit_args(state_data, root), monkeypatch, capsys)[0] == 0
-    (run,) = [p for p in root.iterdir() if p.is_dir()]
+    run = _one_run(state_data, root, monkeypatch, capsys)
     last = run / "checkpoints" / "last.ckpt"
     good = last.read_bytes()
     save = torch.save
