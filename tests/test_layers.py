@@ -65,6 +65,12 @@ def test_data_and_envs_never_import_each_other() -> None:
             )
 
 
+def test_data_imports_no_converter() -> None:
+    """Other layouts reach the datamodule through the entry points of data/folder_formats.py."""
+    for path in _files("data"):
+        assert not any(n.startswith("prise.sources") for n in _imports(path)), path.name
+
+
 def test_core_imports_nothing_of_the_framework() -> None:
     for path in _files("core"):
         assert all(not n.startswith("prise.") or n.startswith("prise.core") for n in _imports(path)), (

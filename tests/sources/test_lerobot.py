@@ -262,3 +262,14 @@ def test_a_libero_instruction_maps_to_its_libero_task(tmp_path: Path) -> None:
     reader = DemoReader(tmp_path / "out" / f"{name}_demo.hdf5")
     assert reader.env_args["type"] == "libero" and reader.language == instruction
     assert reader.env_args["env_kwargs"] == {"camera_heights": 16}  # the set's frames
+
+
+def test_lerobot_metaworld_texts_map_to_their_tasks_unless_ambiguous(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _write_v30(tmp_path / "set", ["Grasp the cover and close the box with it", "Push the puck to a goal"])
+    summary = import_dataset(tmp_path / "set", tmp_path / "out")
+    box = DemoReader(tmp_path / "out" / "box-close-v3_demo.hdf5")  # LeRobot's text for box-close-v3
+    assert box.env_args["type"] == "metaworld" and box.env_args["env_name"] == "box-close-v3"
+    assert summary.not_evaluable == ["Push_the_puck_to_a_goal"]  # push-v3 or push-back-v3?
+    assert "names MetaWorld's push-back-v3 and push-v3 alike" in capsys.readouterr().err

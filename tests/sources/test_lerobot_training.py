@@ -1,6 +1,6 @@
-"""A MetaWorld set that went out to LeRobot and came back trains PRISE end to end: stage I + II on
-the imported files, then 5-shot stage III with rollouts in MetaWorld (its envs rebuilt from the
-export's record), all through `prise-data` and `prise fit`."""
+"""A MetaWorld set that went out to LeRobot trains PRISE end to end, both ways in: stage I + II on
+the files `prise-data lerobot import` made of it, then 5-shot stage III with rollouts in MetaWorld
+on the LeRobot folder itself as ``data_dir`` (its envs rebuilt from the export's record)."""
 
 from __future__ import annotations
 
@@ -34,6 +34,7 @@ def test_an_imported_metaworld_set_pretrains_and_few_shots_with_rollouts(
     state_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("PRISE_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(sys, "argv", sys.argv)
     exported, imported, root = tmp_path / "lerobot", tmp_path / "imported", tmp_path / "runs"
     assert prise_data(["lerobot", "export", str(state_data), "--out", str(exported)]) == 0
@@ -42,7 +43,7 @@ def test_an_imported_metaworld_set_pretrains_and_few_shots_with_rollouts(
     (stage1,) = root.glob(f"pretrain-*/checkpoints/{STAGE1_CKPT}")
     rollouts = json.dumps(end_rollouts(max_steps=20, test_episodes_per_task=0))
     _fit(
-        "fewshot_state.yaml", imported, root, "[reach-v3]", f"--model.init_args.pretrained={stage1}",
+        "fewshot_state.yaml", exported, root, "[reach-v3]", f"--model.init_args.pretrained={stage1}",
         f"--trainer.callbacks=[{rollouts}]",
     )  # fmt: skip
     (results,) = root.glob("prise-*reach*/eval/results.json")

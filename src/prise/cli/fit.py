@@ -51,9 +51,11 @@ from prise.cli.parse_error import short_parse_error  # noqa: E402
 from prise.core.atomic_write import FileWriteError  # noqa: E402
 from prise.core.config_error import ConfigError  # noqa: E402
 from prise.core.user_warning import warn_user  # noqa: E402
+from prise.core.video_file import VideoFileError  # noqa: E402
 from prise.data.demo_file import DemoFileError  # noqa: E402
 from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
+from prise.sources.lerobot.layout import LeRobotFormatError  # noqa: E402
 from prise.training.atomic_checkpoint_io import AtomicCheckpointIO  # noqa: E402
 from prise.training.callbacks.run_timing import RunTiming  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError, unreadable_checkpoint  # noqa: E402
@@ -272,6 +274,8 @@ EXPECTED_ERRORS = (
     ConfigError,
     FileWriteError,
     DemoFileError,
+    LeRobotFormatError,
+    VideoFileError,
     FileNotFoundError,
     CheckpointFileError,
     NonFiniteLossError,

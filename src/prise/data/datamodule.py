@@ -24,6 +24,7 @@ from prise.data.demo_dataset import (
 )
 from prise.data.demo_file import DemoFileError, read_instruction
 from prise.data.demo_reader import DemoReader
+from prise.data.folder_formats import demo_folder_of
 from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
 from prise.data.task_files import resolve_task_files
 
@@ -69,9 +70,11 @@ class DemoDataModule(pl.LightningDataModule):
     batch-wise, with one draw per window shared by all its frames.
 
     Args:
-        data_dir: folder with the demo files (LIBERO suites may sit in sub-folders named after them).
-        tasks: task names (file stems without ``_demo.hdf5``) or suites: ``mt45``, ``mt50``,
-            ``heldout5``, ``libero_90``, ``libero_10``.
+        data_dir: folder with the demo files (LIBERO suites may sit in sub-folders named after them),
+            or a LeRobotDataset (a folder with ``meta/info.json``), converted once into demo files
+            in a cache (`prise.data.folder_formats`; ``$PRISE_CACHE_DIR``, default ~/.cache/prise).
+        tasks: task names (file stems without ``_demo.hdf5``), suites (``mt45``, ``mt50``,
+            ``heldout5``, ``libero_90``, ``libero_10``) or ``all`` (every file in ``data_dir``).
         max_demos_per_task: use only N demos of each task (5 for the paper's few-shot protocol);
             ``None`` uses all.
         demo_seed: which N (`DemoReader`): ``None``, the first N; an integer, N drawn at random
@@ -150,10 +153,18 @@ class DemoDataModule(pl.LightningDataModule):
         """Whether training batches are augmented (then per-step latents change every epoch)."""
         return bool(self.augmentation.pad or self.augmentation.color_jitter) and bool(self.image_keys)
 
+    @property
+    def demo_dir(self) -> Path:
+        """The folder the demo files are read from: ``data_dir``, or its converted cache when
+        ``data_dir`` is a dataset in another layout (a LeRobotDataset)."""
+        return demo_folder_of(self.data_dir)
+
     def prepare_data(self) -> None:
-        """Embed the instructions once (rank 0), so every rank then reads the cache."""
-        files = resolve_task_files(self.tasks, self.data_dir)
-        task_embeddings([read_instruction(f) for f in files], self.data_dir, self.task_embedding)
+        """Convert a foreign layout and embed the instructions once (rank 0), so every rank then
+        reads the caches."""
+        demo_dir = self.demo_dir
+        files = resolve_task_files(self.tasks, demo_dir)
+        task_embeddings([read_instruction(f) for f in files], demo_dir, self.task_embedding)
 
     def setup(self, stage: str | None = None) -> None:
         if self.readers is not None:
@@ -162,14 +173,13 @@ class DemoDataModule(pl.LightningDataModule):
             self._load()
 
     def _load(self) -> None:
-        files = resolve_task_files(self.tasks, self.data_dir)
+        demo_dir = self.demo_dir
+        files = resolve_task_files(self.tasks, demo_dir)
         self.readers = [
             DemoReader(f, self.obs_keys, self.max_demos_per_task, self.cache_images, self.demo_seed)
             for f in files
         ]
-        self.task_emb = task_embeddings(
-            [r.language for r in self.readers], self.data_dir, self.task_embedding
-        )
+        self.task_emb = task_embeddings([r.language for r in self.readers], demo_dir, self.task_embedding)
         first = self.readers[0]
         first_shapes = first.obs_shapes()
         for r in self.readers[1:]:

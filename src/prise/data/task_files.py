@@ -8,6 +8,8 @@ from pathlib import Path
 from prise.core.suites import DEMO_SUFFIX, LIBERO_SUITE_SIZES, LIBERO_SUITES, METAWORLD_SUITES, task_name_of
 from prise.core.user_warning import warn_user
 
+ALL_TASKS = "all"  # every demo file of the folder
+
 
 class TaskListError(ValueError):
     """A ``tasks`` list that names a task twice, or a task whose file is found twice."""
@@ -41,14 +43,19 @@ def resolve_task_files(tasks: Sequence[str], data_dir: str | Path) -> list[Path]
 
     Args:
         tasks: task names (file stems without ``_demo.hdf5``), MetaWorld sets (``mt50``, ``mt45``,
-            ``heldout5``) or LIBERO suites (``libero_90``, ``libero_10``).
+            ``heldout5``), LIBERO suites (``libero_90``, ``libero_10``) or ``all``: every demo file
+            directly in ``data_dir`` (an imported LeRobot set's tasks, whatever their names).
         data_dir: folder that holds the files (LIBERO suites may sit in sub-folders named after them).
     """
     root = Path(data_dir)
     files: list[Path] = []
     named_by: dict[Path, str] = {}
     for name in tasks:
-        if name in LIBERO_SUITES:
+        if name == ALL_TASKS:
+            found = sorted(root.glob(f"*{DEMO_SUFFIX}"))
+            if not found:
+                raise FileNotFoundError(f"tasks: [{ALL_TASKS}]: no *{DEMO_SUFFIX} file in {root}")
+        elif name in LIBERO_SUITES:
             found = _libero_suite_files(name, root)
         elif name.lower() in METAWORLD_SUITES:
             found = [root / f"{t}{DEMO_SUFFIX}" for t in METAWORLD_SUITES[name.lower()]]

@@ -31,6 +31,7 @@ from prise.core.user_warning import warn_user
 from prise.data.demo_file import DemoFileWriter, EpisodeRecord
 from prise.data.demo_reader import DemoReader
 from prise.sources.lerobot.layout import LeRobotFormatError, our_key
+from prise.sources.lerobot.metaworld_texts import metaworld_tasks_of_text
 from prise.sources.lerobot.reader import LeRobotEpisode, LeRobotReader
 from prise.sources.lerobot.writer import PROVENANCE, LeRobotWriter
 
@@ -51,12 +52,17 @@ class ConversionSummary:
 
 
 def _metaworld_name(text: str) -> str | None:
-    """The MetaWorld task a LeRobot task text names: its env name, or our instruction for it."""
+    """The MetaWorld task a LeRobot task text names: its env name, our instruction for it, or the
+    text LeRobot's MetaWorld env gives it (when that text names one task only)."""
     if text in MT50:
         return text
     from prise.envs.metaworld import instruction_for
 
-    return next((t for t in MT50 if instruction_for(t) == text), None)
+    ours = next((t for t in MT50 if instruction_for(t) == text), None)
+    if ours is not None:
+        return ours
+    theirs = metaworld_tasks_of_text(text)
+    return theirs[0] if len(theirs) == 1 else None
 
 
 def _our_task(text: str, reader: LeRobotReader) -> tuple[str | None, dict[str, Any]]:
@@ -167,10 +173,16 @@ def import_dataset(src: str | Path, out: str | Path, progress: Progress | None =
                 f"{sorted(ENV_LOWDIM[benchmark])} and cameras): policies train on them, but cannot be "
                 "rolled out in it unless the keys are renamed to ours"
             )
+    texts = {t.name: str(t.problem_info.get("language_instruction", "")) for t in targets.values()}
     for name in not_evaluable:
+        candidates = metaworld_tasks_of_text(texts[name])
+        why = (
+            f"names MetaWorld's {' and '.join(candidates)} alike (rename it in the set's tasks to one)"
+            if candidates
+            else "is no MetaWorld or LIBERO task we know"
+        )
         warn_user(
-            f"task {name!r} of {src} is no MetaWorld or LIBERO task we know: it trains, but cannot be "
-            "evaluated (no rollout environment)"
+            f"task {name!r} of {src} {why}: it trains, but cannot be evaluated (no rollout environment)"
         )
     frames = 0
     # a task's file is finished (renamed into place, its memory freed) after its last episode,
