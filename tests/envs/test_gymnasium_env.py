@@ -39,12 +39,12 @@ def test_every_metaworld_task_is_registered_and_plays_as_our_wrapper() -> None:
         env.close()
 
 
-def test_pixels_and_render_at_the_size_asked() -> None:
+def test_pixels_at_the_size_asked_and_render_at_video_size() -> None:
     env = gymnasium.make("prise/MetaWorld-v0", task="push-v3", obs="pixels", size=64, render_mode="rgb_array")
     try:
         obs, _ = env.reset(seed=0)
         assert obs["corner_rgb"].shape == (64, 64, 3) and obs["corner_rgb"].dtype == np.uint8
-        assert env.render().shape == (64, 64, 3)
+        assert env.render().shape == (128, 128, 3)  # what our evaluation videos show
     finally:
         env.close()
 

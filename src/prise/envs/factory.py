@@ -57,7 +57,7 @@ def make_selected_env(
 
 
 METAWORLD_PATH_LENGTH = 500  # MetaWorld refuses steps past it
-METAWORLD_VIDEO_SIZE = 128  # frames of state policies' videos (their observations carry none)
+METAWORLD_VIDEO_SIZE = 128  # the least size of MetaWorld videos (pixel observations keep theirs)
 
 
 def check_step_limit(task: str, env_args: Mapping[str, Any], max_steps: int | None) -> None:
@@ -92,11 +92,12 @@ def _metaworld(
         seed=seed,
         pixels=pixels,
         camera=kw.get("camera_name", "corner"),
-        # pixel policies see (and their videos show) the data's frames; state policies' frames
-        # are for videos only, rendered at METAWORLD_VIDEO_SIZE or more
+        # pixel policies see the data's frames; videos (state policies' only frames) are drawn
+        # at METAWORLD_VIDEO_SIZE or more
         size=size if pixels else max(size, METAWORLD_VIDEO_SIZE),
         fast_render=bool(gen.get("fast_render", True)),
         renderable=renderable,
+        video_size=METAWORLD_VIDEO_SIZE if renderable else None,
     )
 
 

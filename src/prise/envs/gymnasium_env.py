@@ -39,8 +39,9 @@ class PriseGymEnv(gymnasium.Env):
         benchmark: ``metaworld`` or ``libero``.
         obs: MetaWorld's observations, ``state`` or ``pixels`` (adds ``<camera>_rgb`` frames).
         camera: MetaWorld's camera for pixel observations and ``render()``.
-        size: frame height and width (default: MetaWorld 84, LIBERO 128, as our data).
-        render_mode: ``rgb_array`` to allow ``render()``, or ``None``.
+        size: observation frames' height and width (default: MetaWorld 84, LIBERO 128, as our data).
+        render_mode: ``rgb_array`` to allow ``render()`` (MetaWorld's at 128 px or ``size`` if
+            larger, as our evaluation videos), or ``None``.
         seed: seeds the benchmark's goal variations (MetaWorld) as our evaluations do.
     """
 

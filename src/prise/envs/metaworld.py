@@ -107,6 +107,9 @@ class MetaWorldEnv:
         fast_render: turn off shadows and reflections (about 4x faster in software GL, nearly
             identical images); ``False`` keeps MetaWorld's default look.
         renderable: allow :meth:`render` (for videos) even when observations carry no frames.
+        video_size: height and width of :meth:`render`'s frames (videos), when larger than
+            ``size``: pixel observations keep ``size``, and a second renderer of the same scene
+            and look draws the video, only in envs that are rendered. ``None``: ``size``.
     """
 
     def __init__(
@@ -118,8 +121,11 @@ class MetaWorldEnv:
         size: int = 84,
         fast_render: bool = True,
         renderable: bool = False,
+        video_size: int | None = None,
     ) -> None:
         self.task, self.pixels, self.camera, self.size = task, pixels, camera, size
+        self.video_size = max(size, video_size or size)
+        self._video_renderer: Any = None  # made on the first render() at video_size
         self.benchmark = _benchmark(task, seed)
         self.variations = list(self.benchmark.train_tasks)
         kwargs: dict[str, Any] = {}
@@ -152,16 +158,28 @@ class MetaWorldEnv:
         state = np.asarray(state, dtype=np.float32)
         obs = {"state": state, "proprio": state[PROPRIO_INDEX]}
         if self.pixels:
-            obs[image_key(self.camera)] = self.render()
+            obs[image_key(self.camera)] = self._frame(self.env.mujoco_renderer)
         return obs
 
     def render(self) -> np.ndarray:
-        """An upright RGB frame from the configured camera."""
-        renderer = self.env.mujoco_renderer
+        """An upright RGB frame from the configured camera, ``video_size`` pixels square."""
+        if self.video_size == self.size:
+            return self._frame(self.env.mujoco_renderer)
+        if self._video_renderer is None:
+            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+
+            self._video_renderer = MujocoRenderer(
+                self.env.model, self.env.data, width=self.video_size, height=self.video_size,
+                camera_name=self.camera,
+            )  # fmt: skip
+        return self._frame(self._video_renderer)
+
+    @staticmethod
+    def _frame(renderer: Any) -> np.ndarray:
         viewer = getattr(renderer, "viewer", None)
-        if viewer is not None:  # several GL envs in one process: bind ours before drawing
+        if viewer is not None:  # several GL contexts in one process: bind this one before drawing
             viewer.make_context_current()
-        frame = self.env.render()
+        frame = renderer.render("rgb_array")
         return to_upright(np.asarray(frame, dtype=np.uint8), METAWORLD_CORNER)
 
     def depth(self) -> np.ndarray:
@@ -170,7 +188,10 @@ class MetaWorldEnv:
         return to_upright(np.asarray(frame)[..., None], METAWORLD_CORNER)[..., 0]
 
     def close(self) -> None:
-        """Free the GL context now, so its finalizer cannot wipe a later env's GL objects."""
+        """Free the GL contexts now, so their finalizers cannot wipe a later env's GL objects."""
+        if self._video_renderer is not None:
+            self._video_renderer.close()
+            self._video_renderer = None
         self.env.close()
         self.env = None  # type: ignore[assignment]
         gc.collect()
