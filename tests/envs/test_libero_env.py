@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from prise.data.demo_reader import DemoReader
-from prise.envs.libero import LiberoEnv
+from prise.envs.libero import LOWDIM_WIDTHS, LiberoEnv
 from tests.conftest import write_libero_file
 
 TASK = "KITCHEN_SCENE3_turn_on_the_stove"
@@ -39,6 +39,9 @@ def test_libero_env_matches_the_file_layout(tmp_path: Path) -> None:
     ):
         file_step = reader.obs(0, key, np.array([0]))[0]
         assert obs[key].shape == file_step.shape, key
+    assert {k: v.shape for k, v in obs.items() if k in LOWDIM_WIDTHS} == {
+        k: (w,) for k, w in LOWDIM_WIDTHS.items()
+    }
     assert obs["agentview_rgb"].dtype == np.uint8 and not success and np.isfinite(reward)
     # Upright, as the reader returns the files' frames: the agentview camera looks down at the
     # table, so the top rows see farther than the bottom rows.

@@ -7,6 +7,7 @@ import numpy as np
 from PIL import Image
 
 from prise.envs.factory import METAWORLD_VIDEO_SIZE, make_env
+from prise.envs.metaworld import LOWDIM_WIDTHS
 
 
 def test_a_recorded_pixel_env_renders_its_video_at_128_and_observes_at_84() -> None:
@@ -21,6 +22,9 @@ def test_a_recorded_pixel_env_renders_its_video_at_128_and_observes_at_84() -> N
         obs, *_ = recorded.step(np.zeros(4))
         plain_obs, *_ = plain.step(np.zeros(4))
         assert np.array_equal(obs["corner_rgb"], plain_obs["corner_rgb"])  # observations as before
+        assert {k: v.shape for k, v in obs.items() if k != "corner_rgb"} == {
+            k: (w,) for k, w in LOWDIM_WIDTHS.items()
+        }  # the widths a foreign LeRobot set's keys are checked against
         video = recorded.render()
         assert obs["corner_rgb"].shape == (84, 84, 3) and video.shape == (METAWORLD_VIDEO_SIZE,) * 2 + (3,)
         shrunk = np.asarray(Image.fromarray(video).resize((84, 84), Image.BILINEAR), dtype=int)

@@ -19,6 +19,8 @@ from prise.core.suites import LIBERO_SUITES
 NOOP = np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float32)  # hold still, gripper open
 # the dataset's image keys and the robosuite cameras that render them
 CAMERA_OF_KEY = {"agentview_rgb": "agentview", "eye_in_hand_rgb": "robot0_eye_in_hand"}
+# the low-dim observations `LiberoEnv.observation` gives, with their widths
+LOWDIM_WIDTHS = {"gripper_states": 2, "joint_states": 7, "ee_pos": 3, "ee_ori": 3, "ee_states": 6}
 VIDEO_KEY = "agentview_rgb"  # what `render` returns (the videos)
 
 

@@ -21,6 +21,8 @@ from prise.core.image_convention import METAWORLD_CORNER, to_upright
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 PROPRIO_INDEX = np.r_[0:4, 18:22]
+# the low-dim observations `MetaWorldEnv.observation` gives, with their widths
+LOWDIM_WIDTHS = {"state": 39, "proprio": len(PROPRIO_INDEX)}
 
 INSTRUCTIONS: dict[str, str] = {
     "assembly": "pick up the nut and place it onto the peg",

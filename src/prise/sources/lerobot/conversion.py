@@ -84,25 +84,31 @@ def _our_task(text: str, reader: LeRobotReader) -> tuple[str | None, dict[str, A
     return None, {"type": "lerobot"}
 
 
-# what our environments give, per benchmark: low-dim keys with their widths, and camera keys
-ENV_LOWDIM = {
-    "metaworld": {"state": 39, "proprio": 8},
-    "libero": {"gripper_states": 2, "joint_states": 7, "ee_pos": 3, "ee_ori": 3, "ee_states": 6},
-}
-ENV_CAMERAS = {"libero": {"agentview_rgb", "eye_in_hand_rgb"}}  # MetaWorld: any "<camera>_rgb"
+def _env_observations(benchmark: str) -> tuple[dict[str, int], set[str] | None]:
+    """What our ``benchmark`` environment gives: low-dim keys with their widths, and its camera
+    keys (``None``: any ``<camera>_rgb``, as MetaWorld renders any camera)."""
+    if benchmark == "metaworld":
+        from prise.envs.metaworld import LOWDIM_WIDTHS
+
+        return LOWDIM_WIDTHS, None
+    from prise.envs.libero import CAMERA_OF_KEY
+    from prise.envs.libero import LOWDIM_WIDTHS as LIBERO_WIDTHS
+
+    return LIBERO_WIDTHS, set(CAMERA_OF_KEY)
 
 
 def _foreign_observations(reader: LeRobotReader, benchmark: str) -> list[str]:
     """The set's observation keys our ``benchmark`` environment does not give (as it gives them)."""
+    widths, cameras = _env_observations(benchmark)
     odd = []
     for feature in reader.info.lowdim_keys:
         key = our_key(feature)
         width = int(np.prod(reader.info.features[feature]["shape"]))
-        if feature.startswith("observation.") and ENV_LOWDIM[benchmark].get(key) != width:
+        if feature.startswith("observation.") and widths.get(key) != width:
             odd.append(f"{key} ({width},)")
     for feature in reader.info.video_keys + reader.info.image_keys:
         key = our_key(feature)
-        known = key in ENV_CAMERAS[benchmark] if benchmark in ENV_CAMERAS else key.endswith("_rgb")
+        known = key.endswith("_rgb") if cameras is None else key in cameras
         if not known:
             odd.append(key)
     return odd
@@ -165,13 +171,13 @@ def import_dataset(src: str | Path, out: str | Path, progress: Progress | None =
         raise FileExistsError(
             f"{existing[0]}: exists; import into another --out (demo files are never replaced)"
         )
-    for benchmark in sorted({t.env_args["type"] for t in targets.values()} & set(ENV_LOWDIM)):
+    for benchmark in sorted({t.env_args["type"] for t in targets.values()} & {"metaworld", "libero"}):
         odd = _foreign_observations(reader, benchmark)
         if odd:
             warn_user(
                 f"{src}: observations {odd} are not ones our {benchmark} environment gives (it gives "
-                f"{sorted(ENV_LOWDIM[benchmark])} and cameras): policies train on them, but cannot be "
-                "rolled out in it unless the keys are renamed to ours"
+                f"{sorted(_env_observations(benchmark)[0])} and cameras): policies train on them, but "
+                "cannot be rolled out in it unless the keys are renamed to ours"
             )
     texts = {t.name: str(t.problem_info.get("language_instruction", "")) for t in targets.values()}
     for name in not_evaluable:
