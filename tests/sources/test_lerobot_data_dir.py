@@ -89,3 +89,22 @@ def test_fit_on_a_broken_set_ends_in_one_line_naming_the_file(
     )  # fmt: skip
     assert code == 1 and last.startswith("prise: error: ") and str(data) in last, last
     assert not (tmp_path / "runs").exists() and not [p for p in cache.rglob("*") if p.is_dir()][1:]
+
+
+def test_a_layout_that_cannot_load_is_skipped_with_a_warning(
+    state_data: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from importlib.metadata import EntryPoint
+
+    from prise.data import folder_formats
+
+    broken = EntryPoint("broken", "prise_no_such_module:FORMAT", folder_formats.ENTRY_POINTS)
+    monkeypatch.setattr(folder_formats, "entry_points", lambda group: [broken])
+    folder_formats.registered_formats.cache_clear()
+    try:
+        assert _datamodule(state_data, STATE_TASKS).task_names == STATE_TASKS  # our own files still train
+    finally:
+        folder_formats.registered_formats.cache_clear()
+    assert (
+        "data_dir layout 'broken' (prise_no_such_module:FORMAT) cannot be loaded" in capsys.readouterr().err
+    )

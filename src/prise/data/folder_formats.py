@@ -19,6 +19,8 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
+from prise.core.user_warning import warn_user
+
 ENTRY_POINTS = "prise.demo_folder_formats"
 CACHE_ENV = "PRISE_CACHE_DIR"  # where converted folders go; default ~/.cache/prise
 
@@ -43,7 +45,11 @@ def registered_formats() -> tuple[DemoFolderFormat, ...]:
     """The formats installed under the ``prise.demo_folder_formats`` entry points."""
     formats = []
     for point in sorted(entry_points(group=ENTRY_POINTS), key=lambda p: p.name):
-        fmt = point.load()
+        try:
+            fmt = point.load()
+        except ImportError as err:  # a broken plugin must not stop runs on our own files
+            warn_user(f"data_dir layout {point.name!r} ({point.value}) cannot be loaded ({err}); skipped")
+            continue
         if not isinstance(fmt, DemoFolderFormat):
             raise TypeError(f"entry point {point.name} = {point.value}: not a DemoFolderFormat")
         formats.append(fmt)
