@@ -273,3 +273,23 @@ def test_lerobot_metaworld_texts_map_to_their_tasks_unless_ambiguous(
     assert box.env_args["type"] == "metaworld" and box.env_args["env_name"] == "box-close-v3"
     assert summary.not_evaluable == ["Push_the_puck_to_a_goal"]  # push-v3 or push-back-v3?
     assert "names MetaWorld's push-back-v3 and push-v3 alike" in capsys.readouterr().err
+
+
+def test_a_metaworld_set_not_made_by_us_rolls_out_after_import(state_data: Path, tmp_path: Path) -> None:
+    from prise.envs.factory import make_env
+
+    exported = tmp_path / "lerobot"
+    export_folder(state_data, exported)
+    (exported / "meta" / "prise.json").unlink()  # as another tool would write it: no record of ours
+    summary = import_dataset(exported, tmp_path / "out")
+    assert summary.not_evaluable == []
+    for path in map(Path, summary.written):
+        reader = DemoReader(path)
+        assert reader.env_args["type"] == "metaworld" and reader.env_args["env_name"] == reader.task
+        env = make_env(reader.task, reader.env_args, seed=0)  # the env our rollouts build from the file
+        try:
+            obs = env.reset(variation=0)
+        finally:
+            env.close()
+        for key in reader.obs_keys:  # every observation the policy trains on, as the env gives it
+            assert obs[key].shape == reader.obs(0, key, np.array([0]))[0].shape, key
