@@ -21,7 +21,6 @@ from rich.progress import Progress
 
 from prise.core.atomic_write import atomic_dir
 from prise.data.folder_formats import cache_root, folder_fingerprint
-from prise.sources.lerobot.conversion import import_dataset
 from prise.sources.lerobot.layout import is_lerobot_dataset
 
 
@@ -43,6 +42,10 @@ class LeRobotFolderFormat:
         target = self.cache_folder(folder)
         if target.is_dir():
             return target
+        # here, not at the top: every datamodule loads this format to ask `claims`, and the
+        # converter's imports (PyAV, the writers, the env tables) cost about a second
+        from prise.sources.lerobot.conversion import import_dataset
+
         target.parent.mkdir(parents=True, exist_ok=True)
         with FileLock(target.parent / f".{target.name}.lock"):
             if target.is_dir():  # another run converted it while this one waited

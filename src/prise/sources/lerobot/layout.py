@@ -16,8 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import pyarrow.parquet as pq
-
 INFO = "meta/info.json"
 STATS = "meta/stats.json"
 TASKS_V3 = "meta/tasks.parquet"
@@ -126,6 +124,8 @@ def read_info(root: str | Path) -> LeRobotInfo:
 
 
 def read_parquet(path: Path) -> Any:
+    import pyarrow.parquet as pq  # here: `is_lerobot_dataset` is asked of every data_dir
+
     try:
         return pq.read_table(path)
     except (OSError, ValueError) as err:  # pyarrow's ArrowInvalid is a ValueError
