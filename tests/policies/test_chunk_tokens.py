@@ -141,7 +141,8 @@ def test_a_tiny_comparison_runs_and_reports(
     stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The representations study in miniature: PRISE and each chunk representation through `prise
-    fit` on one stage I, then `prise-report`'s table with compression beside success."""
+    fit` on one stage I, then `prise-report`'s table with compression and cost beside success, and
+    the figure of success against tokens per step."""
     from prise.report.tables import report
 
     monkeypatch.setenv("WANDB_MODE", "offline")
@@ -164,9 +165,18 @@ def test_a_tiny_comparison_runs_and_reports(
             "--model.init_args.horizon=4",
             f"--model.init_args.representation_options={options}",
         )
-    text = report([root], tmp_path / "report.md", reps=200)
+    text = report([root], tmp_path / "report.md", reps=200, cost=True)
     for label in ("PRISE", "bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):
         assert f"| {label} |" in text
     for other in ("bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):
         assert f"PRISE > {other}" in text
     assert "tokens per step" in text  # the representations' compression, beside their success
+    head = text.splitlines().index("| method | fit (s) | train steps/s | rollout steps/s | vs bare | runs |")
+    rows = {row.split(" | ")[0][2:]: row.split(" | ") for row in text.splitlines()[head + 2 : head + 7]}
+    assert set(rows) == {"PRISE", "bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"}
+    for label in ("bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):  # each run timed its own fit
+        assert (
+            rows[label][1] != "-" and float(rows[label][2]) > 0 and float(rows[label][3].replace(",", "")) > 0
+        )
+    assert "![report_tokens](report_tokens.png)" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "report_tokens.png").read_bytes()[:4] == b"\x89PNG"

@@ -59,3 +59,29 @@ def test_the_repositorys_docs_are_what_results_gives(monkeypatch: pytest.MonkeyP
     monkeypatch.chdir(ROOT)
     assert update_docs(DOCS, ROOT, check=True) == []
     assert main(["--docs", *map(str, DOCS), "--check"]) == 0
+
+
+def test_a_figure_block_writes_its_figures_links_them_and_refuses_someone_elses(tmp_path: Path) -> None:
+    for seed, rates in enumerate(([0.3, 0.5], [0.4, 0.6], [0.5, 0.4])):
+        _run(tmp_path / "results" / f"s{seed}", seed, rates)
+    doc = tmp_path / "docs" / "page.md"
+    doc.parent.mkdir()
+    block = "<!-- prise-report: results --reps 200 --figures docs/figures/page -->\n<!-- /prise-report -->\n"
+    doc.write_text(block)
+    assert update_docs([doc], tmp_path, check=True) and not (tmp_path / "docs" / "figures").exists()
+    update_docs([doc], tmp_path)
+    text = doc.read_text()
+    for name in ("page", "page_intervals", "page_tasks"):  # linked from the doc's folder
+        assert f"![{name}](figures/{name}.png)" in text
+        assert (tmp_path / "docs" / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    assert update_docs([doc], tmp_path, check=True) == []
+    (tmp_path / "docs" / "figures" / "page_tasks.png").unlink()  # a figure lost: the block is stale
+    assert [b.line for b in update_docs([doc], tmp_path, check=True)] == [1]
+    update_docs([doc], tmp_path)
+    assert (tmp_path / "docs" / "figures" / "page_tasks.png").is_file() and doc.read_text() == text
+    other = tmp_path / "docs" / "other.md"  # a second page whose figures would overwrite a user's file
+    (tmp_path / "docs" / "mine_intervals.png").write_bytes(b"mine")
+    other.write_text(block.replace("figures/page", "mine"))
+    with pytest.raises(DocTableError, match=r"other.md:1: .*mine_intervals.png, which no report links"):
+        update_docs([other], tmp_path)
+    assert (tmp_path / "docs" / "mine_intervals.png").read_bytes() == b"mine"

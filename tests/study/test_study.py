@@ -124,7 +124,7 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(
         and "| demos | 2 / 2 | 0 |" in out
     )
     # and inside the runs, from their timing.json: wall, phases by column, env and train steps
-    row = "| prise | 2 | 3 | 0.0 | 0.0 | 2.0 | 0.0 | 0.0 | 1.0 | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 | 90 | 10 |"
+    row = "| prise | 2 | 3 | 0.0 | 0.0 | 2.0 | 0.0 | 0.0 | 1.0 | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 | 90 | 10 |"
     assert row in out
 
 

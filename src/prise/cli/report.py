@@ -12,6 +12,8 @@ report must have run the same protocol (episodes, evaluation seed, evaluated che
 
     prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
 
+With ``--cost``, what each method costs (`prise.report.cost_table`); ``--methods`` picks rows.
+
 The docs' tables are generated from the archive in results/ (`prise.report.doc_tables`):
 
     prise-report --docs docs/results.md README.md            # regenerate their marked blocks
@@ -61,6 +63,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=BOOTSTRAP_REPS,
         help=f"bootstrap replications of the confidence intervals (default: {BOOTSTRAP_REPS}, rliable's)",
     )
+    parser.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="METHOD",
+        help="only these methods' runs (default: every method found)",
+    )
+    parser.add_argument(
+        "--cost",
+        action="store_true",
+        help="add what each method costs: the representation's fit (s), training and rollout steps/s, "
+        "rollout against the bare environments (from each run's timing.json and results/bench)",
+    )
+    parser.add_argument(
+        "--pretrain",
+        nargs="+",
+        type=Path,
+        default=[],
+        metavar="DIR",
+        help="with --cost: folders of the pretraining runs, for stage I and stage II seconds",
+    )
     args = parser.parse_args(argv)
     if args.docs:
         return _docs(args.docs, args.check)
@@ -71,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.reps < 100:
         parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")
     try:
-        print(report(args.runs, args.out, args.paper, args.reps))
+        print(report(args.runs, args.out, args.paper, args.reps, args.methods, args.cost, args.pretrain))
     except (FileNotFoundError, ValueError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1

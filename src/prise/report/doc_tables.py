@@ -11,7 +11,13 @@ markers, and ``check=True`` (CI's test) names every block whose committed text d
     (an archived table, as the study wrote it from its runs)
     <!-- /include -->
 
-Paths are relative to the repository root, so a fresh clone regenerates the same text.
+Paths are relative to the repository root, so a fresh clone regenerates the same text. A report
+block may also take ``--methods M...`` (only those methods' runs), ``--cost`` (the cost table,
+with ``--pretrain DIR`` for stage I and II) and ``--figures PREFIX`` (its figures written at that
+prefix, e.g. ``docs/figures/representations``, and linked from the block). The check compares the
+text, not the PNGs: a figure plots numbers the block's tables print, so an unchanged block means
+unchanged figures, and the PNGs stay comparable across matplotlib versions. Figures are rewritten
+only with their block (or when one is missing).
 
     prise-report --docs docs/results.md README.md           # rewrite the blocks
     prise-report --docs docs/results.md README.md --check   # exit 1 naming each stale block
@@ -27,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from prise.core.atomic_write import write_text_atomic
+from prise.report.figure_files import FigureFiles
 from prise.report.statistics import BOOTSTRAP_REPS
 from prise.report.tables import PAPER, report
 
@@ -58,32 +65,65 @@ def _report_parser() -> argparse.ArgumentParser:
     parser.add_argument("runs", nargs="+")
     parser.add_argument("--paper", choices=sorted(PAPER))
     parser.add_argument("--reps", type=int, default=BOOTSTRAP_REPS)
+    parser.add_argument("--methods", nargs="+")
+    parser.add_argument("--cost", action="store_true")
+    parser.add_argument("--pretrain", nargs="+", default=[])
+    parser.add_argument("--figures")
     return parser
 
 
-def block_text(kind: str, args: str, root: Path) -> str:
-    """The generated text of one block (without its markers)."""
+def block_text(
+    kind: str, args: str, root: Path, doc: Path | None = None, body: str = "", write: bool = False
+) -> str:
+    """The generated text of one block (without its markers). A report block with ``--figures``
+    links them from ``doc``'s folder and, with ``write``, writes them (refusing to overwrite a file
+    that ``body``, the block's text now, does not link)."""
     if kind == "include":
         return (root / args.strip()).read_text().rstrip("\n")
     try:
         parsed = _report_parser().parse_args(shlex.split(args))
     except (argparse.ArgumentError, SystemExit) as err:
         raise ValueError(f"arguments {args!r}: {err}") from None
-    return report([root / r for r in parsed.runs], paper=parsed.paper, reps=parsed.reps)
+    figures = None
+    if parsed.figures:
+        figures = FigureFiles(root / parsed.figures, (doc or root / "doc.md").parent)
+        if write:
+            figures.check_ours(body)
+    return report(
+        [root / r for r in parsed.runs],
+        paper=parsed.paper,
+        reps=parsed.reps,
+        methods=parsed.methods,
+        cost=parsed.cost,
+        pretrain=[root / p for p in parsed.pretrain],
+        figures=figures,
+        write_figures=write,
+        root=root,
+    )
 
 
-def render(text: str, root: Path, doc: Path) -> tuple[str, list[StaleBlock]]:
-    """``text`` with every block regenerated, and the blocks whose text changed."""
+def _figures_missing(body: str, doc: Path) -> bool:
+    """A block's linked figures that are not on disk (a fresh clone that lost one, a deleted file)."""
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", body)
+    return any(not (doc.parent / link).is_file() for link in links)
+
+
+def render(text: str, root: Path, doc: Path, check: bool = True) -> tuple[str, list[StaleBlock]]:
+    """``text`` with every block regenerated, and the blocks whose text changed or whose figures
+    are missing; unless ``check``, the figures of those blocks are written."""
     stale: list[StaleBlock] = []
     out: list[str] = []
     end = 0
     for m in BLOCK.finditer(text):
         line = text.count("\n", 0, m.start()) + 1
         try:
-            body = block_text(m["kind"], m["args"], root) + "\n"
+            body = block_text(m["kind"], m["args"], root, doc) + "\n"
+            changed = body != m["body"] or _figures_missing(body, doc)
+            if changed and not check:
+                body = block_text(m["kind"], m["args"], root, doc, m["body"], write=True) + "\n"
         except (OSError, ValueError) as err:
             raise DocTableError(f"{doc}:{line}: <!-- {m['kind']}: {m['args']} -->: {err}") from None
-        if body != m["body"]:
+        if changed:
             stale.append(StaleBlock(doc, line, f"{m['kind']}: {m['args']}"))
         out += [text[end : m.start()], m["open"], body, m["close"]]
         end = m.end()
@@ -101,7 +141,7 @@ def update_docs(docs: Iterable[str | Path], root: str | Path, check: bool = Fals
             text = doc.read_text(encoding="utf-8")
         except OSError as err:
             raise DocTableError(f"{doc}: cannot be read ({err.strerror})") from None
-        new, changed = render(text, root, doc)
+        new, changed = render(text, root, doc, check)
         stale += changed
         if changed and not check:
             write_text_atomic(doc, new)

@@ -1,6 +1,7 @@
 """The report's figures, PNGs beside its markdown: the mean per method (bars), the interval
-estimates (rliable's plot: mean and IQM with 95% CIs, best and final checkpoint) and success per
-task (bars per method, std over seeds)."""
+estimates (rliable's plot: mean and IQM with 95% CIs, best and final checkpoint), success per
+task (bars per method, std over seeds) and, for action representations, success against tokens
+per action step."""
 
 from __future__ import annotations
 
@@ -18,9 +19,10 @@ COLORS = {"best": "#4C72B0", "final": "#DD8452", "selected": "#55A868", "final_t
 
 
 def save_figure(fig: Any, path: Path) -> Path:
-    """Write atomically (a reader never sees half a PNG)."""
+    """Write atomically (a reader never sees half a PNG), without the matplotlib version in its
+    metadata, so regenerating a docs figure from the same numbers leaves git nothing to commit."""
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", metadata={"Software": None})
     return path
 
 
@@ -149,4 +151,49 @@ def per_task_plot(grid: ScoreGrid, labels: dict[str, str], path: Path) -> Path:
     handles, names = axes[0].get_legend_handles_labels()  # above the panels, clear of the bars
     fig.legend(handles, names, fontsize=7, loc="upper center", ncol=len(names), frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return save_figure(fig, path)
+
+
+def tokens_plot(
+    tokens_per_step: dict[str, float],
+    agg: dict[str, dict[str, dict[str, Interval]]],
+    labels: dict[str, str],
+    path: Path,
+) -> Path:
+    """Success against tokens per action step (log scale), a panel per protocol: each token method's
+    mean success with its 95% CI as error bars; a method without tokens (BC on the same encoder, the
+    continuous reference) as a horizontal line with its interval as a band."""
+    from matplotlib import colormaps
+
+    protocols = list(agg)
+    fig = new_figure((4.2 * len(protocols), 3.6))
+    axes = np.atleast_1d(fig.subplots(1, len(protocols), sharey=True))
+    cmap = colormaps["tab10"]
+    methods = list(agg[protocols[0]])
+    for ax, proto in zip(axes, protocols, strict=True):
+        for i, m in enumerate(methods):
+            iv = agg[proto][m]["mean"]
+            color = cmap(i % 10)
+            if m not in tokens_per_step:
+                ax.axhline(100 * iv.point, color=color, ls="--", lw=1, label=labels.get(m, m))
+                ax.axhspan(100 * iv.low, 100 * iv.high, color=color, alpha=0.12)
+                continue
+            err = [[100 * (iv.point - iv.low)], [100 * (iv.high - iv.point)]]
+            ax.errorbar(tokens_per_step[m], 100 * iv.point, yerr=err, fmt="o", capsize=3, color=color)
+            ax.annotate(
+                labels.get(m, m),
+                (tokens_per_step[m], 100 * iv.point),
+                fontsize=7,
+                xytext=(4, 4),
+                textcoords="offset points",
+            )
+        ax.set_xscale("log")
+        ax.set_xlabel("tokens per action step")
+        ax.set_title(PROTOCOL_LABELS[proto], fontsize=9)
+        ax.set_ylim(0, 100)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success rate (%), mean and 95% CI")
+    if any(m not in tokens_per_step for m in methods):
+        axes[0].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
     return save_figure(fig, path)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+from prise.core.phase_clock import TIMING_FILE
 from prise.eval.results import RESULTS_FILE, ResultsFile
 
 # A report's figures per run. ``best`` is the paper's: the best of the training's evaluations,
@@ -42,6 +45,7 @@ class RunResult:
     test_episodes_per_task: int | None = None
     test_seed: int | None = None
     representation: dict = field(default_factory=dict)  # compression and reconstruction (results.json)
+    timing: dict = field(default_factory=dict)  # the run folder's timing.json total; {} without one
 
     @property
     def tested(self) -> bool:
@@ -101,4 +105,16 @@ def load_run(path: Path) -> RunResult:
         test_episodes_per_task=results.test_episodes_per_task,
         test_seed=results.test_seed,
         representation=dict(results.representation),
+        timing=run_timing(path.parent.parent),
     )
+
+
+def run_timing(run: Path) -> dict[str, Any]:
+    """The ``timing.json`` total of the run folder ``run`` (its segments summed: a resumed run's
+    parts); ``{}`` where there is none or it cannot be read (runs from before the phase clock), so
+    reports that do not ask for costs never depend on it."""
+    try:
+        total = json.loads((run / TIMING_FILE).read_text())["total"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    return dict(total) if isinstance(total, dict) else {}

@@ -5,7 +5,6 @@ rliable's statistics and the figures, from runs' ``eval/results.json`` files. `p
 
 from __future__ import annotations
 
-import contextlib
 import json
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterable, Sequence
@@ -16,7 +15,9 @@ import numpy as np
 from prise.core.atomic_write import write_text_atomic
 from prise.eval.results import RESULTS_FILE
 from prise.experiments.methods import method_labels
-from prise.report.figures import bar_chart, interval_plot, per_task_plot
+from prise.report.cost_table import cost_table
+from prise.report.figure_files import FigureFiles, check_out_is_ours
+from prise.report.figures import bar_chart, interval_plot, per_task_plot, tokens_plot
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
@@ -157,60 +158,51 @@ def check_protocol(runs: Sequence[RunResult]) -> None:
                 )
 
 
-def _figure_paths(out: Path) -> list[Path]:
-    """The figures `report` writes beside ``out``."""
-    return [
-        out.with_suffix(".png"),
-        out.with_name(f"{out.stem}_intervals.png"),
-        out.with_name(f"{out.stem}_tasks.png"),
-    ]
-
-
-def _image_link(figure: Path) -> str:
-    """A figure's markdown link in the report beside it (also how `check_out_is_ours` knows a report)."""
-    return f"![{figure.stem}]({figure.name})"
-
-
-def check_out_is_ours(out: Path) -> None:
-    """Refuse an ``out`` that would overwrite something `report` did not write: an existing file
-    that is not a report (a report links its bar chart, ``![<stem>](<stem>.png)``), or, where there
-    is no report yet, an existing file of a figure's name that the report does not link. A report
-    of ours is remade in place, with the figures it links."""
-    if out.is_dir():
-        raise ValueError(
-            f"--out {out}: is a folder; give the markdown file to write, e.g. {out / 'report.md'}"
-        )
-    text = ""
-    if out.exists():
-        with contextlib.suppress(OSError, UnicodeDecodeError):  # unreadable: not a report of ours
-            text = out.read_text(encoding="utf-8")
-        if _image_link(_figure_paths(out)[0]) not in text:
-            raise ValueError(
-                f"--out {out}: exists and is not a prise-report report; refusing to overwrite it "
-                "(choose another --out, or move it away)"
-            )
-    # a figure of ours is one the report there links; any other file of a figure's name is someone's
-    taken = [str(f) for f in _figure_paths(out) if f.exists() and _image_link(f) not in text]
-    if taken:
-        raise ValueError(
-            f"--out {out}: its figures would overwrite {', '.join(taken)}, which no report links; "
-            "choose another --out, or move them away"
-        )
-
-
 def report(
-    paths: Iterable[str | Path], out: Path | None = None, paper: str | None = None, reps: int = BOOTSTRAP_REPS
+    paths: Iterable[str | Path],
+    out: Path | None = None,
+    paper: str | None = None,
+    reps: int = BOOTSTRAP_REPS,
+    methods: Sequence[str] | None = None,
+    cost: bool = False,
+    pretrain: Sequence[Path] = (),
+    figures: FigureFiles | None = None,
+    write_figures: bool = True,
+    root: Path = Path("."),
 ) -> str:
     """The markdown report of every results file under ``paths``: the per-task table, then
     rliable's aggregates (`prise.report.statistics`) when a method has finished runs on every task.
-    With ``out`` it is written there with its figures beside it (``<out>.png``: bars,
-    ``<out>_intervals.png``, ``<out>_tasks.png``); ``paper`` adds the paper's figures."""
+
+    Args:
+        paths: run folders, folders of runs, or results files.
+        out: write the report here, with its figures beside it (``<out>.png``: bars,
+            ``<out>_intervals.png``, ``<out>_tasks.png``, and ``<out>_tokens.png`` when runs
+            measured their tokens).
+        paper: a benchmark of `PAPER`: add the paper's figure for each method.
+        reps: bootstrap replications.
+        methods: only these methods' runs (default: every method found).
+        cost: add the cost table (`prise.report.cost_table`).
+        pretrain: with ``cost``, folders of the pretraining runs (stage I and II seconds).
+        figures: where the figures go and whom they are linked from (a docs block); the returned
+            text then ends with their links. ``out`` implies `FigureFiles.beside` it, linked in the
+            file written, not in the text returned (which the terminal shows).
+        write_figures: write the figures' PNGs (a docs ``--check`` only compares the text).
+        root: the repository root, where ``results/bench`` is looked up for the cost table.
+    """
+    linked = figures is not None
     if out is not None:
         check_out_is_ours(out)
+        figures = FigureFiles.beside(out)
     files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
+    if methods is not None:
+        unknown = sorted(set(methods) - {r.method for r in runs})
+        if unknown:
+            where = ", ".join(map(str, paths))
+            raise ValueError(f"--methods {' '.join(unknown)}: no run of it under {where}")
+        runs = [r for r in runs if r.method in methods]
     check_protocol(runs)
     text = markdown_table(runs, paper)
     unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
@@ -232,26 +224,53 @@ def report(
             f"{tested[0].test_episodes_per_task} test episodes per task (seed {tested[0].test_seed}); "
             "final: the last checkpoint on the same test episodes."
         )
-    methods, _, stats = summarize(runs)
-    compression = representation_table(runs, methods)
+    found, _, stats = summarize(runs)
+    compression = representation_table(runs, found)
     if compression:
         text += "\n\n" + compression
-    grid = ScoreGrid.of(runs, methods)
+    if cost:
+        costs = cost_table(runs, found, root, pretrain)
+        text += "\n\n" + (costs or "Cost: no run here has a timing.json.")
+    grid = ScoreGrid.of(runs, found)
     figure = PAPER[paper] if paper else None
     agg = aggregates(grid, reps) if grid.methods else {}
     labels = method_labels()
     statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), labels, figure, reps)
     if statistics:
         text += "\n\n" + statistics
-    if out is not None:
-        bars, intervals, tasks = _figure_paths(out)
-        figures = [bar_chart(methods, lambda m, p: stats[m]["mean"][p], labels, bars, protocols_of(runs))]
-        if statistics:
-            figures.append(interval_plot(agg, labels, intervals, figure))
-            figures.append(per_task_plot(grid, labels, tasks))
-        images = "\n".join(map(_image_link, figures))
-        write_text_atomic(out, text + f"\n\n{images}\n")
+    if figures is not None:
+        tokens = tokens_per_step(runs, grid.methods)
+        kinds = ["bars", *(["intervals", "tasks"] if statistics else [])]
+        kinds += ["tokens"] if statistics and tokens else []
+        if write_figures:
+            figures.prefix.parent.mkdir(parents=True, exist_ok=True)
+            means = lambda m, p: stats[m]["mean"][p]  # noqa: E731
+            bar_chart(found, means, labels, figures.path("bars"), protocols_of(runs))
+            if statistics:
+                interval_plot(agg, labels, figures.path("intervals"), figure)
+                per_task_plot(grid, labels, figures.path("tasks"))
+            if "tokens" in kinds:
+                tokens_plot(tokens, agg, labels, figures.path("tokens"))
+        links = "\n\n" + "\n".join(figures.link(k) for k in kinds)
+        if out is not None:
+            write_text_atomic(out, text + links + "\n")
+        if linked:
+            text += links
     return text
+
+
+def tokens_per_step(runs: Sequence[RunResult], methods: Sequence[str]) -> dict[str, float]:
+    """Each method's mean tokens per action step over its runs that measured it."""
+    out = {}
+    for m in methods:
+        measured = [
+            r.representation["tokens_per_step"]
+            for r in runs
+            if r.method == m and "tokens_per_step" in r.representation
+        ]
+        if measured:
+            out[m] = sum(measured) / len(measured)
+    return out
 
 
 def representation_table(runs: Sequence[RunResult], methods: Sequence[str]) -> str:

@@ -16,6 +16,7 @@ from typing import Any
 
 from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.plan import Plan
+from prise.report.bench_rates import bare_rates
 from prise.study.layout import folder_of
 
 BENCHMARKS = ".study/benchmarks"
@@ -70,6 +71,7 @@ RUN_COLUMNS: dict[str, tuple[str, ...]] = {
     "eval video+other": ("eval/video", "eval/other"),
     "checkpoints": ("checkpoints",),
     "stage II": ("stage II",),
+    "repr fit": ("representation fit",),
     "teardown": ("teardown",),
 }
 
@@ -80,25 +82,6 @@ def run_timing(plan: Plan, job_id: str) -> dict[str, Any] | None:
         return dict(json.loads((folder_of(plan, job_id) / TIMING_FILE).read_text())["total"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
-
-
-BENCH_FILES = "results/bench/study-*.json"  # `bench/study.py`'s output, committed
-
-
-def bare_rates(repo: Path) -> tuple[Path, dict[str, tuple[float, float]]] | None:
-    """The newest `bench/study.py` result under ``repo``: its file and, per method, the bare
-    (environment steps/s, training steps/s); ``None`` where there is none (or it is unreadable)."""
-    for path in sorted(repo.glob(BENCH_FILES), reverse=True):
-        try:
-            cells = json.loads(path.read_text())["methods"]
-            rates = {
-                m: (float(c["bare_env_steps_per_s"]), float(c["bare_train_steps_per_s"]))
-                for m, c in cells.items()
-            }
-        except (OSError, ValueError, KeyError, TypeError):
-            continue
-        return path, rates
-    return None
 
 
 def compute_bound(timing: dict[str, Any], rates: tuple[float, float]) -> float:

@@ -13,6 +13,7 @@ alone (pi0-FAST pretrains its decoder on large data first; here it would be MT45
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -22,6 +23,7 @@ from prise.actions.chunk_representation import ChunkRepresentation
 from prise.actions.prise.stage1_record import check_data, stage1_model
 from prise.actions.registry import chunk_representation_class
 from prise.core.config_error import ConfigError
+from prise.core.phase_clock import RUN_CLOCK
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
@@ -112,6 +114,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         )
         if self.actions.horizon != horizon:
             raise ConfigError(f"representation_state is of H = {self.actions.horizon}, not horizon={horizon}")
+        self.fit_seconds: float | None = None  # the representation's fit, None when it came fitted
         if not self.actions.fitted:
             self._fit_representation(record, fit_stride)
         for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
@@ -140,8 +143,10 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             if self.actions.conditioned:
                 latents.append(self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride])
         z = torch.cat(latents) if latents else None
-        with torch.enable_grad():
+        start = time.perf_counter()
+        with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
             self.actions.fit(np.concatenate(chunks), z)
+        self.fit_seconds = time.perf_counter() - start
 
     @property
     def method_name(self) -> str:  # type: ignore[override]
@@ -167,6 +172,8 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         dm = self.trainer.datamodule
         if dm is not None and hasattr(dm, "episodes"):
             self.representation_metrics = self.measure_representation(dm.episodes("train"))
+            if self.fit_seconds is not None:  # the report's cost table (issue 33)
+                self.representation_metrics["fit_s"] = round(self.fit_seconds, 3)
 
     @torch.no_grad()
     def measure_representation(self, episodes: Any) -> dict[str, Any]:
