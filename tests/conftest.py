@@ -16,6 +16,12 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 STATE_TASKS = ["reach-v3", "drawer-close-v3"]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _cache_outside_home(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Caches (converted folders, fitted representations) go to a temp folder, never the home."""
+    os.environ["PRISE_CACHE_DIR"] = str(tmp_path_factory.mktemp("prise_cache"))
+
+
 @pytest.fixture(scope="session")
 def state_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 tasks x 3 successful scripted demos, state observations."""

@@ -13,6 +13,7 @@ alone (pi0-FAST pretrains its decoder on large data first; here it would be MT45
 
 from __future__ import annotations
 
+import contextlib
 import time
 from typing import Any
 
@@ -27,6 +28,7 @@ from prise.core.phase_clock import RUN_CLOCK
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
+from prise.policies.chunk_tokens.fit_cache import RepresentationFitCache, fit_key
 from prise.policies.frozen_encoder import FrozenEncoderActing
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
@@ -71,6 +73,9 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         weight_decay: Adam weight decay.
         fit_stride: the pretraining chunks the representation is fitted on start every this many
             steps of each demo.
+        fit_cache: keep the fitted representation in the cache (`RepresentationFitCache`) and
+            reuse it when a run would fit the same one: the five tasks of a seed fit it once. A hit
+            is what the fit would give, keyed by its inputs, initial weights and RNG state.
         data_spec: what the data looks like (linked from the datamodule; must match stage I).
         stage1: filled in from ``pretrained`` and saved; leave unset.
         representation_state: the fitted representation (`ChunkRepresentation.state`), saved so
@@ -92,6 +97,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         lr: float = 3e-4,
         weight_decay: float = 0.0,
         fit_stride: int = 2,
+        fit_cache: bool = True,
         data_spec: dict[str, Any] | None = None,
         stage1: dict[str, Any] | None = None,
         representation_state: dict[str, Any] | None = None,
@@ -115,6 +121,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         if self.actions.horizon != horizon:
             raise ConfigError(f"representation_state is of H = {self.actions.horizon}, not horizon={horizon}")
         self.fit_seconds: float | None = None  # the representation's fit, None when it came fitted
+        self.fit_cached = False  # the fit came from the cache (its seconds are the fit's that stored it)
         if not self.actions.fitted:
             self._fit_representation(record, fit_stride)
         for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
@@ -134,19 +141,29 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
     @torch.no_grad()
     def _fit_representation(self, record: dict[str, Any], stride: int) -> None:
         """Fit on the stage-I checkpoint's pretraining demos: their chunks every ``stride`` steps
-        (and, for a representation decoded on the state, the latents of the chunks' first steps)."""
+        (and, for a representation decoded on the state, the latents of the chunks' first steps),
+        or take the same fit from the cache."""
         h = self.hparams.horizon
-        chunks, latents = [], []
+        chunk_list, latents = [], []
         self.encoder.eval()  # frozen: no dropout
         for ep in pretraining_episodes(record):
-            chunks.append(episode_chunks(ep["actions"], h, stride))
+            chunk_list.append(episode_chunks(ep["actions"], h, stride))
             if self.actions.conditioned:
                 latents.append(self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride])
-        z = torch.cat(latents) if latents else None
-        start = time.perf_counter()
-        with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
-            self.actions.fit(np.concatenate(chunks), z)
-        self.fit_seconds = time.perf_counter() - start
+        chunks, z = np.concatenate(chunk_list), torch.cat(latents) if latents else None
+        cache = RepresentationFitCache(fit_key(self.actions, chunks, z)) if self.hparams.fit_cache else None
+        with cache.lock() if cache is not None else contextlib.nullcontext():
+            hit = cache.load() if cache is not None else None
+            if hit is not None:
+                self.actions = hit.rebuild(type(self.actions))
+                self.fit_seconds, self.fit_cached = hit.fit_seconds, True
+                return
+            start = time.perf_counter()
+            with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
+                self.actions.fit(chunks, z)
+            self.fit_seconds = time.perf_counter() - start
+            if cache is not None:
+                cache.store(self.actions, self.fit_seconds)
 
     @property
     def method_name(self) -> str:  # type: ignore[override]
@@ -174,6 +191,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             self.representation_metrics = self.measure_representation(dm.episodes("train"))
             if self.fit_seconds is not None:  # the report's cost table (issue 33)
                 self.representation_metrics["fit_s"] = round(self.fit_seconds, 3)
+                self.representation_metrics["fit_cached"] = self.fit_cached
 
     @torch.no_grad()
     def measure_representation(self, episodes: Any) -> dict[str, Any]:
