@@ -1,0 +1,101 @@
+"""Are the study's demos reproducible? Regenerate some of them and compare content hashes with the
+archive's record (``results/cpu/demo_hashes.json``), under variants of how the numerics run.
+
+On another machine, this is the cross-machine check issue 32 asks for. On the archive's own
+machine it checks two weaker things: that generation is deterministic here (``default``), and
+that the demos do not depend on the SIMD code paths numpy and OpenBLAS pick by CPU (``no_avx2``:
+numpy's AVX2 dispatch disabled, ``NPY_DISABLE_CPU_FEATURES=X86_V3``, and OpenBLAS forced to its
+Nehalem kernels, ``OPENBLAS_CORETYPE=Nehalem``), as on a CPU without AVX2. MuJoCo's own compiled
+code is not varied by either: only another machine tests it. Prints JSON; with ``--out`` also
+writes it there.
+
+    python bench/demo_hashes.py --tasks box-close-v3 stick-pull-v3 --demos 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from prise.eval.provenance import code_version, cpu_model
+
+REPO = Path(__file__).parents[1]
+VARIANTS: dict[str, dict[str, str]] = {
+    "default": {},
+    "no_avx2": {"NPY_DISABLE_CPU_FEATURES": "X86_V3", "OPENBLAS_CORETYPE": "Nehalem"},
+}
+
+
+def _bin(name: str) -> str:
+    return str(Path(sys.executable).with_name(name))
+
+
+def regenerate(variant: str, tasks: list[str], demos: int, record: Path, work: Path) -> dict:
+    """Generate ``tasks`` under ``variant``'s environment and compare with ``record``."""
+    env = {**os.environ, **VARIANTS[variant]}
+    out = work / variant
+    args = ["metaworld", "--tasks", *tasks, "--demos", str(demos), "--obs", "state", "--out", str(out)]
+    start = time.perf_counter()
+    subprocess.run([_bin("prise-data"), *args], env=env, check=True, capture_output=True, text=True)
+    seconds = time.perf_counter() - start
+    runtime = subprocess.run(
+        [sys.executable, "-c", "import numpy; numpy.show_runtime()"], env=env, capture_output=True, text=True
+    ).stdout
+    compared = subprocess.run(
+        [_bin("prise-data"), "hashes", str(out), "--against", str(record)],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    lines = [line for line in compared.stdout.splitlines() if "in the record, not here" not in line]
+    return {
+        "env": VARIANTS[variant],
+        "generate_s": round(seconds, 1),
+        "numpy_runtime": " ".join(runtime.split())[:600],
+        "compared": lines,
+        "all_same": compared.returncode == 0 and all("same (bytes, content)" in line for line in lines),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--tasks", nargs="+", default=["box-close-v3", "stick-pull-v3"])
+    parser.add_argument("--demos", type=int, default=25, help="demos per task, as the record's files hold")
+    parser.add_argument("--record", type=Path, default=REPO / "results" / "cpu" / "demo_hashes.json")
+    parser.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS))
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    if args.out is not None and args.out.exists():
+        parser.error(f"--out {args.out}: exists; refusing to overwrite it (choose another path)")
+    with tempfile.TemporaryDirectory() as tmp:
+        results = {v: regenerate(v, args.tasks, args.demos, args.record, Path(tmp)) for v in args.variants}
+    report = {
+        "record": str(args.record.relative_to(REPO))
+        if args.record.is_relative_to(REPO)
+        else str(args.record),
+        "tasks": args.tasks,
+        "demos": args.demos,
+        "code": code_version(),
+        "machine": {"cpu": cpu_model(), "arch": platform.machine(), "cores": os.cpu_count()},
+        "variants": results,
+    }
+    text = json.dumps(report, indent=1)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp_out = args.out.with_name(f".{args.out.name}.tmp")
+        tmp_out.write_text(text + "\n")
+        tmp_out.replace(args.out)
+
+
+if __name__ == "__main__":
+    main()
