@@ -12,7 +12,7 @@ from prise.eval.results import Evaluation, ResultsFile, TaskResult
 from prise.report.doc_tables import DocTableError, update_docs
 
 ROOT = Path(__file__).parents[2]
-DOCS = [ROOT / "docs" / "results.md", ROOT / "README.md"]
+DOCS = [*sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]  # every page: one may hold a block
 
 
 def _run(folder: Path, seed: int, rates: list[float]) -> None:

@@ -124,7 +124,8 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(
         and "| demos | 2 / 2 | 0 |" in out
     )
     # and inside the runs, from their timing.json: wall, phases by column, env and train steps
-    row = "| prise | 2 | 3 | 0.0 | 0.0 | 2.0 | 0.0 | 0.0 | 1.0 | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 | 0.0 | 90 | 10 |"
+    phases = ["0.0", "0.0", "2.0", "0.0", "0.0", "1.0", *["0.0"] * 6]  # RUN_COLUMNS' order
+    row = "| prise | 2 | 3 | " + " | ".join(phases) + " | 90 | 10 |"
     assert row in out
 
 

@@ -16,8 +16,8 @@ With ``--cost``, what each method costs (`prise.report.cost_table`); ``--methods
 
 The docs' tables are generated from the archive in results/ (`prise.report.doc_tables`):
 
-    prise-report --docs docs/results.md README.md            # regenerate their marked blocks
-    prise-report --docs docs/results.md README.md --check    # exit 1 naming each stale block
+    prise-report --docs docs/*.md README.md            # regenerate their marked blocks
+    prise-report --docs docs/*.md README.md --check    # exit 1 naming each stale block
 """
 
 from __future__ import annotations

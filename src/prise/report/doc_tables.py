@@ -19,8 +19,8 @@ text, not the PNGs: a figure plots numbers the block's tables print, so an uncha
 unchanged figures, and the PNGs stay comparable across matplotlib versions. Figures are rewritten
 only with their block (or when one is missing).
 
-    prise-report --docs docs/results.md README.md           # rewrite the blocks
-    prise-report --docs docs/results.md README.md --check   # exit 1 naming each stale block
+    prise-report --docs docs/*.md README.md           # rewrite the blocks
+    prise-report --docs docs/*.md README.md --check   # exit 1 naming each stale block
 """
 
 from __future__ import annotations
