@@ -164,6 +164,7 @@ def tokens_plot(
     mean success with its 95% CI as error bars; a method without tokens (BC on the same encoder, the
     continuous reference) as a horizontal line with its interval as a band."""
     from matplotlib import colormaps
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     protocols = list(agg)
     fig = new_figure((4.2 * len(protocols), 3.6))
@@ -188,6 +189,13 @@ def tokens_plot(
                 textcoords="offset points",
             )
         ax.set_xscale("log")
+        if tokens_per_step:  # a decade or two: label round values, not matplotlib's crowded minor ticks
+            low, high = min(tokens_per_step.values()) / 1.6, max(tokens_per_step.values()) * 1.6
+            ax.set_xlim(low, high)
+            ticks = [t for t in (0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50) if low <= t <= high]
+            ax.xaxis.set_major_locator(FixedLocator(ticks))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("tokens per action step")
         ax.set_title(PROTOCOL_LABELS[proto], fontsize=9)
         ax.set_ylim(0, 100)
