@@ -29,6 +29,7 @@ from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
 from prise.policies.chunk_tokens.fit_cache import RepresentationFitCache, fit_key
+from prise.policies.chunk_tokens.step_tables import ChunkStepTables
 from prise.policies.frozen_encoder import FrozenEncoderActing
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
@@ -73,6 +74,9 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         weight_decay: Adam weight decay.
         fit_stride: the pretraining chunks the representation is fitted on start every this many
             steps of each demo.
+        cache_latents: compute every demo step's ``z_t`` and chunk tokens once and train from
+            those tables (`ChunkStepTables`: same values, the decoder's work alone); ``None``:
+            whenever the inputs are not augmented.
         fit_cache: keep the fitted representation in the cache (`RepresentationFitCache`) and
             reuse it when a run would fit the same one: the five tasks of a seed fit it once. A hit
             is what the fit would give, keyed by its inputs, initial weights and RNG state.
@@ -97,6 +101,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         lr: float = 3e-4,
         weight_decay: float = 0.0,
         fit_stride: int = 2,
+        cache_latents: bool | None = None,
         fit_cache: bool = True,
         data_spec: dict[str, Any] | None = None,
         stage1: dict[str, Any] | None = None,
@@ -128,6 +133,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             p.requires_grad_(False)
         self.hparams["representation_state"] = self.actions.state()
         self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
+        self.tables: ChunkStepTables | None = None  # per-step z_t and targets (cache_latents)
         self.decoder = TokenSequenceDecoder(
             self.encoder.latent_dim,
             self.actions.vocab_size,
@@ -181,12 +187,43 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
                 f"model.init_args.horizon={self.hparams.horizon} needs data.init_args.future >= "
                 f"{self.hparams.horizon - 1} (it is {dm.future})"
             )
+        if dm is not None and hasattr(dm, "serve_step_indices") and self._caches(dm):
+            dm.serve_step_indices()  # before the loaders are built: batches carry step indices only
+
+    def _caches(self, dm: Any) -> bool:
+        wanted = self.hparams.cache_latents
+        if wanted and dm.augments:  # cached latents would be of unaugmented images
+            raise ConfigError(
+                "model.init_args.cache_latents=true needs unaugmented inputs: set "
+                "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
+            )
+        return not dm.augments if wanted is None else bool(wanted)
+
+    def build_tables(self, dm: Any) -> None:
+        """`ChunkStepTables` of the datamodule's train and val demos, on this module's device."""
+        self.encoder.eval()
+        with RUN_CLOCK.measure("data/relabel"):
+            self.tables = ChunkStepTables.build(
+                self.encoder,
+                self.actions,
+                [dm.episodes("train"), dm.episodes("val")],
+                len(dm.readers),
+                max(r.num_episodes for r in dm.readers),
+                self.device,
+            )
+
+    def on_validation_start(self) -> None:
+        dm = self.trainer.datamodule
+        if self.tables is None and getattr(dm, "step_indices_only", False):
+            self.build_tables(dm)
 
     def on_train_epoch_start(self) -> None:
         self.encoder.eval()  # frozen: no dropout
 
     def on_fit_start(self) -> None:
         dm = self.trainer.datamodule
+        if self.tables is None and getattr(dm, "step_indices_only", False):
+            self.build_tables(dm)
         if dm is not None and hasattr(dm, "episodes"):
             self.representation_metrics = self.measure_representation(dm.episodes("train"))
             if self.fit_seconds is not None:  # the report's cost table (issue 33)
@@ -228,12 +265,19 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
 
     # --- latents and targets ----------------------------------------------------------------
     def batch_latent(self, batch: dict[str, Any]) -> torch.Tensor:
-        """``z_t`` ``(B, D)`` of a batch's windows (the encoder is frozen)."""
+        """``z_t`` ``(B, D)`` of a batch's windows (the encoder is frozen), or of its steps from
+        the tables."""
+        if "obs" not in batch:
+            assert self.tables is not None, "step-index batch before the tables were built"
+            return self.tables.z[self.tables.flat(batch)]
         obs = {k: v[:, : self.history] for k, v in batch["obs"].items()}
         return self.latent_from_tokens(self.step_tokens(obs, batch.get("task_emb")))
 
     def target_tokens(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
         """Each window's chunk as tokens, padded ``(B, L)``, and the lengths ``(B,)``."""
+        if "obs" not in batch:
+            assert self.tables is not None, "step-index batch before the tables were built"
+            return self.tables.targets(self.tables.flat(batch))
         h = self.hparams.horizon
         sequences = self.actions.encode(batch_chunks(batch["actions"][:, :h], batch["valid"][:, :h]))
         lengths = torch.tensor([len(s) for s in sequences], dtype=torch.long)
@@ -251,7 +295,8 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         logged = {"loss_ce_chunk": loss, "tokens_per_step": lengths.float().mean() / self.hparams.horizon}
         if split == "val":
             chunks, malformed = self.plan_chunks(z)
-            logged["first_action_l1"] = (chunks[:, 0] - batch["actions"][:, 0].float()).abs().mean()
+            first = batch["actions"][:, 0] if "obs" in batch else self.tables.actions[self.tables.flat(batch)]
+            logged["first_action_l1"] = (chunks[:, 0] - first.float()).abs().mean()
             logged["malformed"] = malformed.float().mean()
         self.log_losses(split, logged, len(z), prog_bar="loss_ce_chunk")
         return loss
