@@ -101,3 +101,19 @@ def fit_with_rollouts(
     )
     trainer.fit(model, datamodule=dm)
     return trainer
+
+
+def chunk_token_policy(stage1_run: Any, representation: str, horizon: int, options: dict, **more: Any) -> Any:
+    """A small `ChunkTokenPolicy` (decoder width 32, one layer) over the stage-I fixture's run."""
+    from prise.policies.chunk_tokens.policy import ChunkTokenPolicy
+
+    return ChunkTokenPolicy(
+        stage1_checkpoint(stage1_run),
+        representation=representation,
+        horizon=horizon,
+        representation_options=options,
+        width=32,
+        depth=1,
+        heads=2,
+        **more,
+    )

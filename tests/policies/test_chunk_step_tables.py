@@ -11,7 +11,7 @@ import torch
 
 from prise.core.config_error import ConfigError
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy
-from tests.builders import stage1_checkpoint, state_datamodule
+from tests.builders import chunk_token_policy, stage1_checkpoint, state_datamodule
 
 H = 4
 OPTIONS = {"fast": {"vocab_size": 256}, "rvq": {"fit_steps": 30}}
@@ -19,15 +19,7 @@ OPTIONS = {"fast": {"vocab_size": 256}, "rvq": {"fit_steps": 30}}
 
 @pytest.mark.parametrize("representation", ["fast", "rvq"])
 def test_the_tables_hold_what_each_window_gives(representation: str, stage1_run, pretrain_data: Path) -> None:
-    policy = ChunkTokenPolicy(
-        stage1_checkpoint(stage1_run),
-        representation=representation,
-        horizon=H,
-        representation_options=OPTIONS[representation],
-        width=32,
-        depth=1,
-        heads=2,
-    )
+    policy = chunk_token_policy(stage1_run, representation, H, OPTIONS[representation])
     dm = state_datamodule(pretrain_data)
     policy.build_tables(dm)
     assert policy.tables is not None

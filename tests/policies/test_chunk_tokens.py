@@ -12,7 +12,14 @@ import pytest
 import torch
 
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy, batch_chunks, episode_chunks
-from tests.builders import FEWSHOT_TASK, end_rollouts, fit_with_rollouts, stage1_checkpoint, state_datamodule
+from tests.builders import (
+    FEWSHOT_TASK,
+    chunk_token_policy,
+    end_rollouts,
+    fit_with_rollouts,
+    stage1_checkpoint,
+    state_datamodule,
+)
 
 H = 4  # the tests' windows hold a_t .. a_{t+3}
 
@@ -38,17 +45,8 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
         "fsq": {"num_tokens": 2, "fit_steps": 30},
         "rvq": {"fit_steps": 30},
     }[representation]
-    policy = ChunkTokenPolicy(
-        stage1_checkpoint(stage1_run),
-        representation=representation,
-        horizon=H,
-        representation_options=options,
-        width=32,
-        depth=1,
-        heads=2,
-        lr=1e-3,
-        data_spec=state_datamodule(pretrain_data).data_spec,
-    )
+    spec = state_datamodule(pretrain_data).data_spec
+    policy = chunk_token_policy(stage1_run, representation, H, options, lr=1e-3, data_spec=spec)
     assert policy.actions.fitted and all(not p.requires_grad for p in policy.encoder.parameters())
     trainer = fit_with_rollouts(policy, pretrain_data, tmp_path)
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())

@@ -12,7 +12,7 @@ import torch
 
 from prise.policies.chunk_tokens.fit_cache import CACHE_FOLDER
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy
-from tests.builders import stage1_checkpoint
+from tests.builders import chunk_token_policy, stage1_checkpoint
 
 H = 4
 OPTIONS = {"rvq": {"fit_steps": 30}, "fast": {"vocab_size": 256}}
@@ -27,16 +27,7 @@ def test_the_same_fit_is_taken_from_the_cache(
 
     def build(seed: int, **more: object) -> tuple[ChunkTokenPolicy, torch.Tensor]:
         torch.manual_seed(seed)
-        policy = ChunkTokenPolicy(
-            stage1_checkpoint(stage1_run),
-            representation=representation,
-            horizon=H,
-            representation_options=OPTIONS[representation],
-            width=32,
-            depth=1,
-            heads=2,
-            **more,
-        )
+        policy = chunk_token_policy(stage1_run, representation, H, OPTIONS[representation], **more)
         return policy, torch.get_rng_state()
 
     first, rng_first = build(0)

@@ -3,9 +3,24 @@ per-step tokens and a token window into ``z_t``, without gradients (G never trai
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 
+from prise.core.config_error import ConfigError
 from prise.nn.state_encoder import StateEncoder
+
+
+def caches_latents(wanted: bool | None, dm: Any) -> bool:
+    """Whether a policy on the frozen G trains from per-step tables of its demos (``wanted``: its
+    ``cache_latents``; ``None``: whenever ``dm``'s inputs are not augmented, since augmented ones
+    change every epoch); a `ConfigError` when it is asked for augmented inputs."""
+    if wanted and dm.augments:  # cached latents would be of unaugmented images
+        raise ConfigError(
+            "model.init_args.cache_latents=true needs unaugmented inputs: set "
+            "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
+        )
+    return not dm.augments if wanted is None else bool(wanted)
 
 
 class FrozenEncoderActing:

@@ -30,7 +30,7 @@ from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
 from prise.policies.chunk_tokens.fit_cache import RepresentationFitCache, fit_key
 from prise.policies.chunk_tokens.step_tables import ChunkStepTables
-from prise.policies.frozen_encoder import FrozenEncoderActing
+from prise.policies.frozen_encoder import FrozenEncoderActing, caches_latents
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
 
@@ -191,13 +191,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             dm.serve_step_indices()  # before the loaders are built: batches carry step indices only
 
     def _caches(self, dm: Any) -> bool:
-        wanted = self.hparams.cache_latents
-        if wanted and dm.augments:  # cached latents would be of unaugmented images
-            raise ConfigError(
-                "model.init_args.cache_latents=true needs unaugmented inputs: set "
-                "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
-            )
-        return not dm.augments if wanted is None else bool(wanted)
+        return caches_latents(self.hparams.cache_latents, dm)
 
     def build_tables(self, dm: Any) -> None:
         """`ChunkStepTables` of the datamodule's train and val demos, on this module's device."""

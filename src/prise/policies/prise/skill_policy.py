@@ -35,7 +35,7 @@ from prise.core.config_error import ConfigError
 from prise.core.phase_clock import RUN_CLOCK
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_head import TokenHead
-from prise.policies.frozen_encoder import FrozenEncoderActing
+from prise.policies.frozen_encoder import FrozenEncoderActing, caches_latents
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.policies.prise.agent import SkillAgent
 from prise.policies.prise.demo_latents import DemoLatents
@@ -155,13 +155,7 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
             dm.serve_step_indices()  # before the loaders are built: batches carry step indices only
 
     def _caches(self, dm: Any) -> bool:
-        wanted = self.hparams.cache_latents
-        if wanted and dm.augments:  # cached latents would be of unaugmented images
-            raise ConfigError(
-                "model.init_args.cache_latents=true needs unaugmented inputs: set "
-                "data.init_args.shift_pad=0 and color_jitter=0 (or leave cache_latents unset)"
-            )
-        return not dm.augments if wanted is None else bool(wanted)
+        return caches_latents(self.hparams.cache_latents, dm)
 
     # Lightning calls these after moving the module to its device and before building the loaders.
     def on_fit_start(self) -> None:
