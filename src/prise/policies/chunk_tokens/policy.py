@@ -29,19 +29,10 @@ from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
 from prise.policies.chunk_tokens.fit_cache import RepresentationFitCache, fit_key
-from prise.policies.chunk_tokens.step_tables import ChunkStepTables
+from prise.policies.chunk_tokens.step_tables import ChunkStepTables, episode_chunks
 from prise.policies.frozen_encoder import FrozenEncoderActing, caches_latents
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
-
-
-def episode_chunks(actions: np.ndarray, horizon: int, stride: int = 1) -> np.ndarray:
-    """The ``(n, H, A)`` chunks ``a_t .. a_{t+H-1}`` of one episode's ``(T, A)`` actions, every
-    ``stride`` steps; past the end the last action is repeated."""
-    a = np.asarray(actions, dtype=np.float64)
-    padded = np.concatenate([a, np.repeat(a[-1:], horizon - 1, axis=0)])
-    starts = np.arange(0, len(a), stride)
-    return padded[starts[:, None] + np.arange(horizon)]
 
 
 def batch_chunks(actions: torch.Tensor, valid: torch.Tensor) -> np.ndarray:

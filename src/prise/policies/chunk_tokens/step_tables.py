@@ -21,10 +21,13 @@ from prise.actions.chunk_representation import ChunkRepresentation
 from prise.nn.state_encoder import StateEncoder
 
 
-def episode_step_chunks(actions: np.ndarray, horizon: int) -> np.ndarray:
-    """``(L, H, A)``: the chunk starting at every step, past the end holding the last action."""
-    steps = np.minimum(np.arange(len(actions))[:, None] + np.arange(horizon)[None], len(actions) - 1)
-    return np.asarray(actions, dtype=np.float64)[steps]
+def episode_chunks(actions: np.ndarray, horizon: int, stride: int = 1) -> np.ndarray:
+    """The ``(n, H, A)`` chunks ``a_t .. a_{t+H-1}`` of one episode's ``(T, A)`` actions, every
+    ``stride`` steps; past the end the last action is repeated."""
+    a = np.asarray(actions, dtype=np.float64)
+    padded = np.concatenate([a, np.repeat(a[-1:], horizon - 1, axis=0)])
+    starts = np.arange(0, len(a), stride)
+    return padded[starts[:, None] + np.arange(horizon)]
 
 
 @dataclass
@@ -73,7 +76,7 @@ class ChunkStepTables:
                 emb = ep.get("task_emb")
                 z.append(encoder.episode_latents(obs, None if emb is None else emb.to(device)))
                 steps = ep["actions"].double().numpy()
-                sequences += representation.encode(episode_step_chunks(steps, representation.horizon))
+                sequences += representation.encode(episode_chunks(steps, representation.horizon))
                 actions.append(ep["actions"].float())
                 offsets[int(ep["task_id"]), int(ep["episode"])] = start
                 start += len(steps)
