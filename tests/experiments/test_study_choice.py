@@ -148,3 +148,35 @@ def test_the_stage1_budget_is_seed_0s_lowest_validation_epoch(tmp_path: Path) ->
     assert "| 0 | 0.5000 (0.0500) | 0.2000 (0.0200) | 0.2500 (0.0250) | 2 | - |" in text
     assert "| 1 | 0.5000 (0.0500) | 0.3000 (0.0300) | 0.2000 (0.0200) | 3 | - |" in text
     assert stage1_curve_table({0: tmp_path / "none"})[1] is None
+
+
+def test_the_token_decoder_choice_trains_fast_and_bins_at_each_size_resumably(tmp_path: Path) -> None:
+    scale = dataclasses.replace(SCALES["cpu_representations"], root=str(tmp_path / "study"))
+    plan = Plan(tmp_path / "study", ROOT, PlanBuilder(scale, [0]).choice("token_decoder"))
+    runs = [j for j in plan.jobs if j.id.startswith("choices/")]
+    assert len(runs) == 2 * 2 * 2  # 2 sizes x (FAST, bins) x 2 pretraining tasks
+    assert {j.id.split("/")[-1].split("-metaworld")[0] for j in runs} == {"fast", "bins"}
+    assert all(j.stage1_of == "pretrain/pretrain-metaworld-mt45-s0" for j in runs)  # the seed's own G
+    sizes = set()
+    for job in runs:
+        overrides = fit_args(plan, job)
+        assert "--model.init_args.representation=" + job.id.split("/")[-1].split("-")[0] in overrides
+        assert "--checkpoint.every_n_train_steps=2500" in overrides  # a killed run resumes
+        assert not any(t in o for o in overrides for t in HELDOUT5)
+        sizes.add(
+            tuple(
+                o for o in overrides if o.startswith(("--model.init_args.width=", "--model.init_args.depth="))
+            )
+        )
+    assert sizes == {
+        ("--model.init_args.width=64", "--model.init_args.depth=1"),
+        ("--model.init_args.width=128", "--model.init_args.depth=2"),
+    }
+    # the choices already run keep their settings: checkpoints only at their end
+    assert "--checkpoint.every_n_train_steps=10000" in CHOICES["act_chunk"].overrides()
+
+
+@pytest.mark.parametrize("bad", ["64", "63x1", "64x0", "wide"])
+def test_a_bad_token_decoder_size_is_named(bad: str) -> None:
+    with pytest.raises(ValueError, match=f"--values '{bad}' is not a valid token_decoder.*WIDTHxDEPTH"):
+        PlanBuilder(SCALES["cpu_representations"], [0]).choice("token_decoder", [bad])

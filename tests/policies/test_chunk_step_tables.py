@@ -23,6 +23,7 @@ def test_the_tables_hold_what_each_window_gives(representation: str, stage1_run,
     dm = state_datamodule(pretrain_data)
     policy.build_tables(dm)
     assert policy.tables is not None
+    past_the_end = 0
     for loader in (dm.train_dataloader(), dm.val_dataloader()):
         for batch in loader:  # every window, including those that run past their episode's end
             flat = policy.tables.flat(batch)
@@ -34,6 +35,12 @@ def test_the_tables_hold_what_each_window_gives(representation: str, stage1_run,
             cached, cached_lengths = policy.target_tokens(steps)
             assert torch.equal(cached_lengths, lengths) and torch.equal(cached, tokens)
             assert torch.equal(policy.tables.actions[flat], batch["actions"][:, 0].float())
+            # the chunk a validation plan is scored against, and which of its steps count
+            demo, valid = policy.demo_chunks(batch)
+            cached_demo, cached_valid = policy.demo_chunks(steps)
+            assert torch.equal(cached_valid, valid) and torch.equal(cached_demo[valid], demo[valid])
+            past_the_end += int((~valid).sum())
+    assert past_the_end > 0  # the masks were tested where they matter
 
 
 def test_cached_latents_follow_the_augmentation(stage1_run, pretrain_data: Path) -> None:

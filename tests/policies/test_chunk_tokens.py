@@ -4,6 +4,7 @@ from its own checkpoint without refitting."""
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -127,10 +128,19 @@ def test_the_config_runs_a_representation_through_prise_fit(
         "--model.init_args.representation=bins",
         "--model.init_args.horizon=4",
         "--model.init_args.representation_options={bins: 16}",
+        "--data.init_args.val_fraction=0.5",  # as a choice validates (the study's runs have none)
+        "--trainer.val_check_interval=3",
+        "--trainer.check_val_every_n_epoch=null",
     )
     run = tmp_path / "runs" / "bins-metaworld-reach-s0"
     results = json.loads((run / "eval" / "results.json").read_text())
     assert results["method"] == "bins" and results["evaluations"][-1]["tasks"]["reach-v3"]["episodes"] == 2
+    # the validation numbers a choice compares (`prise-study --choose token_decoder`) are logged
+    with (run / "metrics.csv").open() as f:
+        logged = [row for row in csv.DictReader(f) if row.get("val/chunk_l1")]
+    assert logged and all(
+        float(r["val/chunk_l1"]) >= 0 and float(r["val/first_action_l1"]) >= 0 for r in logged
+    )
     loaded = ChunkTokenPolicy.load_from_checkpoint(run / "checkpoints" / "last.ckpt", map_location="cpu")
     assert loaded.actions.bins == 16 and loaded.actions.horizon == 4
 

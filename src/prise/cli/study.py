@@ -19,6 +19,7 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
     prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary of every output
     prise-study cpu --ablation vocab_size --seeds 0 1    # one of the paper's ablations
     prise-study cpu --choose act_chunk                   # ACT's k, on pretraining tasks only
+    prise-study cpu_representations --choose token_decoder   # the token decoder of issue 33
     prise-study libero --data_dir data/libero --devices 8
     prise-study cpu --seeds 0 1 2 3 -- --executor slurm --jobs 100   # Snakemake's own options
 """

@@ -76,6 +76,14 @@ def _positive(value: str) -> str:
     return value
 
 
+def _decoder_size(value: str) -> list[str]:
+    """``WIDTHxDEPTH`` of the token decoder as its two overrides (4 heads: the width a multiple of 4)."""
+    width, sep, depth = value.partition("x")
+    if not (sep and width.isdigit() and depth.isdigit() and int(width) % 4 == 0 and int(depth) >= 1):
+        raise ValueError("expected WIDTHxDEPTH, e.g. 64x1 (the width a multiple of the decoder's 4 heads)")
+    return [f"--model.init_args.width={int(width)}", f"--model.init_args.depth={int(depth)}"]
+
+
 def _frozen(value: str) -> str:
     if value not in ("finetuned", "frozen"):
         raise ValueError("expected finetuned or frozen")
@@ -142,6 +150,14 @@ ABLATIONS: dict[str, Ablation] = {
             ],
             config_key="model.init_args.chunk_size",
             about="k, ACT's chunk size (the PRISE paper tuned it in {3, 5, 8, 10, 15})",
+        ),
+        Ablation(
+            "token_decoder",
+            ("64x1", "128x2"),
+            "128x2",
+            method="fast",
+            fewshot=_decoder_size,
+            about="the chunk representations' autoregressive token decoder, WIDTHxDEPTH (issue 33)",
         ),
         # The second fidelity pass (issue 32): each fix's before / after, the earlier choice a value.
         Ablation(

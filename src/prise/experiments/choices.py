@@ -1,7 +1,8 @@
 """Choosing a setting without the held-out tasks: `prise-study cpu --choose act_chunk`.
 
 A setting the paper tuned (ACT's chunk size k in {3, 5, 8, 10, 15}) or did not fix for CPU (the
-few-shot step budget and learning rate) must not be picked by the held-out tasks' success. A
+few-shot step budget and learning rate; the token decoder of the chunk representations,
+`prise-study cpu_representations --choose token_decoder`) must not be picked by the held-out tasks' success. A
 choice trains the method(s) on a few *pretraining* tasks in the few-shot shape (5 demos each) and
 compares a validation number on 20 other demos of the same tasks: the value with the lowest mean
 wins, or for a budget, the (value, step) with the lowest mean over the validation curve. No
@@ -34,6 +35,8 @@ class Choice:
         curve: choose over the whole validation curve: the (value, step) whose metric, each
             (method, task) divided by its own lowest, has the lowest mean. The step is then the
             budget; without ``curve`` the value's last validation is compared.
+        save_every: training steps between checkpoints a killed run resumes from (0: only at
+            the end, ``steps``).
     """
 
     ablation: Ablation
@@ -46,6 +49,7 @@ class Choice:
     methods: tuple[str, ...] = ()
     val_every: int = 0
     curve: bool = False
+    save_every: int = 0
 
     @property
     def method_names(self) -> tuple[str, ...]:
@@ -61,7 +65,7 @@ class Choice:
             f"--trainer.max_steps={self.steps}",
             f"--trainer.val_check_interval={self.val_every or self.steps // 4}",
             "--trainer.check_val_every_n_epoch=null",  # val_check_interval then counts global steps
-            f"--checkpoint.every_n_train_steps={self.steps}",
+            f"--checkpoint.every_n_train_steps={self.save_every or self.steps}",
             "--trainer.callbacks=[]",  # no rollouts
         ]
 
@@ -73,6 +77,20 @@ CHOICES: dict[str, Choice] = {
         tasks=("peg-insert-side-v3", "assembly-v3"),  # pretraining tasks nearest the held-out five
         steps=10_000,  # the study's few-shot budget (the fewshot_budget choice; was 2,000)
         why="L1 of the test-time (s = 0) chunk's first action: unlike the chunk loss it does not grow with k",
+    ),
+    "token_decoder": Choice(
+        ABLATIONS["token_decoder"],
+        metric="val/chunk_l1",
+        tasks=("peg-insert-side-v3", "assembly-v3"),
+        steps=10_000,
+        methods=("fast", "bins"),
+        save_every=2_500,  # a FAST run takes about an hour here: a killed one resumes
+        why=(
+            "L1 per action dimension of the greedy plan's H actions, which the chunk plays open loop,"
+            " on the steps inside the episode. Chosen on FAST and bins, the long sequences (up to 20"
+            " and 32 tokens per chunk) where the decoder's size decides the cost; every chunk"
+            " representation then uses it, so the rows differ only by their tokens"
+        ),
     ),
     "fewshot_budget": Choice(
         ABLATIONS["fewshot_lr"],

@@ -271,6 +271,14 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             tokens[i, : len(s)] = torch.as_tensor(s, dtype=torch.long)
         return tokens.to(self.device), lengths.to(self.device)
 
+    def demo_chunks(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        """The demo's ``a_t .. a_{t+H-1}`` ``(B, H, A)`` of a batch and which are in its episode."""
+        h = self.hparams.horizon
+        if "obs" in batch:
+            return batch["actions"][:, :h].float(), batch["valid"][:, :h]
+        assert self.tables is not None, "step-index batch before the tables were built"
+        return self.tables.chunks(self.tables.flat(batch), h)
+
     # --- losses -----------------------------------------------------------------------------
     def _step(self, batch: dict[str, Any], split: str) -> torch.Tensor:
         z = self.batch_latent(batch)
@@ -280,8 +288,11 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         logged = {"loss_ce_chunk": loss, "tokens_per_step": lengths.float().mean() / self.hparams.horizon}
         if split == "val":
             chunks, malformed = self.plan_chunks(z)
-            first = batch["actions"][:, 0] if "obs" in batch else self.tables.actions[self.tables.flat(batch)]
-            logged["first_action_l1"] = (chunks[:, 0] - first.float()).abs().mean()
+            demo, valid = self.demo_chunks(batch)
+            error = (chunks - demo).abs().mean(-1)  # (B, H) L1 per action dimension
+            logged["first_action_l1"] = error[:, 0].mean()
+            # chunk_l1: the error of all H actions the chunk plays open loop (steps in the episode)
+            logged["chunk_l1"] = (error * valid).sum() / valid.sum()
             logged["malformed"] = malformed.float().mean()
         self.log_losses(split, logged, len(z), prog_bar="loss_ce_chunk")
         return loss

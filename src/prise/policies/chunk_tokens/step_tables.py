@@ -40,6 +40,7 @@ class ChunkStepTables:
         tokens: ``(N, L)`` each step's chunk tokens, padded with 0.
         lengths: ``(N,)`` each sequence's length.
         actions: ``(N, A)`` each step's action ``a_t``.
+        last: ``(N,)`` flat index of each step's episode's last step.
     """
 
     offsets: torch.Tensor
@@ -47,6 +48,7 @@ class ChunkStepTables:
     tokens: torch.Tensor
     lengths: torch.Tensor
     actions: torch.Tensor
+    last: torch.Tensor
 
     @staticmethod
     @torch.no_grad()
@@ -69,7 +71,7 @@ class ChunkStepTables:
             device: where to encode and where the tables live.
         """
         offsets = torch.full((num_tasks, max_episodes), -1, dtype=torch.long)
-        z, sequences, actions, start = [], [], [], 0
+        z, sequences, actions, last, start = [], [], [], [], 0
         for episodes in splits:
             for ep in episodes:
                 obs = {k: v.to(device) for k, v in ep["obs"].items()}
@@ -80,6 +82,7 @@ class ChunkStepTables:
                 actions.append(ep["actions"].float())
                 offsets[int(ep["task_id"]), int(ep["episode"])] = start
                 start += len(steps)
+                last.append(torch.full((len(steps),), start - 1, dtype=torch.long))
         lengths = torch.tensor([len(s) for s in sequences], dtype=torch.long)
         tokens = torch.zeros(len(sequences), int(lengths.max()), dtype=torch.long)
         for i, s in enumerate(sequences):
@@ -90,6 +93,7 @@ class ChunkStepTables:
             tokens.to(device),
             lengths.to(device),
             torch.cat(actions).to(device),
+            torch.cat(last).to(device),
         )
 
     def flat(self, batch: dict[str, Any]) -> torch.Tensor:
@@ -100,3 +104,10 @@ class ChunkStepTables:
         """The padded tokens ``(B, L)`` (cut to the batch's longest) and lengths ``(B,)`` at ``flat``."""
         lengths = self.lengths[flat]
         return self.tokens[flat, : int(lengths.max())], lengths
+
+    def chunks(self, flat: torch.Tensor, horizon: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The demo's actions ``a_t .. a_{t+H-1}`` ``(B, H, A)`` at ``flat`` and which of them are
+        in the episode ``(B, H)`` (past its end: its last action, not valid), as the windows give."""
+        ahead = flat[:, None] + torch.arange(horizon, device=flat.device)
+        last = self.last[flat][:, None]
+        return self.actions[torch.minimum(ahead, last)], ahead <= last
