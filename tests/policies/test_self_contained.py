@@ -8,6 +8,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -160,3 +161,37 @@ def test_prise_eval_names_a_bad_checkpoint(tmp_path: Path, capsys) -> None:
     junk.write_bytes(b"\x00not a checkpoint")
     assert eval_main(["--ckpt_path", str(junk)]) == 1
     assert "junk.ckpt: not a readable checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("representation", ["fast", "fsq"])
+def test_a_chunk_token_checkpoint_stands_alone(
+    representation: str, stage1_run, pretrain_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A representation's checkpoint holds its fit: it loads with the stage-I file gone and never
+    reads the pretraining demos again (a refit would, and could give other tokens)."""
+    from prise.policies.chunk_tokens import policy as chunk_policy
+
+    stage1 = tmp_path / "stage1.ckpt"
+    shutil.copy(stage1_checkpoint(stage1_run), stage1)
+    options = {"fast": {"vocab_size": 256}, "fsq": {"num_tokens": 2, "fit_steps": 20}}[representation]
+    dm = state_datamodule(pretrain_data, setup=False, batch_size=64, max_demos_per_task=2)
+    trained = chunk_policy.ChunkTokenPolicy(
+        str(stage1), representation=representation, horizon=4, representation_options=options,
+        width=32, depth=1, heads=2, fit_cache=False, data_spec=dm.data_spec,
+    )  # fmt: skip
+    fit = quiet_trainer(tmp_path, max_steps=2, enable_checkpointing=False)
+    fit.fit(trained, datamodule=dm)
+    ckpt = tmp_path / "chunk.ckpt"
+    fit.save_checkpoint(ckpt)
+    stage1.unlink()
+
+    def no_demos(record: object) -> None:
+        raise AssertionError("a loaded checkpoint read the pretraining demos")
+
+    monkeypatch.setattr(chunk_policy, "pretraining_episodes", no_demos)
+    loaded, _ = load_policy(ckpt)
+    assert isinstance(loaded, chunk_policy.ChunkTokenPolicy) and loaded.method_name == representation
+    chunks = chunk_policy.episode_chunks(np.linspace(-1, 1, 40).reshape(10, 4), 4)
+    assert loaded.actions.encode(chunks) == trained.actions.encode(chunks)
+    z = torch.randn(3, trained.encoder.latent_dim)
+    assert torch.equal(loaded.eval().plan_chunks(z)[0], trained.eval().plan_chunks(z)[0])
