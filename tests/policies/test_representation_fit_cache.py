@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from prise.policies.chunk_tokens.fit_cache import CACHE_FOLDER
+from prise.nn.state_encoder import StateEncoder
+from prise.policies.chunk_tokens.fit_cache import CACHE_FOLDER, LatentInputsDigest
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy
 from tests.builders import chunk_token_policy, stage1_checkpoint
 
@@ -36,8 +37,13 @@ def test_the_same_fit_is_taken_from_the_cache(
     original = cls.fit
     monkeypatch.setattr(cls, "fit", lambda self, *a, **k: (fits.append(1), original(self, *a, **k))[1])
 
+    encoded = []  # a hit encodes no latents: its key is what they are computed from
+    latents = StateEncoder.episode_latents
+    monkeypatch.setattr(
+        StateEncoder, "episode_latents", lambda self, *a, **k: (encoded.append(1), latents(self, *a, **k))[1]
+    )
     second, rng_second = build(0)
-    assert fits == [] and second.fit_cached and second.fit_seconds == first.fit_seconds
+    assert fits == [] and encoded == [] and second.fit_cached and second.fit_seconds == first.fit_seconds
     assert torch.equal(rng_second, rng_first)  # the decoder after the fit starts from the same draws
     for (name, a), (_, b) in zip(first.state_dict().items(), second.state_dict().items(), strict=True):
         assert torch.equal(a, b), name
@@ -71,3 +77,27 @@ def test_a_broken_entry_is_fitted_again_and_replaced(
     assert not again.fit_cached and "a cached representation fit cannot be read" in capsys.readouterr().err
     assert np.array_equal(again.actions.low, first.actions.low)
     assert build().fit_cached  # the refit replaced it
+
+
+def test_the_latents_key_changes_with_the_encoder_and_every_input() -> None:
+    """What a state-conditioned fit's latents come from, hashed: the same inputs give the same
+    key, and another weight, observation or task embedding another one."""
+    torch.manual_seed(0)
+    encoder = torch.nn.Sequential(torch.nn.Linear(3, 2))
+    episodes = [{"obs": {"state": torch.randn(5, 3)}, "task_emb": torch.randn(4)} for _ in range(2)]
+
+    def key(enc: torch.nn.Module, eps: list[dict]) -> str:
+        digest = LatentInputsDigest(enc)
+        for ep in eps:
+            digest.add(ep)
+        return digest.hexdigest()
+
+    base = key(encoder, episodes)
+    assert key(encoder, [{**ep} for ep in episodes]) == base
+    other = torch.nn.Sequential(torch.nn.Linear(3, 2))
+    obs = [{**episodes[0], "obs": {"state": episodes[0]["obs"]["state"] + 1e-6}}, episodes[1]]
+    emb = [episodes[0], {**episodes[1], "task_emb": torch.zeros(4)}]
+    assert (
+        len({base, key(other, episodes), key(encoder, obs), key(encoder, emb), key(encoder, episodes[:1])})
+        == 5
+    )

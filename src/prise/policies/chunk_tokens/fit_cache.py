@@ -3,9 +3,12 @@ fit reads, so the five few-shot runs of one seed fit it once.
 
 A representation is fitted on the pretraining demos of the seed's stage I, not on the task's
 demos, so every task of a seed fits the same one (FSQ and RVQ: ~5 min each on 2 cores). The key
-hashes what the fit sees: the chunks and latents themselves (so the demos, the stage-I encoder,
-the horizon and the stride), the representation's constructor state and initial weights, the
-global torch RNG state, and the source files of its classes. A hit is what a fresh fit would give:
+hashes what the fit sees: the chunks themselves (so the demos' actions, the horizon and the
+stride), and for a representation fitted on the state what its latents are computed from (the
+frozen encoder's weights and source files, and the demos' observations and task embeddings:
+`LatentInputsDigest`; hashing them takes 0.1 s where encoding MT45 takes ~50 s, so a hit encodes
+nothing), the representation's constructor state and initial weights, the global torch RNG
+state, and the source files of its classes. A hit is what a fresh fit would give:
 the fitted state and weights, and the RNG state after the fit is restored too, so the rest of the
 run (the token decoder's initialization) is unchanged. Entries live under the cache root
 (``$PRISE_CACHE_DIR``, default ~/.cache/prise) in ``representations/``; a file lock makes
@@ -27,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 from filelock import FileLock
+from torch import nn
 
 from prise.actions.chunk_representation import ChunkRepresentation
 from prise.core.atomic_write import atomic_path
@@ -34,32 +38,64 @@ from prise.core.user_warning import warn_user
 from prise.data.folder_formats import cache_root
 
 CACHE_FOLDER = "representations"
-VERSION = 1
+VERSION = 2  # 2: latents keyed by what they are computed from, not by their values
 
 
-def _source_digest(cls: type) -> str:
-    """A hash of the source files of ``cls`` and its prise base classes: a changed fit is a new key."""
+def _source_digest(*classes: type) -> str:
+    """A hash of the source files of ``classes`` and their prise base classes: a changed fit is a new key."""
     digest = hashlib.sha256()
-    for klass in cls.__mro__:
-        if klass.__module__.startswith("prise."):
-            path = inspect.getsourcefile(klass)
-            if path:
-                digest.update(Path(path).read_bytes())
+    paths = {
+        inspect.getsourcefile(k) for c in classes for k in c.__mro__ if k.__module__.startswith("prise.")
+    }
+    for path in sorted(p for p in paths if p):
+        digest.update(Path(path).read_bytes())
     return digest.hexdigest()
 
 
-def fit_key(representation: ChunkRepresentation, chunks: np.ndarray, z: torch.Tensor | None) -> str:
-    """The hex key of fitting ``representation`` (unfitted, as constructed) on ``chunks`` and ``z``."""
+def _update_tensors(digest: Any, tensors: dict[str, torch.Tensor]) -> None:
+    for name, tensor in sorted(tensors.items()):
+        digest.update(name.encode())
+        digest.update(str(tensor.dtype).encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+
+
+class LatentInputsDigest:
+    """A hash of what a frozen encoder's latents of some episodes are computed from: its weights,
+    the source files of its modules, and each episode's observations and task embedding, fed one
+    episode at a time (the demos are read once, never held together).
+
+    Args:
+        encoder: the frozen state encoder whose latents the fit would read.
+    """
+
+    def __init__(self, encoder: nn.Module) -> None:
+        self._digest = hashlib.sha256()
+        self._digest.update(_source_digest(*{type(m) for m in encoder.modules()}).encode())
+        _update_tensors(self._digest, encoder.state_dict())
+
+    def add(self, episode: dict[str, Any]) -> None:
+        """One more episode (``{"obs", "task_emb"}``), in the order the latents would be."""
+        self._digest.update(b"episode")
+        _update_tensors(self._digest, dict(episode["obs"]))
+        if episode.get("task_emb") is not None:
+            _update_tensors(self._digest, {"task_emb": episode["task_emb"]})
+
+    def hexdigest(self) -> str:
+        """The hash so far."""
+        return self._digest.hexdigest()
+
+
+def fit_key(representation: ChunkRepresentation, chunks: np.ndarray, latent_inputs: str | None) -> str:
+    """The hex key of fitting ``representation`` (unfitted, as constructed) on ``chunks`` and the
+    latents that ``latent_inputs`` (a `LatentInputsDigest`'s; ``None``: none) are computed from."""
     digest = hashlib.sha256()
     meta = {"version": VERSION, "name": representation.name, "state": representation.state()}
     digest.update(json.dumps(meta, sort_keys=True, default=str).encode())
     digest.update(_source_digest(type(representation)).encode())
     digest.update(np.ascontiguousarray(chunks, dtype=np.float64).tobytes())
-    if z is not None:
-        digest.update(z.detach().to(torch.float32).contiguous().numpy().tobytes())
-    for name, tensor in sorted(representation.state_dict().items()):
-        digest.update(name.encode())
-        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    if latent_inputs is not None:
+        digest.update(latent_inputs.encode())
+    _update_tensors(digest, representation.state_dict())
     digest.update(torch.get_rng_state().numpy().tobytes())
     return digest.hexdigest()
 

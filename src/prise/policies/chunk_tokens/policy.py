@@ -28,7 +28,7 @@ from prise.core.phase_clock import RUN_CLOCK
 from prise.nn.state_encoder import StateEncoder
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 from prise.policies.chunk_tokens.agent import ChunkTokenAgent
-from prise.policies.chunk_tokens.fit_cache import RepresentationFitCache, fit_key
+from prise.policies.chunk_tokens.fit_cache import LatentInputsDigest, RepresentationFitCache, fit_key
 from prise.policies.chunk_tokens.step_tables import ChunkStepTables, episode_chunks
 from prise.policies.frozen_encoder import FrozenEncoderActing, caches_latents
 from prise.policies.pretraining_demos import pretraining_episodes
@@ -141,20 +141,34 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         (and, for a representation decoded on the state, the latents of the chunks' first steps),
         or take the same fit from the cache."""
         h = self.hparams.horizon
-        chunk_list, latents = [], []
         self.encoder.eval()  # frozen: no dropout
+        conditioned, caching = self.actions.conditioned, bool(self.hparams.fit_cache)
+        # the key needs what the latents are computed from, not the latents: a hit encodes nothing
+        inputs = LatentInputsDigest(self.encoder) if conditioned and caching else None
+        chunk_list, latents = [], []
         for ep in pretraining_episodes(record):
             chunk_list.append(episode_chunks(ep["actions"], h, stride))
-            if self.actions.conditioned:
+            if inputs is not None:
+                inputs.add(ep)
+            elif conditioned:  # no cache: encode in this one pass
                 latents.append(self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride])
-        chunks, z = np.concatenate(chunk_list), torch.cat(latents) if latents else None
-        cache = RepresentationFitCache(fit_key(self.actions, chunks, z)) if self.hparams.fit_cache else None
+        chunks = np.concatenate(chunk_list)
+        cache = None
+        if caching:
+            key = fit_key(self.actions, chunks, None if inputs is None else inputs.hexdigest())
+            cache = RepresentationFitCache(key)
         with cache.lock() if cache is not None else contextlib.nullcontext():
             hit = cache.load() if cache is not None else None
             if hit is not None:
                 self.actions = hit.rebuild(type(self.actions))
                 self.fit_seconds, self.fit_cached = hit.fit_seconds, True
                 return
+            if inputs is not None:  # a miss: read the demos again to encode them, once per seed
+                latents = [
+                    self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride]
+                    for ep in pretraining_episodes(record)
+                ]
+            z = torch.cat(latents) if latents else None
             start = time.perf_counter()
             with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
                 self.actions.fit(chunks, z)
