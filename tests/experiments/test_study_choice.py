@@ -21,8 +21,10 @@ ROOT = Path(__file__).parents[2]
 
 def _write_metrics(folder: Path, rows: list[tuple[int, float | None]]) -> Path:
     folder.mkdir(parents=True)
-    lines = ["step,train/loss,val/first_action_l1"]
-    lines += [f"{step},0.5,{'' if v is None else v}" for step, v in rows]
+    lines = ["step,train/loss,val/first_action_l1,val/chunk_l1"]
+    lines += [
+        f"{step},0.5,{'' if v is None else v},{'' if v is None else v}" for step, v in rows
+    ]  # both metrics
     (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
     return folder
 
@@ -180,3 +182,19 @@ def test_the_token_decoder_choice_trains_fast_and_bins_at_each_size_resumably(tm
 def test_a_bad_token_decoder_size_is_named(bad: str) -> None:
     with pytest.raises(ValueError, match=f"--values '{bad}' is not a valid token_decoder.*WIDTHxDEPTH"):
         PlanBuilder(SCALES["cpu_representations"], [0]).choice("token_decoder", [bad])
+
+
+def test_the_table_shows_each_values_mean_curve_beside_the_last_value(tmp_path: Path) -> None:
+    choice = dataclasses.replace(CHOICES["token_decoder"], steps=100)
+    small = [
+        _write_metrics(tmp_path / "s0", [(49, 0.02), (99, 0.04)]),
+        _write_metrics(tmp_path / "s1", [(49, 0.04), (99, 0.06)]),
+    ]
+    large = [
+        _write_metrics(tmp_path / "l0", [(49, 0.05), (99, 0.03)]),
+        _write_metrics(tmp_path / "l1", [(49, 0.07), (99, 0.03)]),
+    ]
+    text, chosen = choice_table(choice, {"64x1": small, "128x2": large})
+    assert chosen == "128x2"  # by the last validation (0.03 < 0.05), though 64x1 was lower earlier
+    assert "| token_decoder \\ steps | 50 | 100 |" in text
+    assert "| 64x1 | 0.0300 | 0.0500 |" in text and "| 128x2 | 0.0600 | 0.0300 |" in text

@@ -160,7 +160,28 @@ def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]
         raise ValueError(f"no run of the {name} choice logged {choice.metric}")
     chosen = min(means, key=means.__getitem__)
     lines += ["", f"Chosen: **{name} = {chosen}** (lowest mean {choice.metric})."]
+    lines += mean_curve_lines(choice, {v: rows[v] for v in means})
     return "\n".join(lines), chosen
+
+
+def mean_curve_lines(choice: Choice, rows: dict[str, list[Path]]) -> list[str]:
+    """Each finished value's mean metric over its runs at every validation step (the choice
+    reads only the last): whether a value was still improving, or past its best, at the budget."""
+    curves = {v: [metric_curve(f, choice.metric) for f in folders] for v, folders in rows.items()}
+    steps = sorted(set.intersection(*(set(c) for cs in curves.values() for c in cs)))
+    if len(steps) < 2:
+        return []
+    name = choice.ablation.name
+    lines = [
+        "",
+        f"Mean `{choice.metric}` over the runs at each validation step (the choice reads the last):",
+        "",
+        f"| {name} \\ steps | " + " | ".join(f"{s:,}" for s in steps) + " |",
+        "|---" * (len(steps) + 1) + "|",
+    ]
+    for v, cs in curves.items():
+        lines.append(f"| {v} | " + " | ".join(f"{sum(c[s] for c in cs) / len(cs):.4f}" for s in steps) + " |")
+    return lines
 
 
 def metric_curve(folder: Path, metric: str) -> dict[int, float]:
