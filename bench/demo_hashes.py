@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from prise.core.atomic_write import write_text_atomic
 from prise.eval.provenance import code_version, cpu_model
 
 REPO = Path(__file__).parents[1]
@@ -91,10 +92,7 @@ def main() -> None:
     text = json.dumps(report, indent=1)
     print(text)
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp_out = args.out.with_name(f".{args.out.name}.tmp")
-        tmp_out.write_text(text + "\n")
-        tmp_out.replace(args.out)
+        write_text_atomic(args.out, text + "\n")  # creates its folder; temp file, then rename
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import torch
 
+from prise.core.atomic_write import write_text_atomic
 from prise.eval.provenance import code_version, cpu_model
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
 
@@ -93,10 +94,7 @@ def main() -> None:
     text = json.dumps(result, indent=2)
     print(text)
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(text + "\n")
-        tmp.rename(args.out)
+        write_text_atomic(args.out, text + "\n")  # creates its folder; temp file, then rename
 
 
 if __name__ == "__main__":
