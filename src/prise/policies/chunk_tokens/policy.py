@@ -145,13 +145,17 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         conditioned, caching = self.actions.conditioned, bool(self.hparams.fit_cache)
         # the key needs what the latents are computed from, not the latents: a hit encodes nothing
         inputs = LatentInputsDigest(self.encoder) if conditioned and caching else None
+
+        def latent_of(ep: dict[str, Any]) -> torch.Tensor:  # z of the chunks' first steps
+            return self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride]
+
         chunk_list, latents = [], []
         for ep in pretraining_episodes(record):
             chunk_list.append(episode_chunks(ep["actions"], h, stride))
             if inputs is not None:
                 inputs.add(ep)
             elif conditioned:  # no cache: encode in this one pass
-                latents.append(self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride])
+                latents.append(latent_of(ep))
         chunks = np.concatenate(chunk_list)
         cache = None
         if caching:
@@ -164,10 +168,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
                 self.fit_seconds, self.fit_cached = hit.fit_seconds, True
                 return
             if inputs is not None:  # a miss: read the demos again to encode them, once per seed
-                latents = [
-                    self.encoder.episode_latents(ep["obs"], ep.get("task_emb"))[::stride]
-                    for ep in pretraining_episodes(record)
-                ]
+                latents = [latent_of(ep) for ep in pretraining_episodes(record)]
             z = torch.cat(latents) if latents else None
             start = time.perf_counter()
             with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
