@@ -15,7 +15,7 @@ from prise.actions.prise.network import NetworkSpec, PriseModel
 from prise.actions.prise.pretraining import PrisePretraining
 from prise.data.datamodule import DemoDataModule
 from prise.data.demo_reader import DemoReader
-from prise.experiments.plan import PlanBuilder
+from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES
 from prise.policies.act.policy import ActPolicy
 from tests.builders import stage1_checkpoint, state_datamodule

@@ -10,7 +10,7 @@ import pytest
 
 from prise.experiments.libero import LIBERO
 from prise.experiments.methods import METHODS, MethodEntry, methods
-from prise.experiments.plan import PlanBuilder
+from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES
 from prise.report.tables import report
 from tests.report.test_report import _results

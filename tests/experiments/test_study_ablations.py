@@ -10,7 +10,8 @@ import pytest
 
 from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import HELDOUT5
-from prise.experiments.plan import Plan, PlanBuilder
+from prise.experiments.plan import Plan
+from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES
 from prise.study.job import fit_args, stage1_checkpoint
 

@@ -11,7 +11,8 @@ import pytest
 from prise.cli.study import main
 from prise.core.suites import HELDOUT5
 from prise.experiments.choices import CHOICES, choice_finished, choice_table
-from prise.experiments.plan import Plan, PlanBuilder
+from prise.experiments.plan import Plan
+from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES
 from prise.study.job import finished, fit_args
 from prise.study.tables import write_table

@@ -49,7 +49,7 @@ def test_the_goal_hidden_study_hides_the_goal_in_stage_one_and_every_run(tmp_pat
     state (a stage-I checkpoint refuses data of other observation keys, so both must)."""
     import dataclasses
 
-    from prise.experiments.plan import PlanBuilder
+    from prise.experiments.plan_builder import PlanBuilder
     from prise.experiments.scales import SCALES
 
     scale = dataclasses.replace(SCALES["cpu_goal_hidden"], root=str(tmp_path))

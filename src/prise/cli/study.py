@@ -38,7 +38,8 @@ from prise.core.suites import DEMO_SUFFIX
 from prise.experiments.ablations import ABLATIONS
 from prise.experiments.choices import CHOICES
 from prise.experiments.libero import DOWNLOAD_HINT, LIBERO
-from prise.experiments.plan import Plan, PlanBuilder
+from prise.experiments.plan import Plan
+from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES, Scale
 from prise.study.archive import restore_results
 from prise.study.engine import StudyBusy, run

@@ -1,5 +1,5 @@
 """The LIBERO study as data: both protocols of the paper (LIBERO-90 multitask; LIBERO-LONG 5-shot on
-its first 8 tasks), their configs, methods and suites; `prise.experiments.plan` makes its jobs."""
+its first 8 tasks), their configs, methods and suites; `prise.experiments.plan_builder` makes its jobs."""
 
 from __future__ import annotations
 
