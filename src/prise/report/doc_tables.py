@@ -119,7 +119,7 @@ def render(text: str, root: Path, doc: Path, check: bool = True) -> tuple[str, l
         try:
             body = block_text(m["kind"], m["args"], root, doc) + "\n"
             changed = body != m["body"] or _figures_missing(body, doc)
-            if changed and not check:
+            if changed and not check and "--figures" in m["args"]:  # only figures need a second pass
                 body = block_text(m["kind"], m["args"], root, doc, m["body"], write=True) + "\n"
         except (OSError, ValueError) as err:
             raise DocTableError(f"{doc}:{line}: <!-- {m['kind']}: {m['args']} -->: {err}") from None
