@@ -1,8 +1,8 @@
 """`prise-study` on Snakemake: the plan's jobs run once each, a second start trains nothing, a study
 killed mid-run resumes only what is unfinished, two studies never train the same run, a changed
-setting reruns what it changes, a dry run lists every planned run, and a restored archive trains
-nothing. Runs are `prise fit`'s stand-in (tests/study/fake_fit.py); Snakemake and the job runner
-are the real ones."""
+setting reruns what it changes, a dry run lists every planned run, a summary while the study runs
+reads its folders, and a restored archive trains nothing. Runs are `prise fit`'s stand-in
+(tests/study/fake_fit.py); Snakemake and the job runner are the real ones."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import DEMO_SUFFIX, HELDOUT5, LIBERO10_FEWSHOT8, METAWORLD_SUITES
@@ -127,6 +128,17 @@ def test_each_run_trains_once_and_a_second_start_trains_nothing(
     phases = ["0.0", "0.0", "2.0", "0.0", "0.0", "1.0", *["0.0"] * 6]  # RUN_COLUMNS' order
     row = "| prise | 2 | 3 | " + " | ".join(phases) + " | 90 | 10 |"
     assert row in out
+    # while another prise-study holds the study, --status reads the run folders and writes nothing
+    plan_file = tmp_path / "runs" / ".study" / "plan.json"
+    written = plan_file.stat().st_mtime_ns
+    with FileLock(tmp_path / "runs" / ".study.lock"):
+        with pytest.raises(StudyBusy):
+            run(plan)
+        assert run(plan, args=["--summary"], capture=True) == 0
+    busy = capsys.readouterr().out
+    assert "a prise-study runs this study now" in busy and ".study/done/" not in busy
+    assert "| pretrain | 1 / 1 | 1 |" in busy and "| prise | 2 / 2 | 2 |" in busy and row in busy
+    assert plan_file.stat().st_mtime_ns == written
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
     prise-study quickstart
     prise-study cpu --seeds 0 1 2 3 --processes 2 --results results/cpu
     prise-study cpu --seeds 0 1 2 3 --dry_run           # every planned job, and why it would run
-    prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary of every output
+    prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary, or progress while it runs
     prise-study cpu --ablation vocab_size --seeds 0 1    # one of the paper's ablations
     prise-study cpu --choose act_chunk                   # ACT's k, on pretraining tasks only
     prise-study cpu_representations --choose token_decoder   # the token decoder of issue 33
@@ -111,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--status",
         action="store_true",
-        help="Snakemake's summary: every job's output, its state and date, start nothing",
+        help="Snakemake's summary: every job's output, its state and date, start nothing; while "
+        "the study runs, the jobs its run folders show finished, by phase",
     )
     parser.epilog = "Options after -- go to Snakemake as they are (--executor slurm, --jobs N, ...)."
     return parser

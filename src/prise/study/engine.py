@@ -151,16 +151,34 @@ def complete_summary(text: str, plan: Plan) -> str:
     return "\n".join([*lines[:head], lines[head], *body, *lines[end:]]) + "\n"
 
 
+def progress_while_busy(plan: Plan) -> str:
+    """What a running study has finished, read from its run folders alone: Snakemake's summary
+    needs the lock the running study holds, and nothing here writes to the root (its plan file and
+    markers are the running Snakemake's)."""
+    plan.done = find_done(plan)
+    return (
+        f"{plan.root}: a prise-study runs this study now; Snakemake's summary waits for its lock, "
+        "so this is what the run folders say.\n\nwall time by phase:\n\n"
+        + wall_time_table(plan)
+        + "\ninside the runs, median seconds per run (timing.json):\n\n"
+        + run_phase_table(plan, Path.cwd())
+    )
+
+
 def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:
     """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
     options, e.g. ``-n``); returns its exit status. ``capture``: print Snakemake's output from
     this process (a dry run's, a summary's: so that ``| head`` ends this process quietly).
-    Raises `StudyBusy` while another `prise-study` runs this study."""
+    Raises `StudyBusy` while another `prise-study` runs this study, except for a summary, which
+    then reads the run folders (`progress_while_busy`)."""
     plan.root.mkdir(parents=True, exist_ok=True)
     lock = FileLock(plan.root / ".study.lock")
     try:
         lock.acquire(timeout=0)
     except Timeout as err:
+        if capture and "--summary" in args:
+            print(progress_while_busy(plan), end="", flush=True)
+            return 0
         raise StudyBusy(
             f"{plan.root}: another prise-study runs this study now (lock {lock.lock_file}); "
             "wait for it, or give this one another root"
