@@ -41,21 +41,24 @@ def _duration(seconds: float) -> str:
 
 def wall_time_table(plan: Plan) -> str:
     """Markdown: per phase, jobs finished of those planned, how many were timed, the median and
-    the total of the timed ones."""
+    the total of the timed ones, and what the unfinished ones would take one at a time at that
+    median (an estimate: divide by the runs at once; a resumed run takes less)."""
     done = set(plan.done)
     groups: dict[str, list[str]] = defaultdict(list)
     for job in plan.jobs:
         groups[job.group or job.kind].append(job.id)
     lines = [
-        "| phase | finished / planned | timed | median per job | total (timed) |",
-        "|---|---|---|---|---|",
+        "| phase | finished / planned | timed | median per job | total (timed) | left, one at a time |",
+        "|---|---|---|---|---|---|",
     ]
     for group, ids in groups.items():
         times = [t for t in (job_seconds(plan, i) for i in ids) if t is not None]
-        median = _duration(statistics.median(times)) if times else "-"
+        median = statistics.median(times) if times else None
         total = _duration(sum(times)) if times else "-"
         finished = sum(i in done for i in ids)
-        lines.append(f"| {group} | {finished} / {len(ids)} | {len(times)} | {median} | {total} |")
+        left = "-" if median is None else _duration(median * (len(ids) - finished))
+        shown = "-" if median is None else _duration(median)
+        lines.append(f"| {group} | {finished} / {len(ids)} | {len(times)} | {shown} | {total} | {left} |")
     return "\n".join(lines) + "\n"
 
 
