@@ -48,6 +48,13 @@ def _stage_one(jobs: dict[str, Job], job_id: str) -> str | None:
     return job.id if job.pretraining else None
 
 
+def _table_of_rows(job_id: str, rows: dict[str, list[str]], table: dict) -> Job:
+    """An ablation's or a choice's table job: it needs every run of every row (value)."""
+    return Job(
+        job_id, "table", needs=tuple(r for ids in rows.values() for r in ids), group="tables", table=table
+    )
+
+
 def _prefix(base: str, job_id: str) -> str:
     return f"{base}/{job_id}" if base else job_id
 
@@ -301,16 +308,7 @@ class PlanBuilder:
             "method": ablation.method,
             "zeta_of": {v: sorted({_stage_one(by_id, r) for r in ids} - {None}) for v, ids in rows.items()},
         }
-        return [
-            *jobs,
-            Job(
-                f"tables/ablation-{name}",
-                "table",
-                needs=tuple(r for ids in rows.values() for r in ids),
-                group="tables",
-                table=table,
-            ),
-        ]
+        return [*jobs, _table_of_rows(f"tables/ablation-{name}", rows, table)]
 
     def choice(self, name: str, values: Sequence[str] | None = None) -> list[Job]:
         """A tuned setting picked on pretraining tasks' validation data, never on held-out tasks."""
@@ -345,11 +343,5 @@ class PlanBuilder:
         return [
             *jobs,
             *([self.stage1_table()] if pretrained else []),
-            Job(
-                f"tables/choice-{name}",
-                "table",
-                needs=tuple(r for ids in rows.values() for r in ids),
-                group="tables",
-                table=table,
-            ),
+            _table_of_rows(f"tables/choice-{name}", rows, table),
         ]
