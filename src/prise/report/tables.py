@@ -18,6 +18,7 @@ from prise.experiments.methods import method_labels
 from prise.report.cost_table import cost_table
 from prise.report.figure_files import FigureFiles, check_out_is_ours
 from prise.report.figures import bar_chart, interval_plot, per_task_plot, tokens_plot
+from prise.report.findings import plain_reading
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
@@ -235,9 +236,12 @@ def report(
     figure = PAPER[paper] if paper else None
     agg = aggregates(grid, reps) if grid.methods else {}
     labels = method_labels()
-    statistics = statistics_markdown(grid, agg, improvements(grid, reps=reps), labels, figure, reps)
+    poi = improvements(grid, reps=reps)
+    statistics = statistics_markdown(grid, agg, poi, labels, figure, reps)
     if statistics:
         text += "\n\n" + statistics
+        reading = plain_reading(poi, labels, grid.seeds, grid.protocols)
+        text += "\n\n" + reading if reading else ""
     if figures is not None:
         tokens = tokens_per_step(runs, grid.methods)
         kinds = ["bars", *(["intervals", "tasks"] if statistics else [])]

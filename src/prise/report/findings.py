@@ -1,0 +1,73 @@
+"""The probabilities of improvement read out in words, generated with the table they come from, so a
+page's stated answer is the archive's and cannot drift from its numbers.
+
+A difference is called only where the 95% interval of P(X > Y) excludes 0.5, the reading Agarwal et
+al. (NeurIPS 2021, Sec. 4) give the probability of improvement; an interval that holds 0.5 is "no
+difference detected", which with few seeds is not evidence of no difference.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from prise.report.runs import PROTOCOL_LABELS
+from prise.report.statistics import Interval
+
+HIGHER, LOWER, UNDECIDED = "higher", "lower", "no difference detected"
+
+
+def verdict(probability: Interval) -> str:
+    """``higher`` where the interval lies above 0.5, ``lower`` below it, else undecided."""
+    if probability.low > 0.5:
+        return HIGHER
+    if probability.high < 0.5:
+        return LOWER
+    return UNDECIDED
+
+
+def _join(words: Sequence[str]) -> str:
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+def plain_reading(
+    poi: Mapping[str, Mapping[tuple[str, str], Interval]],
+    labels: Mapping[str, str],
+    seeds: Mapping[str, Sequence[int]],
+    protocols: Sequence[str],
+) -> str:
+    """One line per compared pair: under which figures X scores higher than Y, lower, or neither,
+    with the intervals behind each call and the seeds each side had; empty when nothing compares.
+
+    Args:
+        poi: ``[protocol][(x, y)]`` probabilities of improvement (`statistics.improvements`).
+        labels: method name -> its label in the table.
+        seeds: method name -> the seeds its scores cover.
+        protocols: the figures, in the table's order.
+    """
+    pairs = [pair for pair in poi[protocols[0]] if all(pair in poi[p] for p in protocols)]
+    if not pairs:
+        return ""
+    lines = []
+    for x, y in pairs:
+        by_verdict: dict[str, list[str]] = {}
+        for p in protocols:
+            by_verdict.setdefault(verdict(poi[p][(x, y)]), []).append(p)
+        parts = []
+        for word in (HIGHER, LOWER, UNDECIDED):
+            figures = by_verdict.get(word, [])
+            if not figures:
+                continue
+            named = _join([PROTOCOL_LABELS[p] for p in figures])
+            if word == UNDECIDED:
+                parts.append(f"{word} under {named}")
+            else:
+                given = ", ".join(poi[p][(x, y)].probability() for p in figures)
+                parts.append(f"{word} under {named} (P = {given})")
+        lx, ly = labels.get(x, x), labels.get(y, y)
+        lines.append(
+            f"- {lx} against {ly} ({len(seeds[x])} and {len(seeds[y])} seeds): " + "; ".join(parts) + "."
+        )
+    return (
+        "Read plainly (a difference is called only where the 95% interval of P(X > Y) excludes 0.5; "
+        "with few seeds, no difference detected is not evidence of none):\n\n" + "\n".join(lines)
+    )
