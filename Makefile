@@ -22,10 +22,14 @@ DEVICES ?= 1
 PROCS ?= 1
 ABLATIONS ?= vocab_size num_codes dynamics horizon
 ABLATION_SEEDS ?= 0 1
+# The redone CPU study (issue 32, docs/results.md): its central methods' seeds, and the ablations that
+# give each fidelity fix's before / after.
+STUDY_SEEDS ?= 0 1 2 3 4 5 6 7
+FIDELITY_ABLATIONS ?= token_set act_encoder loss_form demo_draw
 # The study's results without checkpoints (prise.study.archive): a folder to commit, restored first.
 RESULTS ?= results/$(SCALE)
 
-.PHONY: setup test quickstart reproduce-metaworld reproduce-ablations compare-representations reproduce-libero lint format bench clean
+.PHONY: setup test quickstart reproduce-metaworld reproduce-cpu-study reproduce-ablations compare-representations reproduce-libero lint format bench clean
 
 setup: $(STAMP)
 
@@ -51,6 +55,18 @@ quickstart: setup
 # The MetaWorld 5-shot study: SCALE=cpu (state, 2 cores) or SCALE=paper (pixels, GPUs); resumable.
 reproduce-metaworld: setup
 	$(BIN)/prise-study $(SCALE) --seeds $(SEEDS) --results $(RESULTS) --processes $(PROCS)
+
+# The CPU study of docs/results.md in full, resumable, every run archived in results/ as it finishes:
+# PRISE, PRISE w/o BPE, BC and ACT pretrained at $(STUDY_SEEDS), BC and ACT from scratch at $(SEEDS);
+# then the goal-hidden diagnostic and the fidelity fixes' before / after at $(ABLATION_SEEDS).
+reproduce-cpu-study: setup
+	$(BIN)/prise-study cpu --seeds $(STUDY_SEEDS) --methods prise prise_nobpe bc_pretrained act_pretrained \
+		--results results/cpu --processes $(PROCS)
+	$(BIN)/prise-study cpu --seeds $(SEEDS) --methods bc_scratch act --results results/cpu --processes $(PROCS)
+	$(BIN)/prise-study cpu_goal_hidden --seeds $(ABLATION_SEEDS) --methods prise prise_nobpe bc_pretrained \
+		--results results/cpu_goal_hidden --processes $(PROCS)
+	$(BIN)/prise-study cpu --ablation $(FIDELITY_ABLATIONS) --seeds $(ABLATION_SEEDS) --results results/cpu \
+		--processes $(PROCS)
 
 # The paper's ablations (PRISE on the same tasks) at $(ABLATION_SEEDS), all in one plan, so no
 # core waits at an ablation's end.
