@@ -13,6 +13,11 @@ report must have run the same protocol (episodes, evaluation seed, evaluated che
     prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
 
 With ``--cost``, what each method costs (`prise.report.cost_table`); ``--methods`` picks rows.
+With ``--against DIR``, each method's success beside another archive's of the same protocol,
+paired by seed and task, and the difference with its interval (`prise.report.paired_comparison`):
+
+    prise-report results/cpu_goal_hidden/fewshot --against results/cpu/fewshot \
+        --labels "goal hidden" "full state"
 
 The docs' tables are generated from the archive in results/ (`prise.report.doc_tables`):
 
@@ -83,6 +88,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="DIR",
         help="with --cost: folders of the pretraining runs, for stage I and stage II seconds",
     )
+    parser.add_argument(
+        "--against",
+        nargs="+",
+        type=Path,
+        default=[],
+        metavar="DIR",
+        help="another archive of the same methods: add each method's success in both, paired by seed "
+        "and task, and the difference with its interval (e.g. the goal hidden against the full state)",
+    )
+    parser.add_argument(
+        "--labels",
+        nargs=2,
+        metavar=("THIS", "THAT"),
+        help="with --against: what the runs and the other archive are, for the table's columns",
+    )
     args = parser.parse_args(argv)
     if args.docs:
         return _docs(args.docs, args.check)
@@ -90,10 +110,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error("--check goes with --docs")
     if not args.runs:
         parser.error("give run folders (or --docs MARKDOWN...)")
+    if args.labels and not args.against:
+        parser.error("--labels goes with --against")
     if args.reps < 100:
         parser.error(f"--reps {args.reps}: need at least 100 bootstrap replications")
     try:
-        print(report(args.runs, args.out, args.paper, args.reps, args.methods, args.cost, args.pretrain))
+        print(
+            report(
+                args.runs,
+                args.out,
+                args.paper,
+                args.reps,
+                args.methods,
+                args.cost,
+                args.pretrain,
+                against=args.against,
+                against_labels=tuple(args.labels or ("these runs", "--against")),
+            )
+        )
     except (FileNotFoundError, ValueError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1

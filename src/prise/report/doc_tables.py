@@ -13,11 +13,12 @@ markers, and ``check=True`` (CI's test) names every block whose committed text d
 
 Paths are relative to the repository root, so a fresh clone regenerates the same text. A report
 block may also take ``--methods M...`` (only those methods' runs), ``--cost`` (the cost table,
-with ``--pretrain DIR`` for stage I and II) and ``--figures PREFIX`` (its figures written at that
-prefix, e.g. ``docs/figures/representations``, and linked from the block). The check compares the
-text, not the PNGs: a figure plots numbers the block's tables print, so an unchanged block means
-unchanged figures, and the PNGs stay comparable across matplotlib versions. Figures are rewritten
-only with their block (or when one is missing).
+with ``--pretrain DIR`` for stage I and II), ``--against DIR --labels THIS THAT`` (the paired
+comparison with another archive, `prise.report.paired_comparison`) and ``--figures PREFIX`` (its
+figures written at that prefix, e.g. ``docs/figures/representations``, and linked from the
+block). The check compares the text, not the PNGs: a figure plots numbers the block's tables
+print, so an unchanged block means unchanged figures, and the PNGs stay comparable across
+matplotlib versions. Figures are rewritten only with their block (or when one is missing).
 
     prise-report --docs docs/*.md README.md           # rewrite the blocks
     prise-report --docs docs/*.md README.md --check   # exit 1 naming each stale block
@@ -69,6 +70,8 @@ def _report_parser() -> argparse.ArgumentParser:
     parser.add_argument("--cost", action="store_true")
     parser.add_argument("--pretrain", nargs="+", default=[])
     parser.add_argument("--figures")
+    parser.add_argument("--against", nargs="+", default=[])
+    parser.add_argument("--labels", nargs=2, default=["these runs", "--against"])
     return parser
 
 
@@ -96,6 +99,8 @@ def block_text(
         methods=parsed.methods,
         cost=parsed.cost,
         pretrain=[root / p for p in parsed.pretrain],
+        against=[root / a for a in parsed.against],
+        against_labels=tuple(parsed.labels),
         figures=figures,
         write_figures=write,
         root=root,

@@ -25,7 +25,8 @@ def verdict(probability: Interval) -> str:
     return UNDECIDED
 
 
-def _join(words: Sequence[str]) -> str:
+def join_words(words: Sequence[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
@@ -57,7 +58,7 @@ def plain_reading(
             figures = by_verdict.get(word, [])
             if not figures:
                 continue
-            named = _join([PROTOCOL_LABELS[p] for p in figures])
+            named = join_words([PROTOCOL_LABELS[p] for p in figures])
             if word == UNDECIDED:
                 parts.append(f"{word} under {named}")
             else:

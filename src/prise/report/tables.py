@@ -19,6 +19,7 @@ from prise.report.cost_table import cost_table
 from prise.report.figure_files import FigureFiles, check_out_is_ours
 from prise.report.figures import bar_chart, interval_plot, per_task_plot, tokens_plot
 from prise.report.findings import plain_reading
+from prise.report.paired_comparison import paired_markdown
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
@@ -112,11 +113,28 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     return "\n".join(lines) + legend
 
 
-def check_protocol(runs: Sequence[RunResult]) -> None:
+def _load_runs(paths: Iterable[str | Path], methods: Sequence[str] | None) -> list[RunResult]:
+    """The runs of every results file under ``paths`` (only ``methods``' when given, each of which
+    must have one)."""
+    paths = list(paths)
+    files = find_results(paths)
+    if not files:
+        raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
+    runs = [load_run(f) for f in files]
+    if methods is not None:
+        unknown = sorted(set(methods) - {r.method for r in runs})
+        if unknown:
+            where = ", ".join(map(str, paths))
+            raise ValueError(f"--methods {' '.join(unknown)}: no run of it under {where}")
+        runs = [r for r in runs if r.method in methods]
+    return runs
+
+
+def check_protocol(runs: Sequence[RunResult], one_run_each: bool = True) -> None:
     """Every run of one report ran the same protocol (episodes per evaluation, evaluation seed,
     test episodes and seed, every evaluation setting its provenance records, and, for finished runs,
-    number of evaluated checkpoints), and each method, seed and task has one run: otherwise a
-    `ValueError` names the file and the setting that differ."""
+    number of evaluated checkpoints), and (``one_run_each``) each method, seed and task has one run:
+    otherwise a `ValueError` names the file and the setting that differ."""
     finished = [r for r in runs if r.finished]
     checks: list[tuple[str, Callable[[RunResult], object], Sequence[RunResult]]] = [
         ("episodes per task and evaluation", lambda r: r.episodes_per_task, runs),
@@ -150,7 +168,7 @@ def check_protocol(runs: Sequence[RunResult]) -> None:
                 "a table compares one protocol: report these folders separately"
             )
     seen: dict[tuple[str, int, str], Path] = {}
-    for r in runs:
+    for r in runs if one_run_each else ():
         for t in r.best:
             first = seen.setdefault((r.method, r.seed, t), r.path)
             if first != r.path:
@@ -170,6 +188,8 @@ def report(
     figures: FigureFiles | None = None,
     write_figures: bool = True,
     root: Path = Path("."),
+    against: Sequence[str | Path] = (),
+    against_labels: tuple[str, str] = ("these runs", "--against"),
 ) -> str:
     """The markdown report of every results file under ``paths``: the per-task table, then
     rliable's aggregates (`prise.report.statistics`) when a method has finished runs on every task.
@@ -189,22 +209,20 @@ def report(
             file written, not in the text returned (which the terminal shows).
         write_figures: write the figures' PNGs (a docs ``--check`` only compares the text).
         root: the repository root, where ``results/bench`` is looked up for the cost table.
+        against: another archive of the same methods: add the paired comparison of the runs with
+            it (`prise.report.paired_comparison`), under the same evaluation settings.
+        against_labels: with ``against``, what the runs and that archive are.
     """
     linked = figures is not None
     if out is not None:
         check_out_is_ours(out)
         figures = FigureFiles.beside(out)
-    files = find_results(paths)
-    if not files:
-        raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
-    runs = [load_run(f) for f in files]
-    if methods is not None:
-        unknown = sorted(set(methods) - {r.method for r in runs})
-        if unknown:
-            where = ", ".join(map(str, paths))
-            raise ValueError(f"--methods {' '.join(unknown)}: no run of it under {where}")
-        runs = [r for r in runs if r.method in methods]
+    runs = _load_runs(paths, methods)
+    others = _load_runs(against, methods) if against else []
     check_protocol(runs)
+    if others:  # the two archives: each one run per cell, and together one protocol
+        check_protocol(others)
+        check_protocol([*runs, *others], one_run_each=False)
     text = markdown_table(runs, paper)
     unfinished = [str(r.path.parent.parent) for r in runs if not r.finished]
     if unfinished:
@@ -242,6 +260,8 @@ def report(
         text += "\n\n" + statistics
         reading = plain_reading(poi, labels, grid.seeds, grid.protocols)
         text += "\n\n" + reading if reading else ""
+    if others:
+        text += "\n\n" + paired_markdown(runs, others, against_labels, found, labels, reps)
     if figures is not None:
         tokens = tokens_per_step(runs, grid.methods)
         kinds = ["bars", *(["intervals", "tasks"] if statistics else [])]
