@@ -5,6 +5,7 @@ of the pass, is tested with the skill policy: tests/policies/test_skill_policy.p
 from __future__ import annotations
 
 import inspect
+import re
 from pathlib import Path
 
 import pytest
@@ -20,7 +21,8 @@ from prise.experiments.scales import SCALES
 from prise.policies.act.policy import ActPolicy
 from tests.builders import stage1_checkpoint, state_datamodule
 
-CONFIGS = Path(__file__).parents[1] / "configs"
+ROOT = Path(__file__).parents[1]
+CONFIGS = ROOT / "configs"
 
 
 def _init_args(config: str) -> dict:
@@ -44,7 +46,11 @@ def test_act_uses_the_papers_k_where_the_paper_sets_it() -> None:
     for config in ("metaworld/act.yaml", "libero/libero10_act.yaml", "libero/libero90_act.yaml"):
         assert _init_args(config)["chunk_size"] == 8, config
         assert yaml.safe_load((CONFIGS / config).read_text())["data.init_args.future"] == 7, config
-    assert _init_args("metaworld/act_state.yaml")["chunk_size"] == 3  # the CPU k, chosen on validation data
+    # the CPU k is the one chosen on pretraining tasks' validation data, as archived
+    chosen = re.search(
+        r"Chosen: \*\*act_chunk = (\d+)\*\*", (ROOT / "results/cpu/choices/act_chunk.md").read_text()
+    )
+    assert chosen and _init_args("metaworld/act_state.yaml")["chunk_size"] == int(chosen[1])
 
 
 def test_shift_augmentation_pads_as_the_authors() -> None:

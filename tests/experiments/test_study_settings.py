@@ -14,7 +14,7 @@ ACT = "configs/metaworld/act_state.yaml"
 
 def test_settings_follow_the_config_chain_and_the_overrides() -> None:
     base = run_settings(ACT, [])
-    assert base["model.init_args.chunk_size"] == 3  # act_state.yaml
+    assert base["model.init_args.chunk_size"] == 8  # act_state.yaml
     assert base["trainer.max_steps"] == 10000  # from its parent, fewshot_state.yaml
     assert base["trainer.accelerator"] == "cpu"  # and further up, common/cpu.yaml
     changed = run_settings(ACT, ["--model.init_args.chunk_size=10", "--data.init_args.tasks=[a-v3]"])
