@@ -199,3 +199,6 @@ def test_the_table_shows_each_values_mean_curve_beside_the_last_value(tmp_path: 
     assert chosen == "128x2"  # by the last validation (0.03 < 0.05), though 64x1 was lower earlier
     assert "| token_decoder \\ steps | 50 | 100 |" in text
     assert "| 64x1 | 0.0300 | 0.0500 |" in text and "| 128x2 | 0.0600 | 0.0300 |" in text
+    # one column per run, named by method and task (FAST then bins, as the plan orders them)
+    head = "| token_decoder | fast peg-insert-side | fast assembly | bins peg-insert-side | bins assembly |"
+    assert head + " mean |" in choice_table(choice, {"64x1": small * 2, "128x2": large * 2})[0]

@@ -133,14 +133,22 @@ def choice_table(choice: Choice, rows: dict[str, list[Path]]) -> tuple[str, str]
     if choice.curve:
         return curve_table(choice, rows)
     name = choice.ablation.name
-    head = " | ".join(t.removesuffix("-v3") for t in choice.tasks)
+    tasks = [t.removesuffix("-v3") for t in choice.tasks]
+    # a row's runs are seed-major, then method, then task (`PlanBuilder.choice`)
+    columns = (
+        tasks if len(choice.method_names) == 1 else [f"{m} {t}" for m in choice.method_names for t in tasks]
+    )
+    first = next(iter(rows.values()), [])
+    if len(first) != len(columns):  # several seeds: name each run
+        columns = [Path(f).name for f in first]
+    head = " | ".join(columns)
     lines = [
         f"Choice of `{name}` ({choice.ablation.about}) on pretraining tasks, never the held-out ones: "
         f"{choice.train_demos} demos of each, {choice.steps} steps, `{choice.metric}` on "
         f"{choice.val_demos} other demos of the same task (lower is better). {choice.why}.",
         "",
         f"| {name} | {head} | mean |",
-        "|---" * (len(choice.tasks) + 2) + "|",
+        "|---" * (len(columns) + 2) + "|",
     ]
     means: dict[str, float] = {}
     for value, folders in rows.items():
