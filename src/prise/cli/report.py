@@ -34,6 +34,7 @@ from pathlib import Path
 
 from prise.cli.argument_parser import PriseArgumentParser
 from prise.cli.closed_pipe import stops_quietly_on_closed_pipe
+from prise.report.paired_comparison import DEFAULT_LABELS
 from prise.report.statistics import BOOTSTRAP_REPS
 from prise.report.tables import PAPER, report
 
@@ -125,7 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.cost,
                 args.pretrain,
                 against=args.against,
-                against_labels=tuple(args.labels or ("these runs", "--against")),
+                against_labels=tuple(args.labels or DEFAULT_LABELS),
             )
         )
     except (FileNotFoundError, ValueError) as err:

@@ -35,6 +35,7 @@ from pathlib import Path
 
 from prise.core.atomic_write import write_text_atomic
 from prise.report.figure_files import FigureFiles
+from prise.report.paired_comparison import DEFAULT_LABELS
 from prise.report.statistics import BOOTSTRAP_REPS
 from prise.report.tables import PAPER, report
 
@@ -71,7 +72,7 @@ def _report_parser() -> argparse.ArgumentParser:
     parser.add_argument("--pretrain", nargs="+", default=[])
     parser.add_argument("--figures")
     parser.add_argument("--against", nargs="+", default=[])
-    parser.add_argument("--labels", nargs=2, default=["these runs", "--against"])
+    parser.add_argument("--labels", nargs=2, default=list(DEFAULT_LABELS))
     return parser
 
 

@@ -16,11 +16,12 @@ from prise.report.statistics import Interval
 HIGHER, LOWER, UNDECIDED = "higher", "lower", "no difference detected"
 
 
-def verdict(probability: Interval) -> str:
-    """``higher`` where the interval lies above 0.5, ``lower`` below it, else undecided."""
-    if probability.low > 0.5:
+def verdict(estimate: Interval, null: float = 0.5) -> str:
+    """``higher`` where the interval lies above ``null`` (0.5 for a probability of improvement, 0
+    for a difference), ``lower`` below it, else undecided."""
+    if estimate.low > null:
         return HIGHER
-    if probability.high < 0.5:
+    if estimate.high < null:
         return LOWER
     return UNDECIDED
 

@@ -18,9 +18,19 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from prise.report.findings import join_words
+from prise.report.findings import HIGHER, LOWER, join_words, verdict
 from prise.report.runs import PROTOCOL_LABELS, RunResult, protocols_of
-from prise.report.statistics import BOOTSTRAP_REPS, BOOTSTRAP_SEED, Interval, ScoreGrid, stratified_resample
+from prise.report.statistics import (
+    BOOTSTRAP_REPS,
+    BOOTSTRAP_SEED,
+    Interval,
+    ScoreGrid,
+    percentile_interval,
+    stratified_resample,
+)
+
+# what an unlabelled paired table calls the report's runs and the other archive
+DEFAULT_LABELS = ("these runs", "--against")
 
 
 def _paired_scores(
@@ -59,9 +69,11 @@ def paired_differences(
             if not paired:
                 break
             boot = stratified_resample(a - b, reps, np.random.default_rng(seed)).mean(axis=(1, 2))
-            diff = float((a - b).mean())
-            interval = Interval(diff, float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5)))
-            out.setdefault(m, {})[p] = (float(a.mean()), float(b.mean()), interval)
+            out.setdefault(m, {})[p] = (
+                float(a.mean()),
+                float(b.mean()),
+                percentile_interval((a - b).mean(), boot),
+            )
             seeds[m] = paired
     return tasks, seeds, out
 
@@ -96,9 +108,11 @@ def paired_markdown(
         cells = [_points(by_protocol[p][2]) for p in protocols]
         name = method_labels.get(m, m)
         lines.append(f"| {name} | {len(seeds[m])} | {ours} | {theirs} | " + " | ".join(cells) + " |")
-        lower = [PROTOCOL_LABELS[p] for p in protocols if by_protocol[p][2].high < 0]
-        higher = [PROTOCOL_LABELS[p] for p in protocols if by_protocol[p][2].low > 0]
-        said = [f"{word} under {join_words(f)}" for word, f in (("lower", lower), ("higher", higher)) if f]
+        called = {
+            word: [PROTOCOL_LABELS[p] for p in protocols if verdict(by_protocol[p][2], 0.0) == word]
+            for word in (LOWER, HIGHER)
+        }
+        said = [f"{word} under {join_words(f)}" for word, f in called.items() if f]
         reading.append(
             f"- {name}: "
             + (f"{this_label} scores {'; '.join(said)}" if said else "no difference detected")

@@ -114,7 +114,8 @@ def improvement_probability(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(1, 2)).mean(axis=-1)
 
 
-def _interval(point: float, samples: np.ndarray) -> Interval:
+def percentile_interval(point: float, samples: np.ndarray) -> Interval:
+    """``point`` with the 95% percentile interval of its bootstrap ``samples``."""
     low, high = np.percentile(samples, [2.5, 97.5])  # rliable's default: the percentile interval
     return Interval(float(point), float(low), float(high))
 
@@ -135,8 +136,8 @@ def aggregates(
         for m, scores in grid.scores[p].items():  # each method its own fixed stream
             boot = stratified_resample(scores, reps, np.random.default_rng(seed))
             out[p][m] = {
-                "mean": _interval(metrics.aggregate_mean(scores), boot.mean(axis=(1, 2))),
-                "iqm": _interval(metrics.aggregate_iqm(scores), iqm(boot)),
+                "mean": percentile_interval(metrics.aggregate_mean(scores), boot.mean(axis=(1, 2))),
+                "iqm": percentile_interval(metrics.aggregate_iqm(scores), iqm(boot)),
             }
     return out
 
@@ -162,7 +163,7 @@ def improvements(
             boot = improvement_probability(
                 stratified_resample(sx, reps, rng), stratified_resample(sy, reps, rng)
             )
-            out[p][(x, y)] = _interval(metrics.probability_of_improvement(sx, sy), boot)
+            out[p][(x, y)] = percentile_interval(metrics.probability_of_improvement(sx, sy), boot)
     return out
 
 

@@ -19,7 +19,7 @@ from prise.report.cost_table import cost_table
 from prise.report.figure_files import FigureFiles, check_out_is_ours
 from prise.report.figures import bar_chart, interval_plot, per_task_plot, tokens_plot
 from prise.report.findings import plain_reading
-from prise.report.paired_comparison import paired_markdown
+from prise.report.paired_comparison import DEFAULT_LABELS, paired_markdown
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
@@ -189,7 +189,7 @@ def report(
     write_figures: bool = True,
     root: Path = Path("."),
     against: Sequence[str | Path] = (),
-    against_labels: tuple[str, str] = ("these runs", "--against"),
+    against_labels: tuple[str, str] = DEFAULT_LABELS,
 ) -> str:
     """The markdown report of every results file under ``paths``: the per-task table, then
     rliable's aggregates (`prise.report.statistics`) when a method has finished runs on every task.
