@@ -202,3 +202,25 @@ def test_the_table_shows_each_values_mean_curve_beside_the_last_value(tmp_path: 
     # one column per run, named by method and task (FAST then bins, as the plan orders them)
     head = "| token_decoder | fast peg-insert-side | fast assembly | bins peg-insert-side | bins assembly |"
     assert head + " mean |" in choice_table(choice, {"64x1": small * 2, "128x2": large * 2})[0]
+
+
+def test_a_study_over_fewer_seeds_keeps_every_finished_pretraining_in_the_stage1_table(
+    tmp_path: Path,
+) -> None:
+    # seeds 0-7's stage Is are archived; a later study over seeds 0-1 (BC from scratch at 4 seeds,
+    # say) must not rewrite the table with its own two rows
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+    plan = Plan(tmp_path / "study", ROOT, PlanBuilder(scale, [0, 1]).study())
+    job = plan["tables/stage1-epochs"]
+    pretrain = tmp_path / "study" / "pretrain"
+    for seed, finished_run in [(0, True), (1, True), (5, True), (6, False)]:
+        folder = pretrain / f"pretrain-metaworld-mt45-s{seed}"
+        folder.mkdir(parents=True)
+        (folder / "metrics.csv").write_text("step,epoch,val/loss\n99,0,0.25\n")
+        if finished_run:
+            (folder / "study_settings.json").write_text("{}")
+    text = write_table(plan, job)
+    rows = [
+        line.split(" | ")[0] for line in text.splitlines() if line.startswith("| ") and "epoch" not in line
+    ]
+    assert rows == ["| 0", "| 1", "| 5"]  # the finished seed 5 stays; the unfinished seed 6 is not a row

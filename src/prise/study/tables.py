@@ -10,6 +10,7 @@ from prise.core.atomic_write import write_text_atomic
 from prise.experiments.ablations import ABLATIONS, ablation_table
 from prise.experiments.choices import CHOICES, choice_table
 from prise.experiments.plan import Job, Plan
+from prise.experiments.settings import SETTINGS_FILE
 from prise.experiments.stage1_budget import stage1_curve_table
 from prise.report.tables import report
 from prise.study.layout import folder_of
@@ -22,6 +23,20 @@ def _zeta(folder: Path) -> list[float]:
     except (OSError, json.JSONDecodeError):
         return []
     return [float(zeta)] if zeta is not None else []
+
+
+def _finished_pretrainings(plan: Plan, rows: dict[str, str]) -> dict[int, Path]:
+    """Each seed's pretraining folder: the table's own seeds, and every other seed of the same
+    pretraining already finished under the root (run before, or restored from the archive), so a
+    study over fewer seeds does not shrink an archived table to its own."""
+    folders = {int(s): folder_of(plan, r) for s, r in rows.items()}
+    for job_id in rows.values():
+        group = Path(job_id).name.rsplit("-s", 1)[0]
+        for settings in (plan.root / job_id).parent.glob(f"{group}-s*/{SETTINGS_FILE}"):
+            seed = settings.parent.name.removeprefix(f"{group}-s").split("-")[0]
+            if seed.isdigit() and int(seed) not in folders:
+                folders[int(seed)] = folder_of(plan, str(Path(job_id).parent / f"{group}-s{seed}"))
+    return folders
 
 
 def write_table(plan: Plan, job: Job) -> str:
@@ -47,7 +62,7 @@ def write_table(plan: Plan, job: Job) -> str:
         out = plan.root / "ablations" / f"{table['name']}.md"
         write_text_atomic(out, text + "\n")
     elif table["type"] == "stage1_curve":
-        text, _ = stage1_curve_table({int(s): folder_of(plan, r) for s, r in table["rows"].items()})
+        text, _ = stage1_curve_table(_finished_pretrainings(plan, table["rows"]))
         out = plan.root / "choices" / "stage1_epochs.md"
         write_text_atomic(out, text + "\n")
     else:
