@@ -224,3 +224,17 @@ def test_a_study_over_fewer_seeds_keeps_every_finished_pretraining_in_the_stage1
         line.split(" | ")[0] for line in text.splitlines() if line.startswith("| ") and "epoch" not in line
     ]
     assert rows == ["| 0", "| 1", "| 5"]  # the finished seed 5 stays; the unfinished seed 6 is not a row
+
+
+def test_a_study_over_some_methods_reports_every_finished_run_of_its_root(tmp_path: Path) -> None:
+    # BC from scratch's study after the main one: its report.md (archived as the root's) must still
+    # hold the main study's runs, not only its own
+    from tests.report.test_report import _results
+
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path / "study"))
+    plan = Plan(tmp_path / "study", ROOT, PlanBuilder(scale, [0], methods=["bc_scratch"]).study())
+    fewshot = tmp_path / "study" / "fewshot"
+    _results(fewshot / "bc_scratch-metaworld-box-close-s0", "bc_scratch", 0, [{"box-close-v3": 0.25}])
+    _results(fewshot / "prise-metaworld-box-close-s0", "prise", 0, [{"box-close-v3": 0.75}])
+    text = write_table(plan, plan["tables/report"])
+    assert "| BC scratch |" in text and "| PRISE |" in text

@@ -1,4 +1,4 @@
-"""A study's table jobs: the report of its runs, an ablation's table, a choice's table, each
+"""A study's table jobs: the report of its root's runs, an ablation's table, a choice's table, each
 written to the study root from the runs' files (`prise.report`, `prise.experiments`)."""
 
 from __future__ import annotations
@@ -44,7 +44,10 @@ def write_table(plan: Plan, job: Job) -> str:
     table = job.table or {}
     if table["type"] == "report":
         out = plan.root / table["out"]
-        text = report([folder_of(plan, r) for r in table["runs"]], out, table.get("paper"))
+        # every finished run in its runs' folders, not only this invocation's: a study over some
+        # methods or seeds would otherwise archive a report.md of that part as the root's report
+        folders = sorted({folder_of(plan, r).parent for r in table["runs"]})
+        text = report(folders, out, table.get("paper"))
     elif table["type"] == "ablation":
         ablation = ABLATIONS[table["name"]]
         rows = {v: [folder_of(plan, r) for r in ids] for v, ids in table["rows"].items()}
