@@ -15,6 +15,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import torch.distributed as dist
+
 from prise.core.eval_task import EvalTask
 from prise.core.phase_clock import RUN_CLOCK
 from prise.core.seeding import episode_reset, task_seed
@@ -155,3 +157,16 @@ def evaluate(
         if recorded:
             out.videos[task.name] = list(results[:recorded])
     return out
+
+
+def gather_episodes(local: dict[str, list[EpisodeRow]], world: int) -> dict[str, list[EpisodeRow]]:
+    """Every rank's rows, merged and sorted by episode (every rank gets all of them)."""
+    if world == 1 or not (dist.is_available() and dist.is_initialized()):
+        return local
+    parts: list[Any] = [None] * world
+    dist.all_gather_object(parts, local)
+    merged: dict[str, list[EpisodeRow]] = {}
+    for part in parts:
+        for task, rows in part.items():
+            merged.setdefault(task, []).extend(rows)
+    return {t: sorted(rows) for t, rows in merged.items()}

@@ -21,7 +21,6 @@ from typing import Any
 import lightning.pytorch as pl
 import numpy as np
 import torch
-import torch.distributed as dist
 from lightning.pytorch.loggers import WandbLogger
 
 from prise.core.atomic_write import free_path
@@ -32,7 +31,7 @@ from prise.envs.factory import check_step_limit
 from prise.eval.provenance import run_provenance
 from prise.eval.results import RESULTS_FILE, TEST_SOURCES, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
-from prise.eval.rollouts import EpisodeRow, TaskEnvs, evaluate
+from prise.eval.rollouts import TaskEnvs, evaluate, gather_episodes
 from prise.eval.videos import save_video
 from prise.training.callbacks.plots import line_plot, log_image
 from prise.training.callbacks.run_folder import run_dir
@@ -289,7 +288,7 @@ class RolloutEvaluation(pl.Callback):
         finally:
             pl_module.train(was_training)
         self._seconds = progress.seconds
-        rows = _gather(rollouts.episodes, world)
+        rows = gather_episodes(rollouts.episodes, world)
         return {t: TaskResult.of(rows.get(t, [])) for t in names}, rollouts.videos
 
     @torch.no_grad()
@@ -398,16 +397,3 @@ class RolloutEvaluation(pl.Callback):
             "success rate",
         )
         log_image(trainer, "plots/success_rate", path)
-
-
-def _gather(local: dict[str, list[EpisodeRow]], world: int) -> dict[str, list[EpisodeRow]]:
-    """Every rank's rows, merged and sorted by episode (every rank gets all of them)."""
-    if world == 1 or not (dist.is_available() and dist.is_initialized()):
-        return local
-    parts: list[Any] = [None] * world
-    dist.all_gather_object(parts, local)
-    merged: dict[str, list[EpisodeRow]] = {}
-    for part in parts:
-        for task, rows in part.items():
-            merged.setdefault(task, []).extend(rows)
-    return {t: sorted(rows) for t, rows in merged.items()}
