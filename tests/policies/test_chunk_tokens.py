@@ -49,7 +49,13 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     spec = state_datamodule(pretrain_data).data_spec
     policy = chunk_token_policy(stage1_run, representation, H, options, lr=1e-3, data_spec=spec)
     assert policy.actions.fitted and all(not p.requires_grad for p in policy.encoder.parameters())
+    fitted = {k: v.clone() for k, v in policy.actions.state_dict().items()}
     trainer = fit_with_rollouts(policy, pretrain_data, tmp_path)
+    # a learned representation fine-tunes the part its paper adapts (FSQ's decoder, RVQ's offset
+    # head) by loss_ft_decoder on the task's demos; the rest stays as fitted on the pretraining demos
+    tuned = {"fsq": "decoder.", "rvq": "offset."}.get(representation)
+    changed = {k for k, v in policy.actions.state_dict().items() if not torch.equal(v, fitted[k])}
+    assert (changed and {k.split(".")[0] + "." for k in changed} == {tuned}) if tuned else not changed
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
     task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
     assert results["method"] == representation and task["episodes"] == 1 and 1 <= task["mean_length"] <= 40
@@ -188,3 +194,30 @@ def test_a_tiny_comparison_runs_and_reports(
         )
     assert "![report_tokens](report_tokens.png)" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "report_tokens.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("representation", ["fsq", "rvq"])
+def test_loss_ft_decoder_is_the_l1_of_the_demo_chunk_decoded_from_its_own_tokens(
+    stage1_run, pretrain_data: Path, representation: str
+) -> None:
+    spec = state_datamodule(pretrain_data).data_spec
+    policy = chunk_token_policy(
+        stage1_run, representation, H, {"fit_steps": 5}, data_spec=spec, ft_weight=2.0
+    )
+    frozen = chunk_token_policy(
+        stage1_run, representation, H, {"fit_steps": 5}, data_spec=spec, finetune_representation=False
+    )
+    assert not any(p.requires_grad for p in frozen.actions.parameters())
+    batch = next(iter(state_datamodule(pretrain_data).train_dataloader()))
+    logged: dict[str, torch.Tensor] = {}
+    policy.log_losses = lambda split, values, *a, **k: logged.update(values)  # type: ignore[method-assign]
+    loss = policy._step(batch, "val")
+    tokens, lengths = policy.target_tokens(batch)
+    z = policy.batch_latent(batch)
+    demo, valid = policy.demo_chunks(batch)
+    # the differentiable decode of well-formed sequences is the rollout's decode
+    decoded = policy.actions.decode(tokens.tolist(), z).actions
+    assert torch.allclose(policy.actions.decode_tokens(tokens, z), decoded, atol=1e-6)
+    expected = ((decoded - demo).abs().mean(-1) * valid).sum() / valid.sum()
+    assert torch.allclose(logged["loss_ft_decoder"], expected, atol=1e-6)
+    assert torch.allclose(loss, policy.decoder.loss(z, tokens, lengths) + 2.0 * expected, atol=1e-5)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch import nn
 
 from prise.actions.chunk_representation import ChunkRepresentation
 
@@ -43,6 +44,17 @@ class LearnedChunkRepresentation(ChunkRepresentation):
     def fit_loss(self, chunks: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The training loss of a batch of chunks ``(B, H, A)`` and latents ``(B, D)``, and the
         batch's codes (for `after_fit_step`)."""
+
+    @abstractmethod
+    def decode_tokens(self, tokens: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """The chunks ``(N, H, A)`` of well-formed token sequences ``(N, max_tokens)`` on latents
+        ``z``, with gradients (few-shot fine-tuning trains through it; `decode` repairs and counts
+        malformed sequences and is what rollouts call)."""
+
+    @abstractmethod
+    def tuned_parameters(self) -> list[nn.Parameter]:
+        """The weights few-shot training fine-tunes on the task's demos (the rest stays as fitted
+        on the pretraining demos): the part of the decoder its paper adapts to a new task."""
 
     def after_fit_step(self, chunks: torch.Tensor, codes: torch.Tensor, generator: torch.Generator) -> None:
         """Called after each optimizer step of `fit` (residual VQ restarts codes fallen out of use)."""

@@ -6,12 +6,16 @@ outputs at the ends of ``num_tokens`` equal segments are projected to ``len(leve
 and finite-scalar quantized (`FiniteScalarQuantizer`): a chunk is ``num_tokens`` tokens of a
 ``prod(levels)`` vocabulary. The decoder reads the codes *and the state z_t* of the chunk's first
 step, so a code means "this motion, here". Encoder, quantizer and decoder are trained together on
-the pretraining chunks by the L1 of the reconstruction (``fit``), and then frozen.
+the pretraining chunks by the L1 of the reconstruction (``fit``), then frozen (the decoder but for
+few-shot fine-tuning, below).
 
-Where ours differs from QueST: its decoder is a transformer that cross-attends to the
-observation tokens; ours is an MLP on ``[z_t, codes]`` (the same z_t every representation here
-gets). A sequence of other than ``num_tokens`` tokens is repaired (extra dropped, missing ones the
-middle code, all zeros) and counted as malformed.
+Where ours differs from QueST: its decoder is a transformer over the codes (its released code
+decodes from the codes alone, `SkillVAE.decode_actions`; observation tokens are an option); ours is
+an MLP on ``[z_t, codes]`` (the same z_t every representation here gets). As in QueST's few-shot
+stage, the decoder is fine-tuned on the task's demos (its ``l1_loss_scale``; `ChunkTokenPolicy`'s
+``finetune_representation``), the encoder kept frozen. A sequence of other than ``num_tokens``
+tokens is repaired (extra dropped, missing ones the middle code, all zeros) and counted as
+malformed.
 """
 
 from __future__ import annotations
@@ -124,10 +128,15 @@ class FsqRepresentation(LearnedChunkRepresentation):
             malformed[i] = len(valid) != len(sequence) or len(valid) != self.num_tokens
             kept = valid[: self.num_tokens]
             index[i, : len(kept)] = torch.as_tensor(kept, dtype=torch.long)
-        values = self.quantizer.values(index.to(z.device))
-        flat = torch.cat([z.float(), values.flatten(1)], dim=-1)
-        actions = self.decoder(flat).view(-1, self.horizon, self.action_dim)
-        return DecodedChunks(actions.float(), malformed)
+        return DecodedChunks(self.decode_tokens(index.to(z.device), z.float()).float(), malformed)
+
+    def decode_tokens(self, tokens: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        values = self.quantizer.values(tokens)
+        return self.decoder(torch.cat([z, values.flatten(1)], dim=-1)).view(-1, self.horizon, self.action_dim)
+
+    def tuned_parameters(self) -> list[nn.Parameter]:
+        """The decoder: QueST's few-shot stage fine-tunes it (``l1_loss_scale``), the encoder frozen."""
+        return list(self.decoder.parameters())
 
     def state(self) -> dict[str, Any]:
         return {

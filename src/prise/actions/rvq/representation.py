@@ -8,10 +8,10 @@ to the decoded chunk, so the tokens choose a coarse motion and the state refines
 ``levels`` tokens: level l's code c is token ``l * codes_per_level + c``, so position and id agree.
 
 Where ours differs from VQ-BeT: its offset head is trained with the behaviour policy on the task
-data; ours is fitted on the pretraining chunks with the rest and then frozen, like every other
-representation here. A sequence with a token of the wrong level, or of other than ``levels``
-tokens, is repaired (the level's code taken modulo, missing levels left out of the sum) and
-counted as malformed.
+data only; ours is fitted on the pretraining chunks with the rest, and few-shot training then fine-
+tunes it on the task's demos (`ChunkTokenPolicy`'s ``finetune_representation``). A sequence with a
+token of the wrong level, or of other than ``levels`` tokens, is repaired (the level's code taken
+modulo, missing levels left out of the sum) and counted as malformed.
 """
 
 from __future__ import annotations
@@ -141,6 +141,16 @@ class RvqRepresentation(LearnedChunkRepresentation):
                 vectors[i, level] = self.quantizers[level].embed(code)
         _, actions = self._actions(vectors.to(z.device), z.float())
         return DecodedChunks(actions.float(), malformed)
+
+    def decode_tokens(self, tokens: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        codes = tokens - torch.arange(self.levels, device=tokens.device) * self.codes_per_level
+        vectors = torch.stack([q.embed(codes[:, level]) for level, q in enumerate(self.quantizers)], 1)
+        return self._actions(vectors, z)[1]
+
+    def tuned_parameters(self) -> list[nn.Parameter]:
+        """The offset head: VQ-BeT trains it with the behaviour policy on the task's data, the
+        residual VQ-VAE frozen."""
+        return list(self.offset.parameters())
 
     def state(self) -> dict[str, Any]:
         return {

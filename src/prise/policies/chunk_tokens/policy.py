@@ -9,6 +9,12 @@ cross-entropy of the sequence's tokens and its end. At rollout the decoder write
 sequence greedily (or sampled), the representation decodes it, and the chunk plays open loop.
 Unlike PRISE's decoder psi, the token decoder is not pretrained: it learns on the few-shot demos
 alone (pi0-FAST pretrains its decoder on large data first; here it would be MT45, not built).
+
+A learned representation (FSQ, residual VQ) also adapts its action decoder to the task, as PRISE's
+few-shot stage fine-tunes psi (``loss_ft_decoder``, Eq. 6) and QueST's fine-tunes its decoder:
+``loss_ft_decoder`` here is the L1 per action dimension of the demo chunk decoded from its own
+tokens on ``z_t``, added with weight ``ft_weight`` and training only the representation's
+`tuned_parameters` (FSQ's decoder, RVQ's offset head).
 """
 
 from __future__ import annotations
@@ -61,7 +67,12 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         depth: its layers.
         heads: its attention heads.
         dropout: its dropout.
-        lr: Adam learning rate of the token decoder.
+        finetune_representation: fine-tune a learned representation's decoder on the task's demos
+            (``loss_ft_decoder``; QueST's few-shot stage, VQ-BeT's offset head); ``False``: keep it
+            as fitted on the pretraining demos. FAST and bins have no weights to tune.
+        ft_weight: weight of ``loss_ft_decoder`` (QueST's ``l1_loss_scale``: 10; its cross-entropy
+            averages over a chunk's tokens where ``loss_ce_chunk`` sums them).
+        lr: Adam learning rate of the token decoder (and of the tuned representation weights).
         weight_decay: Adam weight decay.
         fit_stride: the pretraining chunks the representation is fitted on start every this many
             steps of each demo.
@@ -89,6 +100,8 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         depth: int = 2,
         heads: int = 4,
         dropout: float = 0.0,
+        finetune_representation: bool = True,
+        ft_weight: float = 10.0,
         lr: float = 3e-4,
         weight_decay: float = 0.0,
         fit_stride: int = 2,
@@ -122,6 +135,12 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             self._fit_representation(record, fit_stride)
         for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
             p.requires_grad_(False)
+        self.tunes_representation = bool(finetune_representation) and hasattr(
+            self.actions, "tuned_parameters"
+        )
+        if self.tunes_representation:  # but for the part its paper adapts to the task
+            for p in self.actions.tuned_parameters():
+                p.requires_grad_(True)
         self.hparams["representation_state"] = self.actions.state()
         self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
         self.tables: ChunkStepTables | None = None  # per-step z_t and targets (cache_latents)
@@ -301,6 +320,13 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         # loss_ce_chunk: -log p(x_1..x_L, EOS | z_t), the chunk's tokens teacher-forced
         loss = self.decoder.loss(z, tokens, lengths)
         logged = {"loss_ce_chunk": loss, "tokens_per_step": lengths.float().mean() / self.hparams.horizon}
+        if self.tunes_representation:
+            demo, valid = self.demo_chunks(batch)
+            # loss_ft_decoder: L1 of the demo chunk decoded from its own tokens (steps in the episode)
+            error = (self.actions.decode_tokens(tokens, z) - demo).abs().mean(-1)
+            logged["loss_ft_decoder"] = (error * valid).sum() / valid.sum()
+            loss = loss + self.hparams.ft_weight * logged["loss_ft_decoder"]
+            logged["loss"] = loss
         if split == "val":
             chunks, malformed = self.plan_chunks(z)
             demo, valid = self.demo_chunks(batch)
