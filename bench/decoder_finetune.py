@@ -3,7 +3,7 @@
 FSQ and RVQ are fitted on the pretraining tasks' chunks and decoded on the state z_t. This check
 takes a few-shot run's checkpoint (its frozen encoder and fitted representation), encodes a held-
 out task's demos into their own tokens and measures the L1 per action dimension of decoding them on
-the demos' latents, before and after fine-tuning only the representation's `tuned_parameters`
+the demos' latents, before and after fine-tuning only the representation's `finetuned_parameters`
 (FSQ's decoder, RVQ's offset head) on the file's first 5 demos (a stand-in for a run's 5): what the
 policy's ``loss_ft_decoder`` trains. The task's other demos are never trained on. It measures the
 representation, not a policy: the tokens are the demos' own.
@@ -74,7 +74,7 @@ def main() -> None:
             return [round(float(x), 3) for x in rep.decode_tokens(tokens[:1], z[:1])[0, 0]]
 
     before = {"train_demos_l1": l1(train), "other_demos_l1": l1(other), "first_action": first_step(train)}
-    params = rep.tuned_parameters()
+    params = rep.finetuned_parameters()
     for p in params:
         p.requires_grad_(True)
     optim = torch.optim.Adam(params, lr=args.lr)

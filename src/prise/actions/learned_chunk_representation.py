@@ -52,7 +52,7 @@ class LearnedChunkRepresentation(ChunkRepresentation):
         malformed sequences and is what rollouts call)."""
 
     @abstractmethod
-    def tuned_parameters(self) -> list[nn.Parameter]:
+    def finetuned_parameters(self) -> list[nn.Parameter]:
         """The weights few-shot training fine-tunes on the task's demos (the rest stays as fitted
         on the pretraining demos): the part of the decoder its paper adapts to a new task."""
 

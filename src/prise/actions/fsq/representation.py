@@ -134,7 +134,7 @@ class FsqRepresentation(LearnedChunkRepresentation):
         values = self.quantizer.values(tokens)
         return self.decoder(torch.cat([z, values.flatten(1)], dim=-1)).view(-1, self.horizon, self.action_dim)
 
-    def tuned_parameters(self) -> list[nn.Parameter]:
+    def finetuned_parameters(self) -> list[nn.Parameter]:
         """The decoder: QueST's few-shot stage fine-tunes it (``l1_loss_scale``), the encoder frozen."""
         return list(self.decoder.parameters())
 

@@ -147,7 +147,7 @@ class RvqRepresentation(LearnedChunkRepresentation):
         vectors = torch.stack([q.embed(codes[:, level]) for level, q in enumerate(self.quantizers)], 1)
         return self._actions(vectors, z)[1]
 
-    def tuned_parameters(self) -> list[nn.Parameter]:
+    def finetuned_parameters(self) -> list[nn.Parameter]:
         """The offset head: VQ-BeT trains it with the behaviour policy on the task's data, the
         residual VQ-VAE frozen."""
         return list(self.offset.parameters())

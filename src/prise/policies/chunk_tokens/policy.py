@@ -14,7 +14,7 @@ A learned representation (FSQ, residual VQ) also adapts its action decoder to th
 few-shot stage fine-tunes psi (``loss_ft_decoder``, Eq. 6) and QueST's fine-tunes its decoder:
 ``loss_ft_decoder`` here is the L1 per action dimension of the demo chunk decoded from its own
 tokens on ``z_t``, added with weight ``ft_weight`` and training only the representation's
-`tuned_parameters` (FSQ's decoder, RVQ's offset head).
+`finetuned_parameters` (FSQ's decoder, RVQ's offset head).
 """
 
 from __future__ import annotations
@@ -136,10 +136,10 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
         for p in self.actions.parameters():  # fitted on the pretraining demos, then frozen
             p.requires_grad_(False)
         self.tunes_representation = bool(finetune_representation) and hasattr(
-            self.actions, "tuned_parameters"
+            self.actions, "finetuned_parameters"
         )
         if self.tunes_representation:  # but for the part its paper adapts to the task
-            for p in self.actions.tuned_parameters():
+            for p in self.actions.finetuned_parameters():
                 p.requires_grad_(True)
         self.hparams["representation_state"] = self.actions.state()
         self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
