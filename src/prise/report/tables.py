@@ -20,6 +20,7 @@ from prise.report.figure_files import FigureFiles, check_out_is_ours
 from prise.report.figures import bar_chart, interval_plot, per_task_plot, tokens_plot
 from prise.report.findings import plain_reading
 from prise.report.paired_comparison import DEFAULT_LABELS, paired_markdown
+from prise.report.paired_methods import paired_methods_markdown
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
@@ -260,6 +261,8 @@ def report(
         text += "\n\n" + statistics
         reading = plain_reading(poi, labels, grid.seeds, grid.protocols)
         text += "\n\n" + reading if reading else ""
+        paired = paired_methods_markdown(grid, labels, reps)
+        text += "\n\n" + paired if paired else ""
     if others:
         text += "\n\n" + paired_markdown(runs, others, against_labels, found, labels, reps)
     if figures is not None:

@@ -1,0 +1,84 @@
+"""Two methods of one archive compared seed by seed: the mean difference in success, paired.
+
+In the study every seed gives every method the same stage I and the same 5 demos, so two methods'
+runs of one (seed, task) share that seed's luck. P(X > Y) (`prise.report.statistics`) compares
+every run of X with every run of Y as if they were independent. This table pairs them instead. It
+takes the mean over the (seed, task) cells both methods finished of ``X - Y``, in points, with a
+95% stratified bootstrap interval: the seeds are resampled with replacement within each task, the
+same draw for both, as `prise.report.paired_comparison` does for two archives. A difference is
+called only where its interval excludes 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from prise.report.findings import join_words, verdict
+from prise.report.runs import PROTOCOL_LABELS
+from prise.report.statistics import (
+    BOOTSTRAP_REPS,
+    BOOTSTRAP_SEED,
+    IMPROVEMENT_PAIRS,
+    Interval,
+    ScoreGrid,
+    percentile_interval,
+    stratified_resample,
+)
+
+
+def paired_method_differences(
+    grid: ScoreGrid,
+    pairs: Sequence[tuple[str, str]] = IMPROVEMENT_PAIRS,
+    reps: int = BOOTSTRAP_REPS,
+    seed: int = BOOTSTRAP_SEED,
+) -> tuple[dict[tuple[str, str], list[int]], dict[str, dict[tuple[str, str], Interval]]]:
+    """Each pair's shared seeds, and ``[protocol][(x, y)]``: the mean of ``x - y`` over their
+    (seed, task) cells with its interval (success fractions). Pairs without a shared seed are left out."""
+    shared: dict[tuple[str, str], list[int]] = {}
+    out: dict[str, dict[tuple[str, str], Interval]] = {p: {} for p in grid.protocols}
+    for x, y in pairs:
+        seeds = sorted(set(grid.seeds.get(x, [])) & set(grid.seeds.get(y, [])))
+        if not seeds:
+            continue
+        shared[(x, y)] = seeds
+        for p in grid.protocols:
+            a = grid.scores[p][x][[grid.seeds[x].index(s) for s in seeds]]
+            b = grid.scores[p][y][[grid.seeds[y].index(s) for s in seeds]]
+            boot = stratified_resample(a - b, reps, np.random.default_rng(seed)).mean(axis=(1, 2))
+            out[p][(x, y)] = percentile_interval(float((a - b).mean()), boot)
+    return shared, out
+
+
+def _points(interval: Interval) -> str:
+    return f"{100 * interval.point:+.1f} [{100 * interval.low:+.1f}, {100 * interval.high:+.1f}]"
+
+
+def paired_methods_markdown(grid: ScoreGrid, labels: Mapping[str, str], reps: int = BOOTSTRAP_REPS) -> str:
+    """The table of `paired_method_differences` and its plain reading; empty without a pair."""
+    shared, diffs = paired_method_differences(grid, reps=reps)
+    if not shared:
+        return ""
+    protocols = grid.protocols
+    name = lambda m: labels.get(m, m)  # noqa: E731
+    lines = [
+        "| X - Y, paired by seed | " + " | ".join(PROTOCOL_LABELS[p] for p in protocols) + " | seeds |",
+        "|---|" + "---|" * (len(protocols) + 1),
+    ]
+    reading = []
+    for (x, y), seeds in shared.items():
+        cells = [_points(diffs[p][(x, y)]) for p in protocols]
+        lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + f" | {len(seeds)} |")
+        words: dict[str, list[str]] = {}
+        for p in protocols:
+            words.setdefault(verdict(diffs[p][(x, y)], null=0.0), []).append(PROTOCOL_LABELS[p])
+        said = [f"{word} under {join_words(figures)}" for word, figures in words.items()]
+        reading.append(f"- {name(x)} against {name(y)} ({len(seeds)} shared seeds): " + "; ".join(said) + ".")
+    notes = (
+        "Paired difference: the mean over the (seed, task) cells both methods finished of X - Y, in "
+        "points of success, [95% stratified bootstrap CI] with the same seed draw for both (each seed "
+        f"gives both the same stage I and demos, so its luck cancels); {reps} replications. Read "
+        "plainly (a difference is called only where the interval excludes 0):"
+    )
+    return "\n".join(lines) + "\n\n" + notes + "\n\n" + "\n".join(reading)
