@@ -25,8 +25,7 @@ from prise.report.statistics import (
     BOOTSTRAP_SEED,
     Interval,
     ScoreGrid,
-    percentile_interval,
-    stratified_resample,
+    paired_difference,
 )
 
 # what an unlabelled paired table calls the report's runs and the other archive
@@ -68,18 +67,9 @@ def paired_differences(
             paired, a, b = _paired_scores(this, that, m, tasks, p)
             if not paired:
                 break
-            boot = stratified_resample(a - b, reps, np.random.default_rng(seed)).mean(axis=(1, 2))
-            out.setdefault(m, {})[p] = (
-                float(a.mean()),
-                float(b.mean()),
-                percentile_interval((a - b).mean(), boot),
-            )
+            out.setdefault(m, {})[p] = (float(a.mean()), float(b.mean()), paired_difference(a, b, reps, seed))
             seeds[m] = paired
     return tasks, seeds, out
-
-
-def _points(interval: Interval) -> str:
-    return f"{100 * interval.point:+.1f} [{100 * interval.low:+.1f}, {100 * interval.high:+.1f}]"
 
 
 def paired_markdown(
@@ -105,7 +95,7 @@ def paired_markdown(
     for m, by_protocol in diffs.items():
         ours = " / ".join(f"{100 * by_protocol[p][0]:.1f}" for p in protocols)
         theirs = " / ".join(f"{100 * by_protocol[p][1]:.1f}" for p in protocols)
-        cells = [_points(by_protocol[p][2]) for p in protocols]
+        cells = [by_protocol[p][2].points() for p in protocols]
         name = method_labels.get(m, m)
         lines.append(f"| {name} | {len(seeds[m])} | {ours} | {theirs} | " + " | ".join(cells) + " |")
         called = {

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
-
 from prise.report.findings import join_words, verdict
 from prise.report.runs import PROTOCOL_LABELS
 from prise.report.statistics import (
@@ -23,8 +21,7 @@ from prise.report.statistics import (
     IMPROVEMENT_PAIRS,
     Interval,
     ScoreGrid,
-    percentile_interval,
-    stratified_resample,
+    paired_difference,
 )
 
 
@@ -46,13 +43,8 @@ def paired_method_differences(
         for p in grid.protocols:
             a = grid.scores[p][x][[grid.seeds[x].index(s) for s in seeds]]
             b = grid.scores[p][y][[grid.seeds[y].index(s) for s in seeds]]
-            boot = stratified_resample(a - b, reps, np.random.default_rng(seed)).mean(axis=(1, 2))
-            out[p][(x, y)] = percentile_interval(float((a - b).mean()), boot)
+            out[p][(x, y)] = paired_difference(a, b, reps, seed)
     return shared, out
-
-
-def _points(interval: Interval) -> str:
-    return f"{100 * interval.point:+.1f} [{100 * interval.low:+.1f}, {100 * interval.high:+.1f}]"
 
 
 def paired_methods_markdown(grid: ScoreGrid, labels: Mapping[str, str], reps: int = BOOTSTRAP_REPS) -> str:
@@ -68,7 +60,7 @@ def paired_methods_markdown(grid: ScoreGrid, labels: Mapping[str, str], reps: in
     ]
     reading = []
     for (x, y), seeds in shared.items():
-        cells = [_points(diffs[p][(x, y)]) for p in protocols]
+        cells = [diffs[p][(x, y)].points() for p in protocols]
         lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + f" | {len(seeds)} |")
         words: dict[str, list[str]] = {}
         for p in protocols:

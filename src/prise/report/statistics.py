@@ -56,6 +56,10 @@ class Interval:
     def probability(self) -> str:
         return f"{self.point:.2f} [{self.low:.2f}, {self.high:.2f}]"
 
+    def points(self) -> str:
+        """A difference of success fractions, in signed points."""
+        return f"{100 * self.point:+.1f} [{100 * self.low:+.1f}, {100 * self.high:+.1f}]"
+
 
 @dataclass
 class ScoreGrid:
@@ -118,6 +122,13 @@ def percentile_interval(point: float, samples: np.ndarray) -> Interval:
     """``point`` with the 95% percentile interval of its bootstrap ``samples``."""
     low, high = np.percentile(samples, [2.5, 97.5])  # rliable's default: the percentile interval
     return Interval(float(point), float(low), float(high))
+
+
+def paired_difference(a: np.ndarray, b: np.ndarray, reps: int, seed: int) -> Interval:
+    """The mean of ``a - b`` over paired (seeds, tasks) cells, with its 95% stratified bootstrap
+    interval: seeds resampled within each task, the same draw for both, so a seed's luck cancels."""
+    boot = stratified_resample(a - b, reps, np.random.default_rng(seed)).mean(axis=(1, 2))
+    return percentile_interval(float((a - b).mean()), boot)
 
 
 # rliable's own `get_interval_estimates` calls its metric once per replication: 45 ms for the
