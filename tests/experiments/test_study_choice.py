@@ -238,3 +238,14 @@ def test_a_study_over_some_methods_reports_every_finished_run_of_its_root(tmp_pa
     _results(fewshot / "prise-metaworld-box-close-s0", "prise", 0, [{"box-close-v3": 0.75}])
     text = write_table(plan, plan["tables/report"])
     assert "| BC scratch |" in text and "| PRISE |" in text
+
+
+def test_a_study_of_scratch_methods_plans_no_stage_one() -> None:
+    # BC and ACT from scratch read no stage-I checkpoint: pretraining for them wastes half an hour a seed
+    scratch = {job.id for job in PlanBuilder(SCALES["cpu"], [0, 1], methods=["bc_scratch", "act"]).study()}
+    assert not any(job.startswith("pretrain/") for job in scratch)
+    assert "tables/stage1-epochs" not in scratch and "tables/report" in scratch
+    assert len([job for job in scratch if job.startswith("fewshot/")]) == 2 * 2 * len(HELDOUT5)
+    mixed = {job.id for job in PlanBuilder(SCALES["cpu"], [0, 1], methods=["bc_scratch", "prise"]).study()}
+    assert {"pretrain/pretrain-metaworld-mt45-s0", "pretrain/pretrain-metaworld-mt45-s1"} <= mixed
+    assert "tables/stage1-epochs" in mixed

@@ -222,19 +222,22 @@ class PlanBuilder:
 
     # --- whole studies -----------------------------------------------------------------------------
     def study(self) -> list[Job]:
-        """The method table: demos, stage I per seed, every method on every task and seed, the report."""
+        """The method table: demos, stage I per seed, every method on every task and seed, the report.
+
+        On MetaWorld a study whose methods all train from scratch (BC and ACT) plans no stage I:
+        on 2 cores each is half an hour that nothing of it would read."""
+        libero = isinstance(self.scale, LiberoScale)
+        stage1 = libero or any(m.pretrained for m in self.methods)
         jobs = self.demos()
         runs: list[Job] = []
         for seed in self.seeds:
-            jobs.append(self.pretrain(seed))
+            if stage1:
+                jobs.append(self.pretrain(seed))
             runs += [self.fewshot(m, t, seed) for t in self.tasks for m in self.methods]
         jobs += runs
-        if not isinstance(self.scale, LiberoScale):
-            return [
-                *jobs,
-                self.stage1_table(),
-                self.report("tables/report", runs, "report.md", self.scale.paper),
-            ]
+        if not libero:
+            tables = [self.stage1_table()] if stage1 else []
+            return [*jobs, *tables, self.report("tables/report", runs, "report.md", self.scale.paper)]
         multitask = [self.multitask_run(m, seed) for seed in self.seeds for m in self.multitask]
         return [
             *jobs,
