@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from prise.policies.chunk_tokens.policy import ChunkTokenPolicy, batch_chunks, episode_chunks
+from prise.policies.pretraining_demos import pretraining_episodes
 from tests.builders import (
     FEWSHOT_TASK,
     chunk_token_policy,
@@ -67,6 +68,13 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
         assert measured["tokens_per_step"] == pytest.approx(
             per_chunk * measured["chunks"] / measured["steps"]
         )
+    if tuned:  # its training length was chosen on every 10th pretraining demo (24 here: 3 held out)
+        fit = measured["fit"]
+        episodes = list(pretraining_episodes(policy.hparams["stage1"]))
+        held_out = sum(len(range(0, len(episodes[i]["actions"]), 2)) for i in (0, 10, 20))  # fit_stride 2
+        assert fit["validation_chunks"] == held_out and fit["steps_trained"] == 30 == fit["curve"][-1][0]
+    else:
+        assert "fit" not in measured
     if representation == "bins":  # a bin's centre is at most half a bin from what it codes
         width = float(np.max(policy.actions.high - policy.actions.low)) / 32
         assert measured["reconstruction_l1"] < width and measured["malformed_chunks"] == 0

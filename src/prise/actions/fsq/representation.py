@@ -65,9 +65,13 @@ class FsqRepresentation(LearnedChunkRepresentation):
         levels: FSQ levels per code dimension (QueST: 8, 5, 5, 5; 1,000 codes).
         num_tokens: codes per chunk (QueST downsamples its chunk by 4 or 8).
         width: the encoder's and decoder's width.
-        fit_steps: training steps of `fit`.
+        fit_steps: the most training steps of `fit` (12,000: about 20 minutes on 2 CPU cores); it
+            stops earlier, at the lowest L1 on validation chunks of the pretraining demos.
         fit_lr: Adam learning rate of `fit`.
         fitted: the weights are trained (set by `fit`; a checkpoint's state dict holds them).
+        fit_val_every: training steps between validation measurements.
+        fit_patience: measurements without a new lowest validation L1 after which `fit` stops.
+        fit_record: what `fit` measured (set by `fit`; results.json's ``representation``).
     """
 
     name = "fsq"
@@ -80,11 +84,24 @@ class FsqRepresentation(LearnedChunkRepresentation):
         levels: Sequence[int] = (8, 5, 5, 5),
         num_tokens: int = 2,
         width: int = 64,
-        fit_steps: int = 3000,
+        fit_steps: int = 12000,
         fit_lr: float = 1e-3,
         fitted: bool = False,
+        fit_val_every: int = 500,
+        fit_patience: int = 4,
+        fit_record: dict[str, Any] | None = None,
     ) -> None:
-        super().__init__(action_dim, horizon, latent_dim, fit_steps, fit_lr, fitted)
+        super().__init__(
+            action_dim,
+            horizon,
+            latent_dim,
+            fit_steps,
+            fit_lr,
+            fitted,
+            fit_val_every,
+            fit_patience,
+            fit_record,
+        )
         if num_tokens < 1 or horizon % num_tokens:
             raise ValueError(f"horizon {horizon} must be a multiple of num_tokens {num_tokens}")
         self.num_tokens, self.width = int(num_tokens), int(width)
@@ -110,11 +127,13 @@ class FsqRepresentation(LearnedChunkRepresentation):
         decoded, codes = self.reconstruct(chunks, z)
         return (decoded - chunks).abs().mean(), codes  # L1 reconstruction, as QueST's
 
+    def chunk_tokens(self, chunks: torch.Tensor) -> torch.Tensor:
+        return self.quantizer(self.encoder(chunks))[1]
+
     @torch.no_grad()
     def encode(self, chunks: np.ndarray) -> list[list[int]]:
         self._check_fitted()
-        x = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
-        return self.quantizer(self.encoder(x))[1].tolist()
+        return self.chunk_tokens(torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)).tolist()
 
     @torch.no_grad()
     def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:

@@ -40,9 +40,13 @@ class RvqRepresentation(LearnedChunkRepresentation):
         codes_per_level: codes of each quantizer (VQ-BeT: 16).
         code_dim: width of a code vector.
         width: hidden width of the encoder, decoder and offset head.
-        fit_steps: training steps of `fit`.
+        fit_steps: the most training steps of `fit` (12,000: about 20 minutes on 2 CPU cores); it
+            stops earlier, at the lowest L1 on validation chunks of the pretraining demos.
         fit_lr: Adam learning rate of `fit`.
         fitted: the weights are trained (set by `fit`; a checkpoint's state dict holds them).
+        fit_val_every: training steps between validation measurements.
+        fit_patience: measurements without a new lowest validation L1 after which `fit` stops.
+        fit_record: what `fit` measured (set by `fit`; results.json's ``representation``).
     """
 
     name = "rvq"
@@ -56,11 +60,24 @@ class RvqRepresentation(LearnedChunkRepresentation):
         codes_per_level: int = 16,
         code_dim: int = 32,
         width: int = 128,
-        fit_steps: int = 3000,
+        fit_steps: int = 12000,
         fit_lr: float = 1e-3,
         fitted: bool = False,
+        fit_val_every: int = 500,
+        fit_patience: int = 4,
+        fit_record: dict[str, Any] | None = None,
     ) -> None:
-        super().__init__(action_dim, horizon, latent_dim, fit_steps, fit_lr, fitted)
+        super().__init__(
+            action_dim,
+            horizon,
+            latent_dim,
+            fit_steps,
+            fit_lr,
+            fitted,
+            fit_val_every,
+            fit_patience,
+            fit_record,
+        )
         if levels < 1 or codes_per_level < 2:
             raise ValueError(f"need levels >= 1 and codes_per_level >= 2, got {levels} and {codes_per_level}")
         self.latent_dim, self.levels, self.codes_per_level = (
@@ -69,7 +86,6 @@ class RvqRepresentation(LearnedChunkRepresentation):
             int(codes_per_level),
         )
         self.code_dim, self.width = int(code_dim), int(width)
-        self.fit_steps, self.fit_lr, self._fitted = int(fit_steps), float(fit_lr), bool(fitted)
         flat = horizon * action_dim
         self.encoder = MLP(flat, code_dim, width, 3)
         self.quantizers = nn.ModuleList(VectorQuantizer(codes_per_level, code_dim) for _ in range(levels))
@@ -118,12 +134,14 @@ class RvqRepresentation(LearnedChunkRepresentation):
                 pick = torch.randint(len(queries), (len(dead),), generator=generator)
                 quantizer.restart_codes(dead, queries[pick])
 
+    def chunk_tokens(self, chunks: torch.Tensor) -> torch.Tensor:
+        codes = self.quantize(chunks)[1]  # level l's codes are tokens l * codes_per_level + code
+        return codes + torch.arange(self.levels, device=codes.device) * self.codes_per_level
+
     @torch.no_grad()
     def encode(self, chunks: np.ndarray) -> list[list[int]]:
         self._check_fitted()
-        x = torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)
-        codes = self.quantize(x)[1]
-        return (codes + torch.arange(self.levels) * self.codes_per_level).tolist()
+        return self.chunk_tokens(torch.as_tensor(self._check_chunks(chunks), dtype=torch.float32)).tolist()
 
     @torch.no_grad()
     def decode(self, tokens: Sequence[Sequence[int]], z: torch.Tensor | None = None) -> DecodedChunks:

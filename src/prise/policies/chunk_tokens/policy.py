@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from prise.actions.chunk_representation import ChunkRepresentation
+from prise.actions.learned_chunk_representation import LearnedChunkRepresentation
 from prise.actions.prise.stage1_record import check_data, stage1_model
 from prise.actions.registry import chunk_representation_class
 from prise.core.config_error import ConfigError
@@ -39,6 +40,8 @@ from prise.policies.chunk_tokens.step_tables import ChunkStepTables, episode_chu
 from prise.policies.frozen_encoder import FrozenEncoderActing, caches_latents
 from prise.policies.pretraining_demos import pretraining_episodes
 from prise.training.module import PriseLightningModule
+
+VALIDATION_EVERY = 10  # every 10th pretraining demo validates a learned representation's fit
 
 
 def batch_chunks(actions: torch.Tensor, valid: torch.Tensor) -> np.ndarray:
@@ -191,7 +194,18 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             z = torch.cat(latents) if latents else None
             start = time.perf_counter()
             with RUN_CLOCK.measure("representation fit"), torch.enable_grad():
-                self.actions.fit(chunks, z)
+                if (
+                    isinstance(self.actions, LearnedChunkRepresentation)
+                    and len(chunk_list) >= VALIDATION_EVERY
+                ):
+                    # its training length is chosen on every 10th pretraining demo, held out
+                    val = np.concatenate(
+                        [np.full(len(c), i % VALIDATION_EVERY == 0) for i, c in enumerate(chunk_list)]
+                    )
+                    split = torch.as_tensor(val)
+                    self.actions.fit(chunks[~val], z[~split], validation=(chunks[val], z[split]))
+                else:
+                    self.actions.fit(chunks, z)
             self.fit_seconds = time.perf_counter() - start
             if cache is not None:
                 cache.store(self.actions, self.fit_seconds)
@@ -248,6 +262,8 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             if self.fit_seconds is not None:  # the report's cost table (issue 33)
                 self.representation_metrics["fit_s"] = round(self.fit_seconds, 3)
                 self.representation_metrics["fit_cached"] = self.fit_cached
+            if getattr(self.actions, "fit_record", None):  # how long it trained, chosen on validation
+                self.representation_metrics["fit"] = self.actions.fit_record
 
     @torch.no_grad()
     def measure_representation(self, episodes: Any) -> dict[str, Any]:
