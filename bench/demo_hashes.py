@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from prise.core.atomic_write import write_text_atomic
-from prise.eval.provenance import code_version, cpu_model
+from prise.eval.provenance import code_version, cpu_model, package_versions
 
 REPO = Path(__file__).parents[1]
 VARIANTS: dict[str, dict[str, str]] = {
@@ -65,6 +65,58 @@ def regenerate(variant: str, tasks: list[str], demos: int, record: Path, work: P
     }
 
 
+def compare(folders: list[Path], record: Path) -> dict:
+    """Compare folders generated beforehand with ``record`` (every file they hold)."""
+    lines: list[str] = []
+    ok = True
+    for folder in folders:
+        out = subprocess.run(
+            [_bin("prise-data"), "hashes", str(folder), "--against", str(record)],
+            capture_output=True,
+            text=True,
+        )
+        ok = ok and out.returncode == 0
+        lines += [
+            f"{folder.name}/{line}"
+            for line in out.stdout.splitlines()
+            if "in the record, not here" not in line
+        ]
+    same = sum("same (bytes, content)" in line for line in lines)
+    return {
+        "folders": [str(f) for f in folders],
+        "compared": lines,
+        "files": len(lines),
+        "same": same,
+        "all_same": ok and same == len(lines) > 0,
+    }
+
+
+def this_machine() -> dict:
+    """What tells this machine from the record's: CPU, boot id and boot time, packages."""
+    info = {
+        "cpu": cpu_model(),
+        "arch": platform.machine(),
+        "cores": os.cpu_count(),
+        "hostname": platform.node(),
+    }
+    boot_id = Path("/proc/sys/kernel/random/boot_id")
+    if boot_id.exists():
+        info["boot_id"] = boot_id.read_text().strip()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        info["booted_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - uptime))
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        fields = dict(
+            line.split(":", 1) for line in cpuinfo.read_text().split("\n\n")[0].splitlines() if ":" in line
+        )
+        info["cpu_id"] = {k.strip(): fields[k].strip() for k in fields if k.strip() in CPU_FIELDS}
+    info["packages"] = package_versions()
+    return info
+
+
+CPU_FIELDS = ("vendor_id", "cpu family", "model", "stepping", "microcode")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -74,11 +126,23 @@ def main() -> None:
     parser.add_argument("--record", type=Path, default=REPO / "results" / "cpu" / "demo_hashes.json")
     parser.add_argument("--variants", nargs="+", choices=sorted(VARIANTS), default=list(VARIANTS))
     parser.add_argument("--out", type=Path)
+    parser.add_argument(
+        "--compare", type=Path, nargs="+", help="folders generated beforehand: compare them, generate nothing"
+    )
     args = parser.parse_args()
     if args.out is not None and args.out.exists():
         parser.error(f"--out {args.out}: exists; refusing to overwrite it (choose another path)")
-    with tempfile.TemporaryDirectory() as tmp:
-        results = {v: regenerate(v, args.tasks, args.demos, args.record, Path(tmp)) for v in args.variants}
+    for folder in args.compare or []:
+        if not folder.is_dir():
+            parser.error(f"--compare {folder}: not a folder of demo files")
+    report: dict = {}
+    if args.compare:
+        report["given"] = compare(args.compare, args.record)
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            report["variants"] = {
+                v: regenerate(v, args.tasks, args.demos, args.record, Path(tmp)) for v in args.variants
+            }
     report = {
         "record": str(args.record.relative_to(REPO))
         if args.record.is_relative_to(REPO)
@@ -86,9 +150,11 @@ def main() -> None:
         "tasks": args.tasks,
         "demos": args.demos,
         "code": code_version(),
-        "machine": {"cpu": cpu_model(), "arch": platform.machine(), "cores": os.cpu_count()},
-        "variants": results,
+        "machine": this_machine(),
+        **report,
     }
+    if args.compare:
+        del report["tasks"], report["demos"]
     text = json.dumps(report, indent=1)
     print(text)
     if args.out:
