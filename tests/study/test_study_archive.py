@@ -90,3 +90,17 @@ def test_restoring_over_an_unfinished_run_of_that_name_is_refused(tmp_path: Path
     with pytest.raises(ValueError, match="an unfinished run of the same name is there"):
         restore_results(archive, fresh)
     assert not (fresh / "fewshot" / "prise-metaworld-hand-insert-s0" / "eval").exists()
+
+
+def test_the_archived_report_links_no_figure_the_archive_lacks(tmp_path: Path) -> None:
+    root, archive = tmp_path / "study", tmp_path / "results"
+    _study_root(root)
+    (root / "report.md").write_text(
+        "| method | best |\n|---|---|\n| PRISE | 50.0 |\n\n![report](report.png)\n"
+    )
+    (root / "report.png").write_bytes(b"\x89PNG")
+    save_results(root, archive)
+    text = (archive / "report.md").read_text()
+    assert "| PRISE | 50.0 |" in text and "report.png" not in text and "not archived" in text
+    assert not (archive / "report.png").exists()
+    assert save_results(root, archive) == []  # the derived text compares equal: nothing rewritten

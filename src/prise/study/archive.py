@@ -22,7 +22,7 @@ there is none and otherwise left as they are (a rerun with the same results take
 
 from __future__ import annotations
 
-import shutil
+import re
 from pathlib import Path
 
 from prise.core.atomic_write import atomic_path
@@ -36,17 +36,30 @@ RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
 RUN_RECORDS = (TIMING_FILE, "config.yaml", "metrics.csv")
 TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
 BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
+# a report's figures are derived, megabytes over a study's life, and not archived: their links go
+FIGURE_LINK = re.compile(r"^!\[[^\]]*\]\([^)]+\.png\)\s*$")
+NO_FIGURES = "(Its figures are not archived: `prise-report` remakes them from the runs archived here.)"
+
+
+def _archived_table(table: Path) -> bytes:
+    """A table's text as archived: without links to figures the archive does not hold."""
+    lines = table.read_text().splitlines()
+    kept = [line for line in lines if not FIGURE_LINK.match(line)]
+    if len(kept) < len(lines):
+        kept += ["", NO_FIGURES]
+    return ("\n".join(kept) + "\n").encode()
 
 
 def _finished_runs(root: Path) -> list[Path]:
     return sorted(p.parent for p in root.rglob(SETTINGS_FILE) if p.parent != root)
 
 
-def _copy(src: Path, dst: Path, replace: bool = False) -> bool:
-    """Copy ``src`` to ``dst`` atomically; ``False`` when ``dst`` already holds the same bytes.
-    A ``dst`` with other contents is an error unless ``replace``."""
+def _copy(src: Path, dst: Path, replace: bool = False, data: bytes | None = None) -> bool:
+    """Copy ``src`` (or write ``data``, derived from it) to ``dst`` atomically; ``False`` when
+    ``dst`` already holds the same bytes. A ``dst`` with other contents is an error unless ``replace``."""
+    data = src.read_bytes() if data is None else data
     if dst.is_file():
-        if dst.read_bytes() == src.read_bytes():
+        if dst.read_bytes() == data:
             return False
         if not replace:
             raise ValueError(
@@ -54,7 +67,7 @@ def _copy(src: Path, dst: Path, replace: bool = False) -> bool:
                 "or restore into another root"
             )
     with atomic_path(dst) as tmp:
-        shutil.copyfile(src, tmp)
+        tmp.write_bytes(data)
     return True
 
 
@@ -76,7 +89,7 @@ def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
         for pattern in TABLES:
             for table in sorted(src_root.glob(pattern)):
                 target = dst_root / table.relative_to(src_root)
-                if _copy(table, target, replace=True):
+                if _copy(table, target, replace=True, data=_archived_table(table)):
                     copied.append(target)
         for bench in sorted((src_root / BENCHMARKS).rglob("*.tsv")):
             target = dst_root / "benchmarks" / bench.relative_to(src_root / BENCHMARKS)
