@@ -14,7 +14,11 @@ A learned representation (FSQ, residual VQ) also adapts its action decoder to th
 few-shot stage fine-tunes psi (``loss_ft_decoder``, Eq. 6) and QueST's fine-tunes its decoder:
 ``loss_ft_decoder`` here is the L1 per action dimension of the demo chunk decoded from its own
 tokens on ``z_t``, added with weight ``ft_weight`` and training only the representation's
-`finetuned_parameters` (FSQ's decoder, RVQ's offset head).
+`finetuned_parameters` (FSQ's decoder, RVQ's offset head). Where it differs from QueST: QueST
+decodes tokens *sampled* from the prior's teacher-forced logits (`quest/algos/quest.py`,
+`compute_prior_loss`), so its decoder also learns to absorb the prior's mistakes; ours decodes the
+demo's own tokens, as PRISE's Eq. 6 term decodes the demo's codes, so no gradient passes through a
+sample.
 """
 
 from __future__ import annotations
