@@ -99,3 +99,11 @@ def test_a_resumed_runs_metrics_have_one_row_per_step_and_lose_none(tmp_path: Pa
     with (tmp_path / "run" / "metrics.superseded.csv").open() as f:
         aside = [(int(r["step"]), float(r["train/loss"])) for r in csv.DictReader(f)]
     assert aside == [(s, float(s)) for s in range(5, 10)]  # the killed run's, kept beside
+
+
+def test_a_run_folders_seed_is_read_back_only_for_its_own_group() -> None:
+    run = RunName("pretrain", "metaworld", "mt45", 12)
+    assert RunName.seed_in(run.name, run.group) == 12
+    assert RunName.seed_in(f"{run.name}-1", run.group) == 12  # a later run of that name
+    assert RunName.seed_in("pretrain-metaworld-mt45-snone", run.group) is None
+    assert RunName.seed_in("prise-metaworld-mt45-s3", run.group) is None  # another group

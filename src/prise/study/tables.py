@@ -14,6 +14,7 @@ from prise.experiments.settings import SETTINGS_FILE
 from prise.experiments.stage1_budget import stage1_curve_table
 from prise.report.tables import report
 from prise.study.layout import folder_of
+from prise.training.tracking.run_naming import RunName
 
 
 def _zeta(folder: Path) -> list[float]:
@@ -33,9 +34,9 @@ def _finished_pretrainings(plan: Plan, rows: dict[str, str]) -> dict[int, Path]:
     for job_id in rows.values():
         group = Path(job_id).name.rsplit("-s", 1)[0]
         for settings in (plan.root / job_id).parent.glob(f"{group}-s*/{SETTINGS_FILE}"):
-            seed = settings.parent.name.removeprefix(f"{group}-s").split("-")[0]
-            if seed.isdigit() and int(seed) not in folders:
-                folders[int(seed)] = folder_of(plan, str(Path(job_id).parent / f"{group}-s{seed}"))
+            seed = RunName.seed_in(settings.parent.name, group)
+            if seed is not None and seed not in folders:
+                folders[seed] = folder_of(plan, str(Path(job_id).parent / f"{group}-s{seed}"))
     return folders
 
 

@@ -38,6 +38,13 @@ class RunName:
     def name(self) -> str:
         return f"{self.group}-s{'none' if self.seed is None else self.seed}"
 
+    @staticmethod
+    def seed_in(folder: str, group: str) -> int | None:
+        """The seed of a run folder of ``group`` (``<group>-s<seed>``, or ``-s<seed>-<n>`` for a
+        later run of that name), or ``None`` for a folder of another group or no seed."""
+        seed = folder.removeprefix(f"{group}-s").split("-")[0] if folder.startswith(f"{group}-s") else ""
+        return int(seed) if seed.isdigit() else None
+
 
 def task_set_label(tasks: Sequence[str]) -> str:
     """A suite's name as is (``mt45``), one or two tasks by name (``hand-insert``), else a count."""
