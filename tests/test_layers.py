@@ -78,9 +78,9 @@ def test_core_imports_nothing_of_the_framework() -> None:
         )
 
 
-def test_only_the_demo_readers_open_hdf5() -> None:
+def test_only_the_demo_file_modules_open_hdf5() -> None:
     users = {p.relative_to(SRC).as_posix() for p in SRC.rglob("*.py") if "h5py" in _imports(p)}
-    assert users == {"data/demo_file.py", "data/demo_reader.py"}
+    assert users == {"data/demo_file.py", "data/demo_file_writer.py", "data/demo_reader.py"}
 
 
 def test_no_module_at_the_package_root() -> None:

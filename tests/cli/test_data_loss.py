@@ -16,7 +16,8 @@ import torch
 from prise.cli.data import main as prise_data
 from prise.cli.main import main as prise_main
 from prise.cli.report import main as prise_report
-from prise.data.demo_file import DemoFileWriter, read_generation_settings
+from prise.data.demo_file import read_generation_settings
+from prise.data.demo_file_writer import DemoFileWriter
 from tests.builders import fit_args
 from tests.cli.test_bad_inputs import CONFIGS, TASK, _hashes, _prise
 from tests.report.test_report import _results

@@ -117,7 +117,7 @@ def test_a_stage1_of_other_observations_is_one_line(
 
 def test_the_generators_out_is_checked(tmp_path: Path, monkeypatch, capsys) -> None:
     from prise.cli.data import main as prise_data
-    from prise.data.demo_file import DemoFileWriter
+    from prise.data.demo_file_writer import DemoFileWriter
 
     taken = tmp_path / "notes.txt"
     taken.write_text("the user's file")

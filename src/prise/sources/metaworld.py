@@ -20,7 +20,8 @@ from prise.core.atomic_write import remove_stale_temp_files
 from prise.core.image_convention import UPRIGHT
 from prise.core.seeding import task_seed
 from prise.core.suites import DEMO_SUFFIX
-from prise.data.demo_file import DemoFileWriter, EpisodeRecord, read_generation_settings
+from prise.data.demo_file import read_generation_settings
+from prise.data.demo_file_writer import DemoFileWriter, EpisodeRecord
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from prise.core.benchmark import benchmark_of
 from prise.core.image_convention import UPRIGHT
 from prise.core.suites import DEMO_SUFFIX, MT50
 from prise.core.user_warning import warn_user
-from prise.data.demo_file import DemoFileWriter, EpisodeRecord
+from prise.data.demo_file_writer import DemoFileWriter, EpisodeRecord
 from prise.data.demo_reader import DemoReader
 from prise.sources.lerobot.layout import LeRobotFormatError, our_key
 from prise.sources.lerobot.metaworld_texts import metaworld_tasks_of_text
