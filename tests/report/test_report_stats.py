@@ -9,6 +9,7 @@ from PIL import Image
 from rliable import library, metrics
 
 from prise.cli.report import main
+from prise.report.runs import find_results, load_run
 from prise.report.statistics import (
     Interval,
     ScoreGrid,
@@ -124,3 +125,30 @@ def test_one_seed_says_its_intervals_are_points(tmp_path) -> None:
     _study(tmp_path / "runs", seeds=1)
     text = report([tmp_path / "runs"], reps=500)
     assert "With one seed the bootstrap has nothing to resample" in text
+
+
+def test_a_method_still_running_is_left_out_and_does_not_shrink_the_others_tasks(tmp_path) -> None:
+    _study(tmp_path / "runs")
+    for s in range(2):  # BC scratch has finished a-v3 only
+        _results(tmp_path / "runs" / f"b{s}", "bc_scratch", s, [{"a-v3": 0.9}, {"a-v3": 0.9}])
+    text = report([tmp_path / "runs"], reps=500)
+    assert "over seeds x 2 tasks (a, b)" in text  # not a-v3 alone, as the methods' intersection gave
+    assert "Left out until a seed of it has finished every one of these tasks: BC scratch (1 of 2)." in text
+    assert text.split("| method | mean (best)")[1].count("BC scratch") == 1  # its note, not a row
+    # a seed of it on every task brings it in, with that seed alone
+    _results(tmp_path / "runs" / "b0b", "bc_scratch", 0, [{"b-v3": 0.1}, {"b-v3": 0.1}])
+    grid = ScoreGrid.of(_runs(tmp_path / "runs"), ["prise", "bc_scratch"])
+    assert grid.tasks == ["a-v3", "b-v3"] and grid.seeds["bc_scratch"] == [0] and not grid.left_out
+
+
+def test_where_no_method_ran_every_task_the_tasks_are_those_all_share(tmp_path) -> None:
+    for t in ("a-v3", "b-v3"):
+        _results(tmp_path / f"p{t}", "prise", 0, [{t: 0.5}, {t: 0.5}])
+    for t in ("b-v3", "c-v3"):
+        _results(tmp_path / f"n{t}", "prise_nobpe", 0, [{t: 0.4}, {t: 0.4}])
+    grid = ScoreGrid.of(_runs(tmp_path), ["prise", "prise_nobpe"])
+    assert grid.tasks == ["b-v3"] and grid.methods == ["prise", "prise_nobpe"] and not grid.left_out
+
+
+def _runs(folder) -> list:
+    return [load_run(p) for p in find_results([folder])]

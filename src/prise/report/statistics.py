@@ -18,7 +18,7 @@ of them. The bootstrap's random state is fixed, so a second report prints the sa
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.stats import trim_mean
@@ -63,12 +63,18 @@ class Interval:
 
 @dataclass
 class ScoreGrid:
-    """Per protocol and method, the seeds x tasks matrix of success rates of finished runs."""
+    """Per protocol and method, the seeds x tasks matrix of success rates of finished runs.
+
+    The tasks are every task a method ran, so a method still running (BC scratch on 3 of the 5
+    tasks) does not shrink the others' intervals to its tasks: it is left out (``left_out``: the
+    tasks it has) until a seed of it covers them all. Only where no method covers every task are
+    the tasks those all of them share."""
 
     tasks: list[str]
     seeds: dict[str, list[int]]
     scores: dict[str, dict[str, np.ndarray]]  # protocol -> method -> (seeds, tasks)
     protocols: tuple[str, ...] = PROTOCOLS
+    left_out: dict[str, int] = field(default_factory=dict)  # method -> how many of the tasks it ran
 
     @staticmethod
     def of(
@@ -78,19 +84,26 @@ class ScoreGrid:
         finished = [r for r in runs if r.finished]
         protocols = tuple(protocols or protocols_of(finished))
         by_method = {m: [r for r in finished if r.method == m] for m in methods}
-        ran = [{t for r in rs for t in r.best} for rs in by_method.values() if rs]
-        tasks = sorted(set.intersection(*ran)) if ran else []
+        cells = {m: {(r.seed, t): r for r in rs for t in r.best} for m, rs in by_method.items() if rs}
+        ran = {m: {t for _, t in cell} for m, cell in cells.items()}  # one run per (method, seed, task)
+
+        def complete(m: str, tasks: list[str]) -> list[int]:
+            return sorted({s for s, _ in cells[m] if all((s, t) in cells[m] for t in tasks)})
+
+        tasks = sorted(set.union(*ran.values())) if ran else []
+        if not any(complete(m, tasks) for m in cells):
+            tasks = sorted(set.intersection(*ran.values())) if ran else []
         seeds: dict[str, list[int]] = {}
         scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in protocols}
-        for m, rs in by_method.items():
-            cell = {(r.seed, t): r for r in rs for t in r.best}  # one run per (method, seed, task)
-            complete = sorted({r.seed for r in rs if all((r.seed, t) in cell for t in tasks)})
-            if not complete or not tasks:
+        left_out: dict[str, int] = {}
+        for m, cell in cells.items():
+            if not tasks or not complete(m, tasks):
+                left_out[m] = len(ran[m] & set(tasks))
                 continue
-            seeds[m] = complete
+            seeds[m] = complete(m, tasks)
             for p in protocols:
-                scores[p][m] = np.array([[getattr(cell[(s, t)], p)[t] for t in tasks] for s in complete])
-        return ScoreGrid(tasks, seeds, scores, protocols)
+                scores[p][m] = np.array([[getattr(cell[(s, t)], p)[t] for t in tasks] for s in seeds[m]])
+        return ScoreGrid(tasks, seeds, scores, protocols, left_out)
 
     @property
     def methods(self) -> list[str]:
@@ -211,6 +224,12 @@ def statistics_markdown(
         f"({', '.join(t.removesuffix('-v3') for t in grid.tasks)}), finished runs only; "
         f"rliable's definitions, {reps} bootstrap replications."
     ]
+    if grid.left_out:
+        notes.append(
+            "Left out until a seed of it has finished every one of these tasks: "
+            + ", ".join(f"{labels.get(m, m)} ({n} of {len(grid.tasks)})" for m, n in grid.left_out.items())
+            + "."
+        )
     if few:
         notes.append(
             "With one seed the bootstrap has nothing to resample: the intervals of "
