@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from prise.report.paired_methods import paired_method_differences, paired_methods_markdown
+from prise.report.paired_methods import paired_method_differences, paired_methods_markdown, shared_inputs
+from prise.report.runs import RunResult
 from prise.report.statistics import ScoreGrid
 
 
@@ -33,3 +37,46 @@ def test_the_table_states_its_difference_in_points_and_words() -> None:
     assert "| PRISE - BC pretrained | +10.0 [+10.0, +10.0] | 3 |" in text
     assert "- PRISE against BC pretrained (3 shared seeds): higher under best." in text
     assert paired_methods_markdown(ScoreGrid([], {}, {"best": {}}, ("best",)), {}) == ""
+
+
+def _run(method: str, seed: int, task: str, stage1: str | None, demos: str = "d") -> RunResult:
+    rate = {task: 0.5}
+    return RunResult(
+        Path(f"{method}{seed}{task}"),
+        method,
+        seed,
+        40,
+        True,
+        1000,
+        2,
+        rate,
+        rate,
+        stage1=stage1,
+        data={f"{task}_demo.hdf5": f"sha256:{demos}{task}"},
+    )
+
+
+def test_the_pairs_shared_stage_one_and_demos_are_checked_by_hash_not_assumed() -> None:
+    tasks = ["a-v3", "b-v3"]
+    runs = [_run(m, s, t, f"stage{s}") for m in ("prise", "bc_pretrained") for s in (0, 1, 2) for t in tasks]
+    assert shared_inputs(runs, "prise", "bc_pretrained", [0, 1, 2], tasks) == "same stage I and demos: 3 of 3"
+    # seed 1's stage I retrained for BC pretrained came out different; seed 2's demos of b-v3 too
+    runs[runs.index(next(r for r in runs if (r.method, r.seed) == ("bc_pretrained", 1)))].stage1 = "other"
+    runs[-1].data = {"b-v3_demo.hdf5": "sha256:regenerated"}
+    assert shared_inputs(runs, "prise", "bc_pretrained", [0, 1, 2], tasks) == (
+        "**stage I and demos differ** for seeds 1, 2 (of 3)"
+    )
+    # BC from scratch starts from no stage I: only the demos are compared
+    scratch = [_run("bc_scratch", s, t, None) for s in (0, 1) for t in tasks]
+    prise = [r for r in runs if r.method == "prise"]
+    assert shared_inputs(prise + scratch, "prise", "bc_scratch", [0, 1], tasks) == "same demos: 2 of 2"
+    unnamed = [dataclasses.replace(r, data={}) for r in prise]  # version-1 results name no hashes
+    assert shared_inputs(unnamed + scratch, "prise", "bc_scratch", [0, 1], tasks) == "-"
+
+
+def test_the_table_carries_the_check_when_given_the_runs() -> None:
+    grid = _grid()
+    runs = [_run(m, s, t, "one") for m in ("prise", "bc_pretrained") for s in (0, 1, 2) for t in grid.tasks]
+    text = paired_methods_markdown(grid, {"prise": "PRISE", "bc_pretrained": "BC pretrained"}, 2000, runs)
+    assert "| PRISE - BC pretrained | +10.0 [+10.0, +10.0] | 3 | same stage I and demos: 3 of 3 |" in text
+    assert "| seeds | inputs, by hash |" in text and "content hashes in results.json" in text

@@ -7,6 +7,11 @@ takes the mean over the (seed, task) cells both methods finished of ``X - Y``, i
 95% stratified bootstrap interval: the seeds are resampled with replacement within each task, the
 same draw for both, as `prise.report.paired_comparison` does for two archives. A difference is
 called only where its interval excludes 0.
+
+That the pair shares a seed's stage I and demos is checked, not assumed, where the runs are given:
+per shared seed, the content hashes of the stage-I checkpoint (where both start from one) and of
+the demo files (per task) that their results.json name (`shared_inputs`). A stage I retrained on
+another machine pairs only if it came out byte-identical.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from prise.report.findings import join_words, verdict
-from prise.report.runs import PROTOCOL_LABELS
+from prise.report.runs import PROTOCOL_LABELS, RunResult
 from prise.report.statistics import (
     BOOTSTRAP_REPS,
     BOOTSTRAP_SEED,
@@ -47,21 +52,61 @@ def paired_method_differences(
     return shared, out
 
 
-def paired_methods_markdown(grid: ScoreGrid, labels: Mapping[str, str], reps: int = BOOTSTRAP_REPS) -> str:
-    """The table of `paired_method_differences` and its plain reading; empty without a pair."""
+def shared_inputs(
+    runs: Sequence[RunResult], x: str, y: str, seeds: Sequence[int], tasks: Sequence[str]
+) -> str:
+    """Whether ``x`` and ``y`` started each shared seed from the same stage-I checkpoint (where
+    both start from one) and the same demo files, by the content hashes their runs name: a table
+    cell ("same stage I and demos: 8 of 8", or the seeds that differ; "-" where no run names them)."""
+    by = {(r.method, r.seed, t): r for r in runs if r.finished for t in r.best}
+    pairs = {
+        s: [(by[(x, s, t)], by[(y, s, t)]) for t in tasks if (x, s, t) in by and (y, s, t) in by]
+        for s in seeds
+    }
+    named = [s for s, cells in pairs.items() if cells and all(a.data and b.data for a, b in cells)]
+    if not named:
+        return "-"
+    stage1 = all(r.stage1 for s in named for pair in pairs[s] for r in pair)
+    differ = [
+        s
+        for s in named
+        if any(a.data != b.data for a, b in pairs[s])
+        or (stage1 and len({r.stage1 for pair in pairs[s] for r in pair}) > 1)
+    ]
+    what = "stage I and demos" if stage1 else "demos"
+    if not differ:
+        return f"same {what}: {len(named)} of {len(seeds)}"
+    return (
+        f"**{what} differ** for seed{'s' * (len(differ) > 1)} {', '.join(map(str, differ))} (of {len(seeds)})"
+    )
+
+
+def paired_methods_markdown(
+    grid: ScoreGrid,
+    labels: Mapping[str, str],
+    reps: int = BOOTSTRAP_REPS,
+    runs: Sequence[RunResult] | None = None,
+) -> str:
+    """The table of `paired_method_differences` and its plain reading; empty without a pair. With
+    ``runs``, a column says whether each pair's seeds share their inputs (`shared_inputs`)."""
     shared, diffs = paired_method_differences(grid, reps=reps)
     if not shared:
         return ""
     protocols = grid.protocols
     name = lambda m: labels.get(m, m)  # noqa: E731
+    checked = ["inputs, by hash"] if runs is not None else []
     lines = [
-        "| X - Y, paired by seed | " + " | ".join(PROTOCOL_LABELS[p] for p in protocols) + " | seeds |",
-        "|---|" + "---|" * (len(protocols) + 1),
+        "| X - Y, paired by seed | "
+        + " | ".join([*(PROTOCOL_LABELS[p] for p in protocols), "seeds", *checked])
+        + " |",
+        "|---|" + "---|" * (len(protocols) + 1 + len(checked)),
     ]
     reading = []
     for (x, y), seeds in shared.items():
-        cells = [diffs[p][(x, y)].points() for p in protocols]
-        lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + f" | {len(seeds)} |")
+        cells = [*(diffs[p][(x, y)].points() for p in protocols), str(len(seeds))]
+        if runs is not None:
+            cells.append(shared_inputs(runs, x, y, seeds, grid.tasks))
+        lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + " |")
         words: dict[str, list[str]] = {}
         for p in protocols:
             words.setdefault(verdict(diffs[p][(x, y)], null=0.0), []).append(PROTOCOL_LABELS[p])
@@ -70,7 +115,13 @@ def paired_methods_markdown(grid: ScoreGrid, labels: Mapping[str, str], reps: in
     notes = (
         "Paired difference: the mean over the (seed, task) cells both methods finished of X - Y, in "
         "points of success, [95% stratified bootstrap CI] with the same seed draw for both (each seed "
-        f"gives both the same stage I and demos, so its luck cancels); {reps} replications. Read "
-        "plainly (a difference is called only where the interval excludes 0):"
+        f"gives both the same stage I and demos, so its luck cancels); {reps} replications. "
+        + (
+            "The last column checks that sharing: the seeds whose runs name the same stage-I checkpoint "
+            "and demo files (content hashes in results.json). "
+            if runs is not None
+            else ""
+        )
+        + "Read plainly (a difference is called only where the interval excludes 0):"
     )
     return "\n".join(lines) + "\n\n" + notes + "\n\n" + "\n".join(reading)

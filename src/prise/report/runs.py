@@ -46,6 +46,8 @@ class RunResult:
     test_seed: int | None = None
     representation: dict = field(default_factory=dict)  # compression and reconstruction (results.json)
     timing: dict = field(default_factory=dict)  # the run folder's timing.json total; {} without one
+    stage1: str | None = None  # content hash of the stage-I checkpoint it started from (provenance)
+    data: dict = field(default_factory=dict)  # demo file -> content hash (provenance)
 
     @property
     def tested(self) -> bool:
@@ -106,6 +108,8 @@ def load_run(path: Path) -> RunResult:
         test_seed=results.test_seed,
         representation=dict(results.representation),
         timing=run_timing(path.parent.parent),
+        stage1=results.provenance.get("stage1_checkpoint"),
+        data=dict(results.provenance.get("data", {})),
     )
 
 

@@ -261,7 +261,7 @@ def report(
         text += "\n\n" + statistics
         reading = plain_reading(poi, labels, grid.seeds, grid.protocols)
         text += "\n\n" + reading if reading else ""
-        paired = paired_methods_markdown(grid, labels, reps)
+        paired = paired_methods_markdown(grid, labels, reps, runs)
         text += "\n\n" + paired if paired else ""
     if others:
         text += "\n\n" + paired_markdown(runs, others, against_labels, found, labels, reps)
