@@ -91,16 +91,18 @@ class ScoreGrid:
             return sorted({s for s, _ in cells[m] if all((s, t) in cells[m] for t in tasks)})
 
         tasks = sorted(set.union(*ran.values())) if ran else []
-        if not any(complete(m, tasks) for m in cells):
+        done = {m: complete(m, tasks) for m in cells}
+        if not any(done.values()):
             tasks = sorted(set.intersection(*ran.values())) if ran else []
+            done = {m: complete(m, tasks) if tasks else [] for m in cells}
         seeds: dict[str, list[int]] = {}
         scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in protocols}
         left_out: dict[str, int] = {}
         for m, cell in cells.items():
-            if not tasks or not complete(m, tasks):
+            if not done[m]:
                 left_out[m] = len(ran[m] & set(tasks))
                 continue
-            seeds[m] = complete(m, tasks)
+            seeds[m] = done[m]
             for p in protocols:
                 scores[p][m] = np.array([[getattr(cell[(s, t)], p)[t] for t in tasks] for s in seeds[m]])
         return ScoreGrid(tasks, seeds, scores, protocols, left_out)
