@@ -244,6 +244,7 @@ def test_a_study_of_scratch_methods_plans_no_stage_one() -> None:
     # BC and ACT from scratch read no stage-I checkpoint: pretraining for them wastes half an hour a seed
     scratch = {job.id for job in PlanBuilder(SCALES["cpu"], [0, 1], methods=["bc_scratch", "act"]).study()}
     assert not any(job.startswith("pretrain/") for job in scratch)
+    assert "demos/pretrain" not in scratch and "demos/fewshot" in scratch  # MT45's demos: none read them
     assert "tables/stage1-epochs" not in scratch and "tables/report" in scratch
     assert len([job for job in scratch if job.startswith("fewshot/")]) == 2 * 2 * len(HELDOUT5)
     mixed = {job.id for job in PlanBuilder(SCALES["cpu"], [0, 1], methods=["bc_scratch", "prise"]).study()}

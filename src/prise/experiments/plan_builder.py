@@ -224,11 +224,12 @@ class PlanBuilder:
     def study(self) -> list[Job]:
         """The method table: demos, stage I per seed, every method on every task and seed, the report.
 
-        On MetaWorld a study whose methods all train from scratch (BC and ACT) plans no stage I:
-        on 2 cores each is half an hour that nothing of it would read."""
+        On MetaWorld a study whose methods all train from scratch (BC and ACT) plans no stage I
+        and no pretraining demos: on 2 cores each stage I is half an hour, and MT45's demos
+        longer, that nothing of it would read."""
         libero = isinstance(self.scale, LiberoScale)
         stage1 = libero or any(m.pretrained for m in self.methods)
-        jobs = self.demos()
+        jobs = [j for j in self.demos() if stage1 or j.id != "demos/pretrain"]
         runs: list[Job] = []
         for seed in self.seeds:
             if stage1:
