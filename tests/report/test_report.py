@@ -141,3 +141,20 @@ def test_out_remakes_a_report_but_never_overwrites_a_foreign_file(
     assert "plot_tasks.png, which no report links" in capsys.readouterr().err
     assert main([runs, "--out", str(tmp_path)]) == 1  # a folder: names the file to give instead
     assert "is a folder; give the markdown file to write" in capsys.readouterr().err
+
+
+def test_the_mean_holds_only_seeds_that_finished_every_task(tmp_path: Path) -> None:
+    # seed 0 has both tasks; seed 1 only the easy one so far: averaging its one task would lift the mean
+    _results(tmp_path / "a", "bc_scratch", 0, [{"t1-v3": 0.2}])
+    _results(tmp_path / "b", "bc_scratch", 0, [{"t2-v3": 0.4}])
+    _results(tmp_path / "c", "bc_scratch", 1, [{"t1-v3": 0.9}])
+    _results(tmp_path / "d", "act", 0, [{"t1-v3": 0.5}])  # no seed of ACT has both tasks yet
+    _results(tmp_path / "e", "act", 1, [{"t2-v3": 0.1}])
+    text = report([tmp_path])
+    lines = text.splitlines()
+    assert lines[2] == "| BC scratch | 55.0 ± 35.0 / 55.0 ± 35.0 | 40.0 / 40.0 | **30.0 / 30.0** | 1 of 2 |"
+    assert (
+        lines[3] == "| ACT | 50.0 / 50.0 | 10.0 / 10.0 | **30.0 ± 20.0 / 30.0 ± 20.0**"
+        " (no seed has all 2 tasks yet) | 2 |"
+    )
+    assert 'seeds "k of n": k of the n seeds with runs so far' in text

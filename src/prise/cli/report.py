@@ -3,7 +3,8 @@
 Rows are methods, columns tasks and their mean; each cell is the success rate in percent, mean
 ± std over seeds, under the two protocols side by side: the *best* evaluated checkpoint (the
 paper's figure) / the *final* one. The best checkpoint of a run is its evaluation with the
-highest mean success; its per-task rates are read there.
+highest mean success; its per-task rates are read there. The mean column holds the seeds that
+have finished every task (the seeds column says "k of n" while only k of n have).
 
 Then the statistics (`prise.report.statistics`, rliable): mean and IQM over seeds x tasks with 95%
 stratified bootstrap intervals, and the probability that PRISE improves on its alternatives.

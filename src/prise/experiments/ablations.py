@@ -18,7 +18,7 @@ import numpy as np
 
 from prise.report.runs import PROTOCOL_LABELS, find_results, load_run, protocols_of, protocols_phrase
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates
-from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, summarize
+from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, seed_count, summarize
 
 Overrides = Callable[[str], list[str]]
 
@@ -262,7 +262,7 @@ def ablation_table(
         lines.append(
             f"| {value} | {cell} | "
             + " | ".join([*iqm, *zeta])
-            + f" | {len({r.seed for r in runs})} | {len(runs)} |"
+            + f" | {seed_count(runs, method)} | {len(runs)} |"
         )
     tasks = sorted({t for by_task in per_task.values() for t in by_task if t != "mean"})
     if tasks and len(tasks) <= MAX_TASK_COLUMNS:

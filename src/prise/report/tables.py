@@ -64,7 +64,12 @@ def summarize(
     runs: Sequence[RunResult], protocols: Sequence[str] | None = None
 ) -> tuple[list[str], list[str], dict]:
     """Methods, tasks and ``stats[method][task or 'mean'][protocol] -> per-seed values``, for
-    ``protocols`` (default: `protocols_of` the runs)."""
+    ``protocols`` (default: `protocols_of` the runs).
+
+    A seed's mean enters ``'mean'`` only once it has finished every task of ``runs``: a mean over
+    the tasks each seed happens to have finished is not one figure. A method none of whose seeds
+    has them all yet keeps the means of its seeds' tasks so far; `complete_seeds` says which case
+    a method is in."""
     tasks = sorted({t for r in runs for t in r.best})
     methods = sorted({r.method for r in runs}, key=lambda m: [*method_labels(), m].index(m))
     protocols = protocols or protocols_of(runs)
@@ -75,10 +80,30 @@ def summarize(
             for t, v in getattr(r, proto).items():
                 stats[r.method][t][proto].append(v)
                 per_seed[(r.method, r.seed)][proto][t] = v
-    for (method, _), protos in per_seed.items():
+    complete = complete_seeds(runs)
+    for (method, seed), protos in per_seed.items():
+        if complete[method] and seed not in complete[method]:
+            continue
         for proto, by_task in protos.items():
             stats[method]["mean"][proto].append(float(np.mean(list(by_task.values()))))
     return methods, tasks, stats
+
+
+def seed_count(runs: Sequence[RunResult], method: str) -> str:
+    """The seeds of ``method`` that the mean holds: all its seeds, or "k of n" while only k of
+    them have finished every task."""
+    seeds = {r.seed for r in runs if r.method == method}
+    complete = complete_seeds(runs).get(method, set())
+    return f"{len(complete)} of {len(seeds)}" if complete and len(complete) < len(seeds) else str(len(seeds))
+
+
+def complete_seeds(runs: Sequence[RunResult]) -> dict[str, set[int]]:
+    """Each method's seeds that have finished every task any of ``runs`` ran."""
+    tasks = {t for r in runs for t in r.best}
+    ran: dict = defaultdict(lambda: defaultdict(set))  # method -> seed -> tasks
+    for r in runs:
+        ran[r.method][r.seed] |= set(r.best)
+    return {m: {seed for seed, done in by_seed.items() if done >= tasks} for m, by_seed in ran.items()}
 
 
 MAX_TASK_COLUMNS = 10  # more tasks (LIBERO-90's 90) get the mean only; results.json keeps each
@@ -90,7 +115,8 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     in each cell, and the paper's figure for each method when ``paper`` names a benchmark of `PAPER`."""
     methods, tasks, stats = summarize(runs)
     protocols = protocols_of(runs)
-    seeds = {m: sorted({r.seed for r in runs if r.method == m}) for m in methods}
+    complete = complete_seeds(runs)
+    partial = False
     legend = ""
     if len(tasks) > MAX_TASK_COLUMNS:
         legend = f"\n\nMean over {len(tasks)} tasks; each task's rate is in the runs' eval/results.json."
@@ -107,9 +133,16 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
         ran = {t for r in runs if r.method == m for t in r.best}
         if tasks and len(ran) < len(tasks):  # a mean over fewer tasks is not comparable: say so
             cells[-1] += f" ({len(ran)} of {len(tasks)} tasks)"
+        elif not complete[m]:
+            cells[-1] += f" (no seed has all {len(tasks) or 'the'} tasks yet)"
+        n_seeds = seed_count(runs, m)
+        partial |= " of " in n_seeds
         figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
-        lines.append(
-            f"| {method_labels().get(m, m)} | " + " | ".join([*cells, str(len(seeds[m])), *figure]) + " |"
+        lines.append(f"| {method_labels().get(m, m)} | " + " | ".join([*cells, n_seeds, *figure]) + " |")
+    if partial:
+        legend += (
+            '\n\nThe mean is over the seeds that have finished every task; seeds "k of n": k of the n'
+            " seeds with runs so far (the task columns hold all n)."
         )
     return "\n".join(lines) + legend
 
