@@ -16,9 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from prise.report.runs import PROTOCOL_LABELS, find_results, load_run, protocols_of, protocols_phrase
+from prise.report.runs import (
+    PROTOCOL_LABELS,
+    complete_seeds,
+    find_results,
+    load_run,
+    protocols_of,
+    protocols_phrase,
+    seed_count,
+)
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates
-from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, seed_count, summarize
+from prise.report.tables import MAX_TASK_COLUMNS, seed_cell, summarize
 
 Overrides = Callable[[str], list[str]]
 
@@ -252,18 +260,17 @@ def ablation_table(
     for value, runs in loaded.items():
         # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
         method = method if not runs or any(r.method == method for r in runs) else runs[0].method
-        _, _, stats = summarize(runs, protocols)
+        _, value_tasks, stats = summarize(runs, protocols)
+        seeds = seed_count(
+            {r.seed for r in runs if r.method == method}, complete_seeds(runs, value_tasks).get(method, [])
+        )
         per_task[value] = stats.get(method, {})
         cell = " / ".join(seed_cell(stats[method]["mean"][p]) for p in protocols) if runs else "-"
         grid = ScoreGrid.of(runs, [method], protocols)
         agg = aggregates(grid, reps) if grid.methods else {}
         iqm = [agg[p][method]["iqm"].percent() if agg else "-" for p in protocols]
         zeta = [f"{np.mean(zetas[value]):.3f}" if zetas.get(value) else "-"] if zetas is not None else []
-        lines.append(
-            f"| {value} | {cell} | "
-            + " | ".join([*iqm, *zeta])
-            + f" | {seed_count(runs, method)} | {len(runs)} |"
-        )
+        lines.append(f"| {value} | {cell} | " + " | ".join([*iqm, *zeta]) + f" | {seeds} | {len(runs)} |")
     tasks = sorted({t for by_task in per_task.values() for t in by_task if t != "mean"})
     if tasks and len(tasks) <= MAX_TASK_COLUMNS:
         lines += [

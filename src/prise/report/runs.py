@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,21 @@ def protocols_of(runs: Iterable[RunResult]) -> tuple[str, ...]:
     (a run still training has none yet; its cells fill in when it finishes)."""
     finished = [r for r in runs if r.finished]
     return TEST_PROTOCOLS if finished and all(r.tested for r in finished) else VALIDATION_PROTOCOLS
+
+
+def complete_seeds(runs: Iterable[RunResult], tasks: Iterable[str]) -> dict[str, list[int]]:
+    """Each method of ``runs`` with the seeds whose runs cover every one of ``tasks`` (sorted;
+    empty where none does yet)."""
+    tasks = set(tasks)
+    ran: dict[str, dict[int, set[str]]] = defaultdict(lambda: defaultdict(set))  # method -> seed -> tasks
+    for r in runs:
+        ran[r.method][r.seed] |= set(r.best)
+    return {m: sorted(s for s, done in by_seed.items() if done >= tasks) for m, by_seed in ran.items()}
+
+
+def seed_count(seeds: Sequence[int] | set[int], complete: Sequence[int]) -> str:
+    """The seeds a mean holds: all of them, or "k of n" while only k of the n have every task."""
+    return f"{len(complete)} of {len(seeds)}" if complete and len(complete) < len(seeds) else str(len(seeds))
 
 
 def find_results(paths: Iterable[str | Path]) -> list[Path]:

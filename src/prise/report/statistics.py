@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import trim_mean
 
-from prise.report.runs import PROTOCOL_LABELS, RunResult, protocols_of
+from prise.report.runs import PROTOCOL_LABELS, RunResult, complete_seeds, protocols_of
 
 PROTOCOLS = ("best", "final")  # runs without test episodes; `ScoreGrid.protocols` says which
 # The comparisons the paper's claim rests on (PRISE against its strongest alternatives).
@@ -86,15 +86,12 @@ class ScoreGrid:
         by_method = {m: [r for r in finished if r.method == m] for m in methods}
         cells = {m: {(r.seed, t): r for r in rs for t in r.best} for m, rs in by_method.items() if rs}
         ran = {m: {t for _, t in cell} for m, cell in cells.items()}  # one run per (method, seed, task)
-
-        def complete(m: str, tasks: list[str]) -> list[int]:
-            return sorted({s for s, _ in cells[m] if all((s, t) in cells[m] for t in tasks)})
-
+        gridded = [r for rs in by_method.values() for r in rs]
         tasks = sorted(set.union(*ran.values())) if ran else []
-        done = {m: complete(m, tasks) for m in cells}
+        done = complete_seeds(gridded, tasks)
         if not any(done.values()):
             tasks = sorted(set.intersection(*ran.values())) if ran else []
-            done = {m: complete(m, tasks) if tasks else [] for m in cells}
+            done = complete_seeds(gridded, tasks) if tasks else {m: [] for m in cells}
         seeds: dict[str, list[int]] = {}
         scores: dict[str, dict[str, np.ndarray]] = {p: {} for p in protocols}
         left_out: dict[str, int] = {}

@@ -24,10 +24,12 @@ from prise.report.paired_methods import paired_methods_markdown
 from prise.report.runs import (
     TEST_PROTOCOLS,
     RunResult,
+    complete_seeds,
     find_results,
     load_run,
     protocols_of,
     protocols_phrase,
+    seed_count,
 )
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
@@ -80,30 +82,13 @@ def summarize(
             for t, v in getattr(r, proto).items():
                 stats[r.method][t][proto].append(v)
                 per_seed[(r.method, r.seed)][proto][t] = v
-    complete = complete_seeds(runs)
+    complete = complete_seeds(runs, tasks)
     for (method, seed), protos in per_seed.items():
         if complete[method] and seed not in complete[method]:
             continue
         for proto, by_task in protos.items():
             stats[method]["mean"][proto].append(float(np.mean(list(by_task.values()))))
     return methods, tasks, stats
-
-
-def seed_count(runs: Sequence[RunResult], method: str) -> str:
-    """The seeds of ``method`` that the mean holds: all its seeds, or "k of n" while only k of
-    them have finished every task."""
-    seeds = {r.seed for r in runs if r.method == method}
-    complete = complete_seeds(runs).get(method, set())
-    return f"{len(complete)} of {len(seeds)}" if complete and len(complete) < len(seeds) else str(len(seeds))
-
-
-def complete_seeds(runs: Sequence[RunResult]) -> dict[str, set[int]]:
-    """Each method's seeds that have finished every task any of ``runs`` ran."""
-    tasks = {t for r in runs for t in r.best}
-    ran: dict = defaultdict(lambda: defaultdict(set))  # method -> seed -> tasks
-    for r in runs:
-        ran[r.method][r.seed] |= set(r.best)
-    return {m: {seed for seed, done in by_seed.items() if done >= tasks} for m, by_seed in ran.items()}
 
 
 MAX_TASK_COLUMNS = 10  # more tasks (LIBERO-90's 90) get the mean only; results.json keeps each
@@ -115,8 +100,9 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     in each cell, and the paper's figure for each method when ``paper`` names a benchmark of `PAPER`."""
     methods, tasks, stats = summarize(runs)
     protocols = protocols_of(runs)
-    complete = complete_seeds(runs)
-    partial = False
+    seeds = {m: {r.seed for r in runs if r.method == m} for m in methods}
+    complete = complete_seeds(runs, tasks)
+    partial = any(complete[m] and len(complete[m]) < len(seeds[m]) for m in methods)
     legend = ""
     if len(tasks) > MAX_TASK_COLUMNS:
         legend = f"\n\nMean over {len(tasks)} tasks; each task's rate is in the runs' eval/results.json."
@@ -135,8 +121,7 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
             cells[-1] += f" ({len(ran)} of {len(tasks)} tasks)"
         elif not complete[m]:
             cells[-1] += f" (no seed has all {len(tasks) or 'the'} tasks yet)"
-        n_seeds = seed_count(runs, m)
-        partial |= " of " in n_seeds
+        n_seeds = seed_count(seeds[m], complete[m])
         figure = [f"{PAPER[paper][m]:.1f}" if m in PAPER[paper] else "-"] if paper else []
         lines.append(f"| {method_labels().get(m, m)} | " + " | ".join([*cells, n_seeds, *figure]) + " |")
     if partial:
