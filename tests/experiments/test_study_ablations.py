@@ -215,3 +215,15 @@ def test_the_loss_form_ablation_pretrains_its_own_stage_one(tmp_path: Path) -> N
     (stage,) = [j for j in jobs if j.pretraining]
     assert stage.id.startswith("ablations/loss_form-mean/")
     assert "--model.init_args.loss_form=mean" in stage.args
+
+
+def test_an_ablation_values_mean_holds_only_its_seeds_with_every_task(tmp_path: Path) -> None:
+    from prise.experiments.ablations import ablation_table
+    from tests.report.test_report import _results
+
+    folders = []
+    for seed, task, rate in ((0, "a-v3", 0.2), (0, "b-v3", 0.4), (1, "a-v3", 0.9)):  # seed 1: b still to run
+        folders.append(tmp_path / f"{task}-s{seed}")
+        _results(folders[-1], "prise", seed, [{task: rate}])
+    on = ablation_table("dynamics", "with or without loss_dyn", {"on": folders}, reps=200).splitlines()[4]
+    assert on.split(" | ")[1] == "30.0 / 30.0" and on.endswith("| 1 of 2 | 3 |")  # seed 0's mean only
