@@ -3,6 +3,8 @@ time is what no phase measured."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from prise.core import phase_clock
@@ -64,3 +66,53 @@ def test_a_phase_can_span_two_hooks_and_ends_where_it_began(monkeypatch: pytest.
     clock.begin("validation")
     with pytest.raises(RuntimeError, match="'validation' is the innermost open phase"):
         clock.end("eval/other")
+
+
+def test_a_segment_written_while_training_runs_its_window_to_now(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeTime()
+    monkeypatch.setattr(phase_clock.time, "perf_counter", fake)
+    clock = PhaseClock()
+    fake.now += 2.0
+    clock.mark("fit_setup")
+    fake.now += 1.0
+    clock.mark("train_start")
+    fake.now += 5.0  # training, no train_end yet: a checkpoint's write of the segment
+    with clock.measure("checkpoints"):
+        fake.now += 0.5
+    at_checkpoint = phase_clock.segment(clock, train_steps=40, ended="checkpoint")
+    assert at_checkpoint["phases"] == {
+        "start-up": 2.0,
+        "fit start": 1.0,
+        "training steps": 5.0,
+        "checkpoints": 0.5,
+    }
+    assert at_checkpoint["wall"] == 8.5 and at_checkpoint["ended"] == "checkpoint"
+    fake.now += 3.0
+    clock.mark("train_end")
+    fake.now += 1.0
+    at_end = phase_clock.segment(clock, train_steps=60)
+    assert at_end["phases"]["training steps"] == 8.0 and at_end["phases"]["teardown"] == 1.0
+    assert at_end["wall"] == 12.5 and at_end["ended"] == "end"
+
+
+def test_timing_file_sums_the_segments_and_restarts_an_unreadable_file(tmp_path) -> None:
+    path = tmp_path / phase_clock.TIMING_FILE
+    killed = {
+        "wall": 8.0,
+        "phases": {"training steps": 8.0},
+        "counts": {"train_steps": 40},
+        "ended": "checkpoint",
+    }
+    resumed = {"wall": 4.0, "phases": {"training steps": 3.0, "teardown": 1.0}, "counts": {"train_steps": 20}}
+    path.write_text(json.dumps(phase_clock.timing_file([killed])))
+    both = phase_clock.add_segment(path, resumed)
+    assert both["segments"] == [killed, resumed]
+    assert both["total"] == {
+        "wall": 12.0,
+        "phases": {"training steps": 11.0, "teardown": 1.0},
+        "counts": {"train_steps": 60},
+    }
+    path.write_text("{not json")
+    assert phase_clock.read_segments(path) == [] and phase_clock.add_segment(path, resumed)["segments"] == [
+        resumed
+    ]

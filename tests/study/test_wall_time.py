@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from prise.core.phase_clock import TIMING_FILE, timing_file
 from prise.experiments.plan import Job, Plan
-from prise.study.wall_time import BENCHMARKS, bare_rates, compute_bound, wall_time_table
+from prise.study.wall_time import BENCHMARKS, bare_rates, compute_bound, run_phase_table, wall_time_table
 
 
 def _bench(repo: Path, name: str, env_rate: float, train_rate: float) -> Path:
@@ -47,3 +48,14 @@ def test_the_time_left_is_the_unfinished_jobs_at_the_phases_median(tmp_path: Pat
     assert "| prise | 2 / 4 | 2 | 1 min 30 s | 3 min 00 s | 3 min 00 s |" in wall_time_table(plan)
     plan.done = [j.id for j in jobs]
     assert "| prise | 4 / 4 | 2 | 1 min 30 s | 3 min 00 s | 0 min 00 s |" in wall_time_table(plan)
+
+
+def test_the_per_run_table_holds_finished_runs_only(tmp_path: Path) -> None:
+    jobs = [Job(f"fewshot/{name}", "fit", group="prise") for name in ("done", "running")]
+    plan = Plan(tmp_path, tmp_path, jobs, done=["fewshot/done"])
+    for name, wall in (("done", 600.0), ("running", 60.0)):  # the running one: its last checkpoint
+        segment = {"wall": wall, "phases": {"training steps": wall}, "counts": {"train_steps": 10}}
+        folder = tmp_path / "fewshot" / name
+        folder.mkdir(parents=True)
+        (folder / TIMING_FILE).write_text(json.dumps(timing_file([segment])))
+    assert "| prise | 1 | 600 | " in run_phase_table(plan)

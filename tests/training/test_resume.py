@@ -16,6 +16,7 @@ import pytest
 import torch
 
 from prise.actions.skill_tokenizer import SkillTokenizer
+from prise.core.phase_clock import TIMING_FILE, read_segments
 from prise.training.callbacks.skill_tokenization import STAGE1_CKPT, VOCAB_FILE
 from tests.conftest import STATE_TASKS
 
@@ -82,6 +83,10 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     with (run / "metrics.csv").open() as f:
         before = [r for r in csv.DictReader(f) if r.get("train/loss")]
     assert before  # rows of the killed run reached the file
+    # the killed process's time up to its last checkpoint is in timing.json (written at each one)
+    (killed,) = read_segments(run / TIMING_FILE)
+    assert killed["ended"] == "checkpoint" and killed["counts"]["train_steps"] >= stopped_step
+    assert killed["phases"]["training steps"] > 0
 
     done = subprocess.run(
         [*cmd, "--ckpt_path", "last"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
@@ -96,6 +101,14 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     assert [h["epoch"] for h in history] == list(range(EPOCHS))
     assert history[:stopped_epochs] == _usage_history(ckpt)
     assert len(SkillTokenizer.load(run / VOCAB_FILE)) > 0
+    # the resumed process adds its own segment after the killed one's, which stays
+    timing = json.loads((run / TIMING_FILE).read_text())
+    assert timing["segments"][0] == killed and len(timing["segments"]) == 2
+    resumed = timing["segments"][1]
+    assert (
+        resumed["ended"] == "end" and resumed["counts"]["train_steps"] == final["global_step"] - stopped_step
+    )
+    assert timing["total"]["wall"] == pytest.approx(killed["wall"] + resumed["wall"], abs=0.01)
 
     with (run / "metrics.csv").open() as f:
         rows = [r for r in csv.DictReader(f) if r.get("train/loss")]

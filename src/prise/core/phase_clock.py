@@ -90,24 +90,42 @@ WINDOWS = {  # the phase that is a window's own time, between two marks
 }
 
 
-def segment(clock: PhaseClock, train_steps: int) -> dict[str, Any]:
-    """The clock's phases since it started (``teardown``: since ``train_end``, to now)."""
-    phases = {name: clock.unmeasured(a, b) for name, (a, b) in WINDOWS.items() if b in clock.marks}
+def segment(clock: PhaseClock, train_steps: int, ended: str = "end") -> dict[str, Any]:
+    """The clock's phases since it started, to now: the window it is in (``training steps`` while
+    training) runs to now, ``teardown`` from ``train_end``. ``ended`` says where the segment was
+    written: ``end`` (the fit's teardown) or ``checkpoint`` (a process that may yet be killed)."""
+    phases: dict[str, float] = {}
+    for name, (a, b) in WINDOWS.items():
+        if b in clock.marks:
+            phases[name] = clock.unmeasured(a, b)
+        elif a == "started" or a in clock.marks:  # the window it is in, to now; later ones not yet
+            phases[name] = clock.unmeasured(a)
+            break
     phases |= {name: s for name, s in sorted(clock.seconds.items())}
     if "train_end" in clock.marks:
         phases["teardown"] = clock.unmeasured("train_end")
     counts = dict(sorted(clock.counts.items())) | {"train_steps": train_steps}
     rounded = {k: round(v, 3) for k, v in phases.items()}
-    return {"wall": round(sum(phases.values()), 3), "phases": rounded, "counts": counts}
+    return {"wall": round(sum(phases.values()), 3), "phases": rounded, "counts": counts, "ended": ended}
+
+
+def read_segments(path: Path) -> list[dict[str, Any]]:
+    """``path``'s segments, one per process that ran the run; ``[]`` for a missing or unreadable
+    file (it is then started again)."""
+    try:
+        segments = json.loads(path.read_text())["segments"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return list(segments) if isinstance(segments, list) else []
 
 
 def add_segment(path: Path, new: dict[str, Any]) -> dict[str, Any]:
-    """``path``'s segments with ``new`` after them (an unreadable file is started again)."""
-    try:
-        segments = list(json.loads(path.read_text())["segments"])
-    except (OSError, ValueError, KeyError, TypeError):
-        segments = []
-    segments.append(new)
+    """``path``'s segments with ``new`` after them."""
+    return timing_file(read_segments(path) + [new])
+
+
+def timing_file(segments: list[dict[str, Any]]) -> dict[str, Any]:
+    """The ``timing.json`` of ``segments``: them and their ``total`` (summed)."""
     total: dict[str, Any] = {"wall": 0.0, "phases": {}, "counts": {}}
     for s in segments:
         total["wall"] = round(total["wall"] + s["wall"], 3)

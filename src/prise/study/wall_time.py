@@ -101,8 +101,9 @@ def run_phase_table(plan: Plan, repo: Path | None = None) -> str:
     `bench/study.py` measured the method's bare rates (in ``repo``'s results/bench), the median
     compute bound and wall / bound."""
     groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    done = set(plan.done)  # a run in progress (or killed) has a timing.json too: its time so far
     for job in plan.jobs:
-        if job.kind == "fit" and (timing := run_timing(plan, job.id)) is not None:
+        if job.kind == "fit" and job.id in done and (timing := run_timing(plan, job.id)) is not None:
             groups[job.group or job.kind].append(timing)
     bench = bare_rates(repo) if repo is not None else None
     head = ["method", "runs", "wall", *RUN_COLUMNS, "env steps", "train steps", "bound", "wall / bound"]

@@ -16,27 +16,35 @@ the process's wall time until the file is written:
     stage II          building the vocabulary (BPE), at a pretraining's end
     teardown          after training: closing the environments, the loggers
 
-with what was counted (``train_steps``, ``env_steps``, ``evaluations``, ``checkpoints``). A
-resumed run adds a segment; the file's ``total`` sums them. results.json stays as it was (its
-bytes do not depend on timing), so a rerun on the same machine gives the same results.json.
+with what was counted (``train_steps``, ``env_steps``, ``evaluations``, ``checkpoints``). Each
+process that runs the run is one segment, and the file's ``total`` sums them. The segment is also
+written at every checkpoint (``"ended": "checkpoint"``), so a process killed midway (a session's
+end, a preempted job) leaves its time up to its last checkpoint, the point its resumed run goes on
+from; without that, a resumed run's cost would read as its last segment's alone. results.json
+stays as it was (its bytes do not depend on timing), so a rerun on the same machine gives the same
+results.json.
 """
 
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import lightning.pytorch as pl
 
 from prise.core.atomic_write import write_text_atomic
-from prise.core.phase_clock import RUN_CLOCK, TIMING_FILE, add_segment, segment
+from prise.core.phase_clock import RUN_CLOCK, TIMING_FILE, read_segments, segment, timing_file
 from prise.training.callbacks.run_folder import run_dir
 
 
 class RunTiming(pl.Callback):
-    """Marks the moments fit passes and writes ``timing.json`` (rank 0) at its teardown."""
+    """Marks the moments fit passes and writes ``timing.json`` (rank 0) at each checkpoint and at
+    its teardown."""
 
     def __init__(self) -> None:
         self._first_step: int | None = None
+        self._earlier: list[dict[str, Any]] | None = None  # the segments of earlier processes
+        self._fitting = False  # a checkpoint outside fit (a user's save_checkpoint) is not timed
 
     def setup(self, trainer: pl.Trainer, pl_module: pl.LightningModule, stage: str) -> None:
         if stage != "fit":
@@ -47,6 +55,7 @@ class RunTiming(pl.Callback):
         # process (a `prise eval`-like call in a notebook or a test), not this run's
         RUN_CLOCK.counts.clear()
         RUN_CLOCK.mark("fit_setup")
+        self._first_step, self._earlier, self._fitting = None, None, True
 
     def on_train_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         RUN_CLOCK.mark("train_start")
@@ -61,11 +70,25 @@ class RunTiming(pl.Callback):
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         RUN_CLOCK.mark("train_end")
 
+    def on_save_checkpoint(
+        self, trainer: pl.Trainer, pl_module: pl.LightningModule, checkpoint: dict[str, Any]
+    ) -> None:
+        if self._fitting:
+            self._write(trainer, ended="checkpoint")
+
     def teardown(self, trainer: pl.Trainer, pl_module: pl.LightningModule, stage: str) -> None:
-        if stage != "fit" or trainer.fast_dev_run or not trainer.is_global_zero:
+        if stage == "fit":
+            self._write(trainer, ended="end")
+            self._fitting = False
+
+    def _write(self, trainer: pl.Trainer, ended: str) -> None:
+        """This process's segment so far after the earlier processes' ones (read once, before this
+        process first writes: its own later writes replace its segment, never add one)."""
+        if trainer.fast_dev_run or not trainer.is_global_zero:
             return
-        steps = trainer.global_step - (
-            self._first_step if self._first_step is not None else trainer.global_step
-        )
         path = run_dir(trainer) / TIMING_FILE
-        write_text_atomic(path, json.dumps(add_segment(path, segment(RUN_CLOCK, steps)), indent=1))
+        if self._earlier is None:
+            self._earlier = read_segments(path)
+        start = self._first_step if self._first_step is not None else trainer.global_step
+        now = segment(RUN_CLOCK, trainer.global_step - start, ended=ended)
+        write_text_atomic(path, json.dumps(timing_file([*self._earlier, now]), indent=1))
