@@ -80,3 +80,19 @@ def test_the_table_carries_the_check_when_given_the_runs() -> None:
     text = paired_methods_markdown(grid, {"prise": "PRISE", "bc_pretrained": "BC pretrained"}, 2000, runs)
     assert "| PRISE - BC pretrained | +10.0 [+10.0, +10.0] | 3 | same stage I and demos: 3 of 3 |" in text
     assert "| seeds | inputs, by hash |" in text and "content hashes in results.json" in text
+
+
+def test_prise_is_paired_with_the_from_scratch_baselines_too() -> None:
+    # the paper's table holds BC from scratch and ACT (17.3 and 55.0); here they share each seed's
+    # demos with PRISE, so they are paired by default like the pretrained baselines
+    luck = np.array([[0.2, 0.4], [0.6, 0.3]])
+    grid = ScoreGrid(
+        tasks=["a-v3", "b-v3"],
+        seeds={m: [0, 1] for m in ("prise", "bc_scratch", "act")},
+        scores={"best": {"prise": luck, "bc_scratch": luck - 0.2, "act": luck + 0.05}},
+        protocols=("best",),
+    )
+    labels = {"prise": "PRISE", "bc_scratch": "BC scratch", "act": "ACT"}
+    text = paired_methods_markdown(grid, labels, reps=2000)
+    assert "| PRISE - BC scratch | +20.0 [+20.0, +20.0] | 2 |" in text
+    assert "| PRISE - ACT | -5.0 [-5.0, -5.0] | 2 |" in text

@@ -62,7 +62,9 @@ def test_three_figures_side_by_side(tmp_path: Path) -> None:
     assert "| 80.0 ± 10.0 / 50.0 ± 10.0 / 40.0 ± 10.0 |" in rows["| PRISE"]
     assert "**80.0 ± 10.0 / 50.0 ± 10.0 / 40.0 ± 10.0**" in rows["| PRISE"]
     assert "mean (selected (test))" in text and "IQM (final (test))" in text
-    assert "| P(X > Y) | best | selected (test) | final (test) |" not in text  # no pair of the claim
+    # P(improvement) under each figure: every PRISE run above BC scratch's under all three
+    assert "| P(X > Y) | best | selected (test) | final (test) |" in text
+    assert "| PRISE > BC scratch | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] | 1.00 [1.00, 1.00] |" in text
     assert "10 test episodes per task (seed 2000)" in text and "validation episodes (seed 1000)" in text
 
 

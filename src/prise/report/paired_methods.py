@@ -1,8 +1,9 @@
 """Two methods of one archive compared seed by seed: the mean difference in success, paired.
 
-In the study every seed gives every method the same stage I and the same 5 demos, so two methods'
-runs of one (seed, task) share that seed's luck. P(X > Y) (`prise.report.statistics`) compares
-every run of X with every run of Y as if they were independent. This table pairs them instead. It
+In the study every seed gives every method the same 5 demos, and every pretrained method the same
+stage I, so two methods' runs of one (seed, task) share that seed's luck. P(X > Y)
+(`prise.report.statistics`) compares every run of X with every run of Y as if they were
+independent. This table pairs them instead. It
 takes the mean over the (seed, task) cells both methods finished of ``X - Y``, in points, with a
 95% stratified bootstrap interval: the seeds are resampled with replacement within each task, the
 same draw for both, as `prise.report.paired_comparison` does for two archives. A difference is
@@ -115,7 +116,8 @@ def paired_methods_markdown(
     notes = (
         "Paired difference: the mean over the (seed, task) cells both methods finished of X - Y, in "
         "points of success, [95% stratified bootstrap CI] with the same seed draw for both (each seed "
-        f"gives both the same stage I and demos, so its luck cancels); {reps} replications. "
+        "gives both the same demos, and the same stage I where both start from one, so its luck "
+        f"cancels); {reps} replications. "
         + (
             "The last column checks that sharing: the seeds whose runs name the same stage-I checkpoint "
             "and demo files (content hashes in results.json). "

@@ -26,11 +26,14 @@ from scipy.stats import trim_mean
 from prise.report.runs import PROTOCOL_LABELS, RunResult, complete_seeds, protocols_of
 
 PROTOCOLS = ("best", "final")  # runs without test episodes; `ScoreGrid.protocols` says which
-# The comparisons the paper's claim rests on (PRISE against its strongest alternatives).
+# The comparisons the paper's claim rests on (PRISE against its strongest alternatives), then
+# against the from-scratch baselines, the rest of the paper's table.
 IMPROVEMENT_PAIRS = (
     ("prise", "prise_nobpe"),
     ("prise", "act_pretrained"),
     ("prise", "bc_pretrained"),
+    ("prise", "bc_scratch"),
+    ("prise", "act"),
     # the representations on one harness (issue 33): PRISE against each other one
     ("prise", "bc_pretrained_frozen"),
     ("prise", "bins"),
