@@ -87,7 +87,9 @@ SCALES: dict[str, Scale] = {
     "cpu": CPU,
     # The observation diagnostic (issue 32): the CPU study with MetaWorld's partially observable
     # state, the goal position zeroed as its ML benchmarks do (`prise.core.derived_obs`), stage I
-    # included. Run for PRISE, PRISE w/o BPE and BC pretrained at 2 seeds against the main study.
+    # included. Run for PRISE, PRISE w/o BPE, BC pretrained and BC from scratch (whose 70.6 here
+    # against the paper's 17.3 on pixels is what the diagnostic is for) at 2 seeds against the
+    # main study.
     "cpu_goal_hidden": replace(
         CPU,
         root="runs/metaworld_cpu_goal_hidden",
