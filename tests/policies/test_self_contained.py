@@ -74,6 +74,7 @@ def test_fewshot_checkpoint_evaluates_without_its_stage1_file(
         final.mean_length * final.episodes + tested.mean_length * tested.episodes
     )
     assert timing["counts"]["evaluations"] == 1
+    assert timing["threads"] == torch.get_num_threads()  # the count that decides its float rounding
     assert (
         timing["counts"]["train_steps"]
         == json.loads((run / "eval" / "results.json").read_text())["evaluations"][0]["step"]

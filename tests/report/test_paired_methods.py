@@ -96,3 +96,24 @@ def test_prise_is_paired_with_the_from_scratch_baselines_too() -> None:
     text = paired_methods_markdown(grid, labels, reps=2000)
     assert "| PRISE - BC scratch | +20.0 [+20.0, +20.0] | 2 |" in text
     assert "| PRISE - ACT | -5.0 [-5.0, -5.0] | 2 |" in text
+
+
+def test_a_stage_one_is_compared_by_its_weights_where_every_run_names_them() -> None:
+    tasks = ["a-v3"]
+    runs = [_run(m, s, "a-v3", f"file-{m}-{s}") for m in ("prise", "act_pretrained") for s in (0, 1)]
+    # the files differ (each run folder is in its file) and no run names its weights: said so
+    assert shared_inputs(runs, "prise", "act_pretrained", [0, 1], tasks) == (
+        "**stage-I files differ** (weights not named by every run) for seeds 0, 1 (of 2)"
+    )
+    for r in runs:  # the same weights for both methods of a seed: the same stage I
+        r.stage1_weights = f"weights-{r.seed}"
+    assert shared_inputs(runs, "prise", "act_pretrained", [0, 1], tasks) == "same stage I and demos: 2 of 2"
+    runs[-1].stage1_weights = "retrained-with-other-threads"  # act_pretrained's seed 1
+    assert (
+        shared_inputs(runs, "prise", "act_pretrained", [0, 1], tasks)
+        == "**stage I differs** for seed 1 (of 2)"
+    )
+    runs[0].data = {"a-v3_demo.hdf5": "sha256:regenerated"}  # and prise's seed 0 read other demos
+    assert shared_inputs(runs, "prise", "act_pretrained", [0, 1], tasks) == (
+        "**stage I and demos differ** for seeds 0, 1 (of 2)"
+    )

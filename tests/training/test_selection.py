@@ -14,6 +14,7 @@ import torch
 
 import prise.training.callbacks.rollout_evaluation as rollout_evaluation
 from prise.core.config_error import ConfigError
+from prise.eval.stage1_identity import weights_hash
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
 from prise.training.callbacks.selected_checkpoint import SelectedCheckpoint
@@ -86,6 +87,8 @@ def test_the_selected_and_final_weights_play_the_test_episodes(
     assert provenance["data"] == {demo.name: "sha256:" + hashlib.sha256(demo.read_bytes()).hexdigest()}
     ckpt = Path(stage1_checkpoint(stage1_run)).read_bytes()
     assert provenance["stage1_checkpoint"] == "sha256:" + hashlib.sha256(ckpt).hexdigest()
+    stage1 = torch.load(stage1_checkpoint(stage1_run), map_location="cpu", weights_only=False)
+    assert provenance["stage1_weights"] == weights_hash(stage1["state_dict"], stage1["skill_vocabulary"])
     assert provenance["versions"]["torch"] == torch.__version__
 
 

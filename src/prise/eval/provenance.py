@@ -2,11 +2,14 @@
 
 A result is only checkable when one can tell whether a second run used the same inputs: the
 content hashes of its demo files and stage-I checkpoint (not their paths: demos regenerated on
-another machine have the same names), the code commit, the versions of the packages that decide
-the numbers, the machine, and every evaluation setting. `prise-report` compares the
-``evaluation`` part between runs and refuses to put runs of different settings in one table.
+another machine have the same names; the stage I also by its weights and vocabulary,
+`prise.eval.stage1_identity`, which a retrained copy in another folder shares), the code commit,
+the versions of the packages that decide the numbers, the machine, and every evaluation setting.
+`prise-report` compares the ``evaluation`` part between runs and refuses to put runs of different
+settings in one table.
 
     {"data": {"hand-insert-v3.hdf5": "sha256:..."}, "stage1_checkpoint": "sha256:...",
+     "stage1_weights": "sha256:...",
      "code": {"commit": "5ed92d1...", "dirty": false}, "versions": {"torch": "2.13.0", ...},
      "machine": {"cpu": "AMD EPYC ...", "cores": 2, "torch_threads": 1},
      "evaluation": {"episodes_per_task": 40, "seed": 1000, "test_episodes_per_task": 40,
@@ -26,6 +29,7 @@ from typing import Any
 import torch
 
 from prise.core.file_hash import file_hash
+from prise.eval.stage1_identity import stage1_weights_hash
 
 # The packages whose versions can move a success rate (simulators, learning code, numerics).
 VERSIONED = ("prise", "torch", "lightning", "numpy", "mujoco", "metaworld", "gymnasium", "tokenizers")
@@ -91,12 +95,13 @@ def run_provenance(
         evaluation: every setting of its evaluations (episodes, seeds, step cap, agent options,
             environments); `prise-report` compares these between runs.
     """
-    stage1 = None
+    stage1 = weights = None
     if stage1_checkpoint and Path(stage1_checkpoint).is_file():
-        stage1 = file_hash(stage1_checkpoint)
+        stage1, weights = file_hash(stage1_checkpoint), stage1_weights_hash(stage1_checkpoint)
     return {
         "data": {Path(f).name: file_hash(f) for f in sorted(map(str, demo_files))},
         "stage1_checkpoint": stage1,
+        "stage1_weights": weights,
         "code": code_version(),
         "versions": package_versions(),
         "machine": machine(),

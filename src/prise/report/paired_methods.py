@@ -10,9 +10,11 @@ same draw for both, as `prise.report.paired_comparison` does for two archives. A
 called only where its interval excludes 0.
 
 That the pair shares a seed's stage I and demos is checked, not assumed, where the runs are given:
-per shared seed, the content hashes of the stage-I checkpoint (where both start from one) and of
-the demo files (per task) that their results.json name (`shared_inputs`). A stage I retrained on
-another machine pairs only if it came out byte-identical.
+per shared seed, the content hashes of the stage I (where both start from one) and of the demo
+files (per task) that their results.json name (`shared_inputs`). The stage I is compared by its
+weights and vocabulary where every run names them (`prise.eval.stage1_identity`: a retrained copy
+in another run folder is the same), else by the checkpoint file's bytes, which also hold the run
+folder and the code's hyperparameters: files that differ are then said so, not called other weights.
 """
 
 from __future__ import annotations
@@ -67,19 +69,24 @@ def shared_inputs(
     named = [s for s, cells in pairs.items() if cells and all(a.data and b.data for a, b in cells)]
     if not named:
         return "-"
-    stage1 = all(r.stage1 for s in named for pair in pairs[s] for r in pair)
-    differ = [
-        s
-        for s in named
-        if any(a.data != b.data for a, b in pairs[s])
-        or (stage1 and len({r.stage1 for pair in pairs[s] for r in pair}) > 1)
-    ]
-    what = "stage I and demos" if stage1 else "demos"
-    if not differ:
-        return f"same {what}: {len(named)} of {len(seeds)}"
-    return (
-        f"**{what} differ** for seed{'s' * (len(differ) > 1)} {', '.join(map(str, differ))} (of {len(seeds)})"
-    )
+    runs_named = [r for s in named for pair in pairs[s] for r in pair]
+    stage1 = all(r.stage1 for r in runs_named)
+    by_weights = stage1 and all(r.stage1_weights for r in runs_named)
+
+    def identity(r: RunResult) -> str | None:
+        return r.stage1_weights if by_weights else r.stage1
+
+    demos = {s for s in named if any(a.data != b.data for a, b in pairs[s])}
+    models = {s for s in named if stage1 and len({identity(r) for pair in pairs[s] for r in pair}) > 1}
+    if not demos | models:
+        return f"same {'stage I and demos' if stage1 else 'demos'}: {len(named)} of {len(seeds)}"
+    differ = sorted(demos | models)
+    seeds_text = f"seed{'s' * (len(differ) > 1)} {', '.join(map(str, differ))} (of {len(seeds)})"
+    if not demos:
+        if not by_weights:  # older runs name the file's bytes only
+            return f"**stage-I files differ** (weights not named by every run) for {seeds_text}"
+        return f"**stage I differs** for {seeds_text}"
+    return f"**{'stage I and demos' if models else 'demos'} differ** for {seeds_text}"
 
 
 def paired_methods_markdown(

@@ -48,6 +48,7 @@ class RunResult:
     representation: dict = field(default_factory=dict)  # compression and reconstruction (results.json)
     timing: dict = field(default_factory=dict)  # the run folder's timing.json total; {} without one
     stage1: str | None = None  # content hash of the stage-I checkpoint it started from (provenance)
+    stage1_weights: str | None = None  # and of its weights and vocabulary (`eval/stage1_identity.py`)
     data: dict = field(default_factory=dict)  # demo file -> content hash (provenance)
 
     @property
@@ -125,6 +126,7 @@ def load_run(path: Path) -> RunResult:
         representation=dict(results.representation),
         timing=run_timing(path.parent.parent),
         stage1=results.provenance.get("stage1_checkpoint"),
+        stage1_weights=results.provenance.get("stage1_weights"),
         data=dict(results.provenance.get("data", {})),
     )
 

@@ -16,7 +16,8 @@ the process's wall time until the file is written:
     stage II          building the vocabulary (BPE), at a pretraining's end
     teardown          after training: closing the environments, the loggers
 
-with what was counted (``train_steps``, ``env_steps``, ``evaluations``, ``checkpoints``). Each
+with what was counted (``train_steps``, ``env_steps``, ``evaluations``, ``checkpoints``) and the
+torch threads it ran with (``threads``: they decide a CPU run's float rounding). Each
 process that runs the run is one segment, and the file's ``total`` sums them. The segment is also
 written at every checkpoint (``"ended": "checkpoint"``), so a process killed midway (a session's
 end, a preempted job) leaves its time up to its last checkpoint, the point its resumed run goes on
@@ -31,6 +32,7 @@ import json
 from typing import Any
 
 import lightning.pytorch as pl
+import torch
 
 from prise.core.atomic_write import write_text_atomic
 from prise.core.phase_clock import RUN_CLOCK, TIMING_FILE, read_segments, segment, timing_file
@@ -90,5 +92,9 @@ class RunTiming(pl.Callback):
         if self._earlier is None:
             self._earlier = read_segments(path)
         start = self._first_step if self._first_step is not None else trainer.global_step
-        now = segment(RUN_CLOCK, trainer.global_step - start, ended=ended)
+        # the thread count decides a CPU run's float rounding: seed 0's stage I at 1 and at 2
+        # threads are two models (2026-12-18), so each segment records the count it ran with
+        now = segment(RUN_CLOCK, trainer.global_step - start, ended=ended) | {
+            "threads": torch.get_num_threads()
+        }
         write_text_atomic(path, json.dumps(timing_file([*self._earlier, now]), indent=1))
