@@ -4,6 +4,7 @@ at end-of-sequence or the cap."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from prise.nn.token_sequence_decoder import TokenSequenceDecoder
@@ -43,3 +44,29 @@ def test_generation_stops_at_the_end_token_or_the_cap() -> None:
     with torch.no_grad():
         decoder.out.bias[decoder.eos] = 200.0  # the end token first
     assert decoder.generate(torch.randn(2, 4)) == [[], []]
+
+
+def test_length_buckets_give_the_same_loss_and_gradient_as_one_padded_batch() -> None:
+    torch.manual_seed(0)
+    lengths = torch.tensor([1, 9, 4, 4, 12, 2, 7, 3, 12, 5, 6, 1, 10])  # FAST-like: mostly short
+    z, tokens = torch.randn(13, 8), torch.randint(0, 11, (13, 12))
+    weights = TokenSequenceDecoder(8, 11, 12, width=16, depth=2, heads=2).state_dict()
+    results = []
+    for buckets in (1, 3, 4, 13, 20):  # 20 > rows: some groups are empty
+        decoder = TokenSequenceDecoder(8, 11, 12, width=16, depth=2, heads=2, length_buckets=buckets)
+        decoder.load_state_dict(weights)
+        loss = decoder.loss(z, tokens, lengths)
+        loss.backward()
+        results.append((loss.detach(), [p.grad.clone() for p in decoder.parameters()]))
+    (want, want_grads), *others = results
+    for loss, grads in others:
+        assert torch.allclose(loss, want, atol=1e-5)
+        assert all(torch.allclose(g, w, atol=1e-5) for g, w in zip(grads, want_grads, strict=True))
+    # the padded batch projected every position of every row; now only each row's own count
+    decoder = TokenSequenceDecoder(8, 11, 12, width=16, depth=2, heads=2, length_buckets=4)
+    projected: list[int] = []
+    decoder.out.register_forward_hook(lambda m, inp, out: projected.append(inp[0].shape[0]))
+    decoder.loss(z, tokens, lengths)
+    assert sum(projected) == int(lengths.sum()) + 13  # every token and every row's end, nothing else
+    with pytest.raises(ValueError, match="length_buckets=0"):
+        TokenSequenceDecoder(8, 11, 12, length_buckets=0)

@@ -6,12 +6,25 @@ predicts end-of-sequence (id ``vocab_size``). Teacher-forced training is one pas
 sequence; generation appends the argmax (or a sample) until every row has ended or reached the
 length cap. The policies of the chunk representations (FAST, bins) predict with it, the way
 pi0-FAST and OpenVLA predict action tokens after their prompt.
+
+Sequences of one batch differ in length (FAST's chunks: 7 tokens on average, up to ~20), so a batch
+padded to its longest is mostly padding. The loss therefore sorts the rows by length and runs them
+in ``length_buckets`` groups, each padded to its own longest, and projects to the vocabulary only
+the positions that have a target. The loss and its gradient are the same sums (to float rounding).
+A FAST-shaped step (128x2, batch 128, lengths 1-20) took 187 ms in 4 groups against 242 ms in one
+(`bench/token_decoder.py`, `results/bench/token-decoder-buckets-2026-12-18.json`); real FAST chunks
+are shorter than that bench's (7 tokens on average), which leaves more padding to skip.
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+
+# Run a batch in length groups only where they leave at most this share of its padded positions:
+# a group is a forward pass of its own, which costs more than it saves on short or equal lengths
+# (FSQ's and RVQ's 2 codes, bins' H x A).
+BUCKETS_WORTH = 0.8
 
 
 class TokenSequenceDecoder(nn.Module):
@@ -25,6 +38,8 @@ class TokenSequenceDecoder(nn.Module):
         depth: its layers.
         heads: its attention heads.
         dropout: its dropout.
+        length_buckets: the teacher-forced loss runs a batch's rows, sorted by length, in this many
+            groups, each padded to its own longest (1: the whole batch padded to its longest).
     """
 
     def __init__(
@@ -36,9 +51,13 @@ class TokenSequenceDecoder(nn.Module):
         depth: int = 2,
         heads: int = 4,
         dropout: float = 0.0,
+        length_buckets: int = 4,
     ) -> None:
         super().__init__()
+        if length_buckets < 1:
+            raise ValueError(f"length_buckets={length_buckets}: expected at least 1")
         self.vocab_size, self.max_tokens = int(vocab_size), int(max_tokens)
+        self.length_buckets = int(length_buckets)
         self.eos = self.vocab_size
         self.prefix = nn.Linear(latent_dim, width)
         self.embed = nn.Embedding(self.vocab_size, width)
@@ -55,30 +74,51 @@ class TokenSequenceDecoder(nn.Module):
         """Logits ``(N, L + 1, vocab_size + 1)`` of the next token after ``z`` and each of
         ``tokens`` ``(N, L)`` (ids past a row's end may be anything: they are masked out by
         causality for the positions before them)."""
+        return self.out(self.norm(self._hidden(z, tokens)))
+
+    def _hidden(self, z: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        """The transformer's outputs ``(N, L + 1, width)`` at ``z`` and each of ``tokens``."""
         n, length = tokens.shape
         if length > self.max_tokens:
             raise ValueError(f"{length} tokens; the decoder holds at most {self.max_tokens}")
         x = torch.cat([self.prefix(z)[:, None], self.embed(tokens.clamp(0, self.vocab_size - 1))], dim=1)
         x = x + self.position[: length + 1]
         causal = nn.Transformer.generate_square_subsequent_mask(length + 1, device=z.device, dtype=x.dtype)
-        return self.out(self.norm(self.blocks(x, mask=causal, is_causal=True)))
+        return self.blocks(x, mask=causal, is_causal=True)
 
     def loss(self, z: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """Teacher-forced cross-entropy of each row's ``lengths[i]`` tokens and its EOS, summed
-        over the row's positions and averaged over rows (``tokens`` padded to ``(N, L)``)."""
-        n, length = tokens.shape
-        logits = self.forward(z, tokens)  # (N, L + 1, V + 1)
-        target = torch.full((n, length + 1), -100, dtype=torch.long, device=tokens.device)
-        pos = torch.arange(length + 1, device=tokens.device)[None]
-        target[:, :length] = torch.where(pos[:, :length] < lengths[:, None], tokens, -100)
+        over the row's positions and averaged over rows (``tokens`` padded to ``(N, L)``): the
+        rows in `length_buckets` groups by length, each cut to its longest, where that saves
+        enough padding (`BUCKETS_WORTH`; module docstring)."""
+        n = tokens.shape[0]
+        groups = [
+            g for g in torch.tensor_split(torch.argsort(lengths, stable=True), self.length_buckets) if len(g)
+        ]
+        padded = sum(len(g) * (int(lengths[g].max()) + 1) for g in groups)
+        if padded > BUCKETS_WORTH * n * (int(lengths.max()) + 1):  # equal lengths: one batch is cheaper
+            return self._summed_loss(z, tokens, lengths) / n
+        total = z.new_zeros((), dtype=torch.float32)
+        for rows in groups:
+            total = total + self._summed_loss(z[rows], tokens[rows], lengths[rows])
+        return total / n
+
+    def _summed_loss(self, z: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """The cross-entropy summed over the rows' ``lengths[i] + 1`` positions with a target,
+        the rows cut to their longest."""
+        length = int(lengths.max())
+        tokens = tokens[:, :length]
+        n = tokens.shape[0]
+        hidden = self._hidden(z, tokens)  # (n, length + 1, width)
+        target = torch.cat([tokens, tokens.new_zeros(n, 1)], dim=1)
         target[torch.arange(n, device=tokens.device), lengths] = self.eos
-        per = nn.functional.cross_entropy(
-            logits.reshape(-1, logits.shape[-1]).float(),
-            target.reshape(-1),
-            reduction="none",
-            ignore_index=-100,
-        )
-        return per.reshape(n, length + 1).sum(-1).mean()
+        has_target = torch.arange(length + 1, device=tokens.device)[None] <= lengths[:, None]
+        if bool(has_target.all()):  # equal lengths: nothing to leave out, no copy
+            hidden, target = hidden.reshape(-1, hidden.shape[-1]), target.reshape(-1)
+        else:  # only where there is something to predict
+            hidden, target = hidden[has_target], target[has_target]
+        logits = self.out(self.norm(hidden))
+        return nn.functional.cross_entropy(logits.float(), target, reduction="sum")
 
     @torch.no_grad()
     def generate(
