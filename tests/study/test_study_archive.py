@@ -104,3 +104,24 @@ def test_the_archived_report_links_no_figure_the_archive_lacks(tmp_path: Path) -
     assert "| PRISE | 50.0 |" in text and "report.png" not in text and "not archived" in text
     assert not (archive / "report.png").exists()
     assert save_results(root, archive) == []  # the derived text compares equal: nothing rewritten
+
+
+def test_a_rerun_beside_an_archived_run_is_archived_only_when_its_results_differ(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root, archive = tmp_path / "runs", tmp_path / "results"
+    _study_root(root)
+    save_results(root, archive)
+    # stage I retrained beside its restored record: the new run folder is <name>-1
+    rerun = root / "pretrain" / "pretrain-metaworld-mt45-s0-1"
+    rerun.mkdir()
+    (rerun / SETTINGS_FILE).write_text("{}")
+    (rerun / "skill_vocabulary_stats.json").write_text('{"zeta": 0.4}')  # the same result
+    (rerun / TIMING_FILE).write_text('{"total": {"wall": 99.0}}')
+    assert save_results(root, archive) == []  # one result, kept once
+    assert not (archive / "pretrain" / rerun.name).exists()
+    # retrained with another thread count: another model, archived beside the first and said so
+    (rerun / "skill_vocabulary_stats.json").write_text('{"zeta": 0.3}')
+    written = save_results(root, archive)
+    assert archive / "pretrain" / rerun.name / "skill_vocabulary_stats.json" in written
+    assert "reran pretrain-metaworld-mt45-s0 with other results" in capsys.readouterr().err

@@ -14,7 +14,9 @@ ablation tables read it, and a stage I whose few-shot runs are all restored is n
     prise-study cpu --seeds 0 1 2 3 --results results/cpu    # restore, then archive each run
 
 A run's files are never overwritten with other contents, in either direction (an error names
-both files); tables and wall times are derived, so the newer replaces the older; a run's
+both files); a rerun beside an archived run (``<name>-1``: a stage I retrained beside its restored
+record) is archived only when its results differ, with a warning, so one result is not kept
+twice; tables and wall times are derived, so the newer replaces the older; a run's
 ``timing.json`` and ``config.yaml`` are records of one run (its times, its paths), copied where
 there is none and otherwise left as they are (a rerun with the same results takes other times). (The
 ``timings.json`` files of archives from before Snakemake are records of their runs' times.)
@@ -27,6 +29,7 @@ from pathlib import Path
 
 from prise.core.atomic_write import atomic_path
 from prise.core.phase_clock import TIMING_FILE
+from prise.core.user_warning import warn_user
 from prise.experiments.settings import SETTINGS_FILE
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
@@ -38,6 +41,7 @@ TABLES = ("report*.md", "ablations/*.md", "choices/*.md")
 BENCHMARKS = ".study/benchmarks"  # Snakemake's, one per job
 # a report's figures are derived, megabytes over a study's life, and not archived: their links go
 FIGURE_LINK = re.compile(r"^!\[[^\]]*\]\([^)]+\.png\)\s*$")
+RERUN = re.compile(r"^(.+)-(\d+)$")  # a run folder's name beside an earlier run of its name
 NO_FIGURES = "(Its figures are not archived: `prise-report` remakes them from the runs archived here.)"
 
 
@@ -71,9 +75,36 @@ def _copy(src: Path, dst: Path, replace: bool = False, data: bytes | None = None
     return True
 
 
+def _rerun_of(run: Path, src_root: Path, dst_root: Path) -> Path | None:
+    """The archived run that ``run`` reran with the same results, if it is one: a run folder
+    ``<name>-<n>`` (`run_naming.run_folder`'s name beside a finished ``<name>``, as a stage I
+    retrained beside its restored record gets) whose results files equal those of the archive's
+    ``<name>``. Not archived again: it would be a second copy of one result."""
+    match = RERUN.match(run.name)
+    if match is None:
+        return None
+    base = dst_root / run.parent.relative_to(src_root) / match.group(1)
+    if not (base / SETTINGS_FILE).is_file():
+        return None
+    same = all(
+        (run / n).is_file() == (base / n).is_file()
+        and (not (run / n).is_file() or (run / n).read_bytes() == (base / n).read_bytes())
+        for n in RUN_FILES
+    )
+    if not same:
+        warn_user(
+            f"{run}: reran {base.name} with other results (a stage I retrained with another thread "
+            f"count is another model); archived beside it as {run.name}"
+        )
+        return None
+    return base
+
+
 def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
     copied = []
     for run in _finished_runs(src_root):
+        if not into_study and _rerun_of(run, src_root, dst_root) is not None:
+            continue
         target = dst_root / run.relative_to(src_root)
         if into_study and target.is_dir() and not (target / SETTINGS_FILE).is_file():
             raise ValueError(
