@@ -1,5 +1,6 @@
 """A pretraining killed midway continues with ``prise fit ... --ckpt_path last``: same run folder,
-same step, callbacks' state restored, and the vocabulary is still built at the end."""
+same step, callbacks' state restored, the vocabulary still built at the end, and the same losses and
+weights as the run made without a stop."""
 
 from __future__ import annotations
 
@@ -130,3 +131,19 @@ def test_killed_pretraining_resumes_where_it_stopped(state_data: Path, tmp_path:
     steps = all_steps[len(kept) :]
     assert min(steps) >= stopped_step - 1  # the resumed run went on from its step
     assert max(steps) == final["global_step"] - 1
+
+    # the same command run straight through, in its own folder: the resumed run is the same run
+    # (the checkpoint carries the random state, so the epochs after the kill shuffle, drop out and
+    # augment as the uninterrupted run's did), loss for loss and weight for weight
+    straight_cwd = tmp_path / "straight"
+    straight_cwd.mkdir()
+    done = subprocess.run(cmd, cwd=straight_cwd, env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-4000:]
+    straight = straight_cwd / run.relative_to(tmp_path)
+    with (straight / "metrics.csv").open() as f:
+        straight_rows = [r for r in csv.DictReader(f) if r.get("train/loss")]
+    assert key(straight_rows) == key(rows)
+    weights = _load(straight / "checkpoints" / STAGE1_CKPT)
+    assert weights is not None
+    differing = [k for k, v in final["state_dict"].items() if not torch.equal(v, weights["state_dict"][k])]
+    assert not differing

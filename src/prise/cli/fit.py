@@ -57,6 +57,7 @@ from prise.data.task_files import TaskListError  # noqa: E402
 from prise.eval.results import ResultsError  # noqa: E402
 from prise.sources.lerobot.layout import LeRobotFormatError  # noqa: E402
 from prise.training.atomic_checkpoint_io import AtomicCheckpointIO  # noqa: E402
+from prise.training.callbacks.random_state import RandomStateCheckpoint  # noqa: E402
 from prise.training.callbacks.run_timing import RunTiming  # noqa: E402
 from prise.training.checkpoint_file import CheckpointFileError, unreadable_checkpoint  # noqa: E402
 from prise.training.module import NonFiniteLossError  # noqa: E402
@@ -163,6 +164,7 @@ class PriseCLI(LightningCLI):
     def before_fit(self) -> None:
         self.name_run()
         self.trainer.callbacks.append(RunTiming())  # <run>/timing.json: wall time by phase
+        self.trainer.callbacks.append(RandomStateCheckpoint())  # a resume continues the random stream
 
     def before_validate(self) -> None:
         self.name_run()
