@@ -20,9 +20,11 @@ from filelock import FileLock
 
 from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import DEMO_SUFFIX, HELDOUT5, LIBERO10_FEWSHOT8, METAWORLD_SUITES
+from prise.eval.results import ResultsFile
 from prise.experiments.plan import Plan
 from prise.experiments.scales import QUICKSTART_PRETRAIN_TASKS, SCALES
 from prise.study.engine import StudyBusy, run
+from prise.study.layout import DRAINED, drain_file
 
 ROOT = Path(__file__).parents[2]
 FAKE = ROOT / "tests" / "study" / "fake_fit.py"
@@ -175,6 +177,32 @@ def test_two_studies_never_train_the_same_run(
         run(plan)
     assert first.wait(timeout=120) == 0
     assert len(_calls(record)) == QUICKSTART_RUNS  # each run once, by the first study
+
+
+@pytest.mark.slow
+def test_a_drained_study_finishes_its_running_run_and_starts_no_other(
+    tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = _plan(tmp_path)
+    where = ["--root", str(tmp_path / "runs"), "--data_dir", str(tmp_path / "data")]
+    assert main(["quickstart", *where, "--drain"], ROOT) == 0  # no study runs: nothing written
+    assert "nothing to drain" in capsys.readouterr().out and not drain_file(plan.root).exists()
+    monkeypatch.setenv("FAKE_FIT_SECONDS", "3")
+    study = _start(plan, tmp_path)
+    _wait_for(lambda: len(_calls(record)) >= 2)  # stage I done, the first few-shot run training
+    assert main(["quickstart", *where, "--drain"], ROOT) == 0
+    assert "draining" in capsys.readouterr().out and drain_file(plan.root).is_file()
+    assert study.wait(timeout=120) == DRAINED
+    calls = _calls(record)
+    assert len(calls) == 2  # nothing started after the drain
+    running = plan.root / "fewshot" / calls[1]["run"]
+    assert ResultsFile.read(running / "eval" / "results.json").finished  # it ran to its end, not killed
+    monkeypatch.setenv("FAKE_FIT_SECONDS", "0")
+    assert run(plan) == 0  # the next start lifts the drain and does the rest, resuming nothing
+    assert not drain_file(plan.root).exists()
+    after = _calls(record)[2:]
+    assert len(after) == QUICKSTART_RUNS - 2 and not any(c["resumed"] for c in after)
+    assert not {c["run"] for c in calls} & {c["run"] for c in after}
 
 
 @pytest.mark.slow

@@ -17,6 +17,7 @@ held-out tasks), ``cpu`` (the paper's protocol with state observations, sized fo
     prise-study cpu --seeds 0 1 2 3 --processes 2 --results results/cpu
     prise-study cpu --seeds 0 1 2 3 --dry_run           # every planned job, and why it would run
     prise-study cpu --seeds 0 1 2 3 --status            # Snakemake's summary, or progress while it runs
+    prise-study cpu --drain                   # the running study finishes its runs, starts no more
     prise-study cpu --ablation vocab_size --seeds 0 1    # one of the paper's ablations
     prise-study cpu --choose act_chunk                   # ACT's k, on pretraining tasks only
     prise-study cpu_representations --choose token_decoder   # the token decoder of issue 33
@@ -42,7 +43,8 @@ from prise.experiments.plan import Plan
 from prise.experiments.plan_builder import PlanBuilder
 from prise.experiments.scales import SCALES, Scale
 from prise.study.archive import restore_results
-from prise.study.engine import StudyBusy, run
+from prise.study.engine import StudyBusy, request_drain, run
+from prise.study.layout import DRAINED, drain_file
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,6 +116,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="Snakemake's summary: every job's output, its state and date, start nothing; while "
         "the study runs, the jobs its run folders show finished, by phase",
     )
+    parser.add_argument(
+        "--drain",
+        action="store_true",
+        help="tell the study running in this root to start no new run: the runs it has started "
+        "finish (rather than being killed midway and resumed), then it ends with exit status "
+        f"{DRAINED}; the next start goes on (use it before a session or a machine's lease ends)",
+    )
     parser.epilog = "Options after -- go to Snakemake as they are (--executor slurm, --jobs N, ...)."
     return parser
 
@@ -174,6 +183,15 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
     cwd = (cwd or Path.cwd()).resolve()
     try:
         plan = plan_of(args, cwd)
+        if args.drain:
+            if not request_drain(plan.root):
+                print(f"{plan.root}: no prise-study runs this study now; nothing to drain")
+                return 0
+            print(
+                f"{plan.root}: draining ({drain_file(plan.root)}): the runs the study has started "
+                f"finish, no other starts, then it ends (exit status {DRAINED})"
+            )
+            return 0
         if args.scale == "libero":
             check_libero_data(cwd / (args.data or LIBERO.data_dir), args.tasks or LIBERO.fewshot_tasks)
         if args.results and not (args.status or args.dry_run):  # they write nothing
@@ -187,6 +205,9 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
     except (StudyBusy, ValueError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1
+    if code == DRAINED:
+        print(f"\nstudy drained: {plan.root}: the runs it had started are finished; start it again to go on")
+        return code
     if code == 0 and not (args.dry_run or args.status):
         print(
             f"\nstudy done: {plan.root} (tables: report*.md, ablations/, choices/; "

@@ -21,6 +21,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from prise.core.atomic_write import write_text_atomic
 from prise.data.task_files import resolve_task_files
 from prise.experiments.plan import Job, Plan
 from prise.study.job import is_done, marker, settings, stage1_checkpoint
-from prise.study.layout import MARKERS
+from prise.study.layout import DRAINED, MARKERS, drain_file
 from prise.study.wall_time import run_phase_table, wall_time_table
 
 SNAKEFILE = Path(__file__).with_name("Snakefile")
@@ -38,6 +39,22 @@ SNAKEFILE = Path(__file__).with_name("Snakefile")
 
 class StudyBusy(RuntimeError):
     """Another `prise-study` runs this study now."""
+
+
+def request_drain(root: Path) -> bool:
+    """Tell the study running in ``root`` to start no new job: Snakemake lets the running ones
+    finish (their runs end at their last step, not killed midway), then ends. False, and nothing
+    written, when no `prise-study` runs there."""
+    if not root.is_dir():
+        return False
+    lock = FileLock(root / ".study.lock")
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        write_text_atomic(drain_file(root), f"drain requested {time.strftime('%Y-%m-%d %H:%M:%S')}\n")
+        return True
+    lock.release()
+    return False
 
 
 def job_settings(plan: Plan, job: Job) -> str:
@@ -169,6 +186,7 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
     """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
     options, e.g. ``-n``); returns its exit status. ``capture``: print Snakemake's output from
     this process (a dry run's, a summary's: so that ``| head`` ends this process quietly).
+    A study drained while it ran (`request_drain`) returns `DRAINED`; the next start lifts the drain.
     Raises `StudyBusy` while another `prise-study` runs this study, except for a summary, which
     then reads the run folders (`progress_while_busy`)."""
     plan.root.mkdir(parents=True, exist_ok=True)
@@ -184,12 +202,17 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
             "wait for it, or give this one another root"
         ) from err
     try:
+        drain = drain_file(plan.root)
+        if not capture and drain.is_file():  # the drained study is over: this start goes on
+            drain.unlink()
+            print(f"{plan.root}: lifted the drain of the last start ({drain})", flush=True)
         plan_file = prepare(plan)
         base = snakemake_command(plan_file, plan.root, processes)
         # we hold the root's lock, so a Snakemake lock in it is one a killed Snakemake left behind
         subprocess.run([*base, "--unlock"], capture_output=True, check=False)
         if not capture:
-            return subprocess.run([*base, *args], check=False).returncode
+            code = subprocess.run([*base, *args], check=False).returncode
+            return DRAINED if code != 0 and drain.is_file() else code
         done = subprocess.run([*base, *args], check=False, capture_output=True, text=True)
         out = done.stdout
         if "--summary" in args:

@@ -22,7 +22,7 @@ from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.experiments.choices import choice_finished
 from prise.experiments.plan import STAGE1, Job, Plan
 from prise.experiments.settings import run_settings, settings_changes, write_settings
-from prise.study.layout import folder_of, marker, stage1_checkpoint
+from prise.study.layout import drain_file, folder_of, marker, stage1_checkpoint
 from prise.training.tracking.run_naming import STAGE1_CKPT
 
 
@@ -118,6 +118,13 @@ def run_tokenize(plan: Plan, job: Job) -> None:
 def run(plan: Plan, job_id: str) -> None:
     """Do one job, then write its marker (Snakemake's output)."""
     job = plan[job_id]
+    if (
+        job.kind == "fit" and drain_file(plan.root).is_file()
+    ):  # Snakemake finishes the running jobs, then ends
+        raise SystemExit(
+            f"{job_id}: not started: the study is draining ({drain_file(plan.root)}); "
+            "start prise-study again to go on"
+        )
     if job.kind == "fit":
         run_fit(plan, job)
     elif job.kind == "demos":

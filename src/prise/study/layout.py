@@ -9,6 +9,13 @@ from prise.experiments.plan import Plan
 from prise.training.tracking.run_naming import STAGE1_CKPT, run_folder
 
 MARKERS = ".study/done"
+DRAIN = ".study/drain"  # `prise-study --drain`: start no new job; the next start lifts it
+DRAINED = 3  # a drained study's exit status: neither done (0) nor failed (1)
+
+
+def drain_file(root: Path) -> Path:
+    """The file that tells a running study's jobs not to start (`prise-study --drain`)."""
+    return root / DRAIN
 
 
 def marker(plan: Plan, job_id: str) -> Path:
