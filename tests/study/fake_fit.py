@@ -1,7 +1,8 @@
 """A stand-in for `prise fit` in the study's tests (the plan's ``fit`` command): it writes a run's
 final files into the folder the study names (``PRISE_STUDY_FOLDER``) at once, records each call
-in ``FAKE_FIT_RECORD`` (one JSON line), and with ``FAKE_FIT_SECONDS`` it first sleeps, holding a
-``last.ckpt`` as a real run would, so that a test can kill it halfway."""
+in ``FAKE_FIT_RECORD`` (one JSON line, with the threads Snakemake gave it), and with
+``FAKE_FIT_SECONDS`` it first sleeps, holding a ``last.ckpt`` as a real run would, so that a test
+can kill it halfway."""
 
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ def main(args: list[str]) -> int:
                     "run": folder.name,
                     "root": str(folder.parent),
                     "resumed": opts.get("ckpt_path") == "last",
+                    "threads": os.environ.get("OMP_NUM_THREADS"),
                     "args": args,
                 }
             )

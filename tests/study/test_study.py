@@ -198,10 +198,12 @@ def test_a_drained_study_finishes_its_running_run_and_starts_no_other(
     running = plan.root / "fewshot" / calls[1]["run"]
     assert ResultsFile.read(running / "eval" / "results.json").finished  # it ran to its end, not killed
     monkeypatch.setenv("FAKE_FIT_SECONDS", "0")
-    assert run(plan) == 0  # the next start lifts the drain and does the rest, resuming nothing
+    assert run(plan, threads=1) == 0  # the next start lifts the drain and does the rest, resuming nothing
     assert not drain_file(plan.root).exists()
     after = _calls(record)[2:]
     assert len(after) == QUICKSTART_RUNS - 2 and not any(c["resumed"] for c in after)
+    # one run at a time gets all the cores as threads, unless told how many (--threads)
+    assert {c["threads"] for c in calls} == {str(os.cpu_count())} and {c["threads"] for c in after} == {"1"}
     assert not {c["run"] for c in calls} & {c["run"] for c in after}
 
 

@@ -73,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="runs at once, each with its share of the cores as threads (default: 1: one run on all)",
     )
     parser.add_argument(
+        "--threads",
+        type=int,
+        help="torch threads per run (default: the cores / --processes). A CPU run's float rounding "
+        "depends on it, so a stage I retrained with another count is another model; fix it to "
+        "reproduce an archive, or to leave cores free (--processes 1 --threads 1)",
+    )
+    parser.add_argument(
         "--ablation",
         choices=sorted(ABLATIONS),
         nargs="+",
@@ -182,6 +189,8 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
     args, snakemake = build_parser().parse_args(argv[:cut]), argv[cut + 1 :]
     cwd = (cwd or Path.cwd()).resolve()
     try:
+        if args.threads is not None and args.threads < 1:
+            raise ValueError(f"--threads {args.threads}: expected at least 1")
         plan = plan_of(args, cwd)
         if args.drain:
             if not request_drain(plan.root):
@@ -201,7 +210,7 @@ def main(argv: Sequence[str] | None = None, cwd: Path | None = None) -> int:
             snakemake += ["--dry-run"]
         if args.status:
             snakemake += ["--summary"]
-        code = run(plan, args.processes, snakemake, capture=args.dry_run or args.status)
+        code = run(plan, args.processes, snakemake, capture=args.dry_run or args.status, threads=args.threads)
     except (StudyBusy, ValueError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1

@@ -115,11 +115,13 @@ def prepare(plan: Plan) -> Path:
     return write_text_atomic(plan.root / ".study" / "plan.json", plan.to_json())
 
 
-def snakemake_command(plan_file: Path, root: Path, processes: int, args: Sequence[str] = ()) -> list[str]:
-    """The Snakemake command line of a study: ``processes`` runs at once, each with its share of
-    this machine's cores as threads (Snakemake sets ``OMP_NUM_THREADS`` to it; one run alone uses
-    them all, as `prise fit` does); ``args``: Snakemake's own options."""
-    threads = max(1, (os.cpu_count() or 1) // processes)
+def snakemake_command(
+    plan_file: Path, root: Path, processes: int, args: Sequence[str] = (), threads: int | None = None
+) -> list[str]:
+    """The Snakemake command line of a study: ``processes`` runs at once, each with ``threads``
+    threads, by default its share of this machine's cores (Snakemake sets ``OMP_NUM_THREADS`` to
+    it; one run alone uses them all, as `prise fit` does); ``args``: Snakemake's own options."""
+    threads = threads or max(1, (os.cpu_count() or 1) // processes)
     return [
         sys.executable,
         "-m",
@@ -182,13 +184,20 @@ def progress_while_busy(plan: Plan) -> str:
     )
 
 
-def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool = False) -> int:
+def run(
+    plan: Plan,
+    processes: int = 1,
+    args: Sequence[str] = (),
+    capture: bool = False,
+    threads: int | None = None,
+) -> int:
     """Prepare the plan and run Snakemake on it, ``processes`` runs at once (``args``: its own
     options, e.g. ``-n``); returns its exit status. ``capture``: print Snakemake's output from
     this process (a dry run's, a summary's: so that ``| head`` ends this process quietly).
-    A study drained while it ran (`request_drain`) returns `DRAINED`; the next start lifts the drain.
-    Raises `StudyBusy` while another `prise-study` runs this study, except for a summary, which
-    then reads the run folders (`progress_while_busy`)."""
+    ``threads``: per run (default: the cores / ``processes``). A study drained while it ran
+    (`request_drain`) returns `DRAINED`; the next start lifts the drain. Raises `StudyBusy` while
+    another `prise-study` runs this study, except for a summary, which then reads the run folders
+    (`progress_while_busy`)."""
     plan.root.mkdir(parents=True, exist_ok=True)
     lock = FileLock(plan.root / ".study.lock")
     try:
@@ -207,7 +216,7 @@ def run(plan: Plan, processes: int = 1, args: Sequence[str] = (), capture: bool 
             drain.unlink()
             print(f"{plan.root}: lifted the drain of the last start ({drain})", flush=True)
         plan_file = prepare(plan)
-        base = snakemake_command(plan_file, plan.root, processes)
+        base = snakemake_command(plan_file, plan.root, processes, threads=threads)
         # we hold the root's lock, so a Snakemake lock in it is one a killed Snakemake left behind
         subprocess.run([*base, "--unlock"], capture_output=True, check=False)
         if not capture:
