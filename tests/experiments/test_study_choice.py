@@ -4,6 +4,7 @@ on a held-out task, and the table reads the runs' own metrics.csv."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import pytest
@@ -151,6 +152,13 @@ def test_the_stage1_budget_is_seed_0s_lowest_validation_epoch(tmp_path: Path) ->
     assert "| 0 | 0.5000 (0.0500) | 0.2000 (0.0200) | 0.2500 (0.0250) | 2 | - |" in text
     assert "| 1 | 0.5000 (0.0500) | 0.3000 (0.0300) | 0.2000 (0.0200) | 3 | - |" in text
     assert stage1_curve_table({0: tmp_path / "none"})[1] is None
+    # the wall minutes, marked where the timing covers only a resumed part of the steps (its last: 299)
+    timing = {"total": {"wall": 600.0, "counts": {"train_steps": 100}}}
+    (tmp_path / "s1" / "timing.json").write_text(json.dumps(timing))
+    timing["total"]["counts"]["train_steps"] = 299
+    (tmp_path / "s0" / "timing.json").write_text(json.dumps(timing))
+    text, _ = stage1_curve_table({0: tmp_path / "s0", 1: tmp_path / "s1"})
+    assert "| 2 | 10.0 |" in text and "| 3 | 10.0 (timed: 100 of 299 steps) |" in text
 
 
 def test_the_token_decoder_choice_trains_fast_and_bins_at_each_size_resumably(tmp_path: Path) -> None:

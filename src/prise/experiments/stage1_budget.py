@@ -35,11 +35,27 @@ def validation_curve(folder: Path) -> dict[int, dict[str, float]]:
     return curve
 
 
-def _wall_minutes(folder: Path) -> float | None:
+def _last_step(folder: Path) -> int | None:
     try:
-        return float(json.loads((folder / TIMING_FILE).read_text())["total"]["wall"]) / 60
-    except (OSError, ValueError, KeyError, TypeError):
+        with (folder / "metrics.csv").open(newline="") as f:
+            return max((int(float(r["step"])) for r in csv.DictReader(f) if r.get("step")), default=None)
+    except (OSError, ValueError, KeyError):
         return None
+
+
+def wall_cell(folder: Path) -> str:
+    """A pretraining's wall minutes from its timing.json, marked where the timing covers only
+    part of its steps (a run killed and resumed before timing.json was written at checkpoints
+    kept only its resumed segment)."""
+    try:
+        total = json.loads((folder / TIMING_FILE).read_text())["total"]
+        wall, timed = float(total["wall"]) / 60, int(total.get("counts", {}).get("train_steps", 0))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return "-"
+    last = _last_step(folder)
+    if last and timed and timed < 0.99 * last:
+        return f"{wall:.1f} (timed: {timed:,} of {last:,} steps)"
+    return f"{wall:.1f}"
 
 
 def stage1_curve_table(folders: dict[int, Path]) -> tuple[str, int | None]:
@@ -56,7 +72,9 @@ def stage1_curve_table(folders: dict[int, Path]) -> tuple[str, int | None]:
     lines = [
         "Stage I's validation loss (Eq. 4; `loss_act_decode`, the L1 of the decoded actions, in "
         "brackets) after each epoch on the MT45 demos held out of training. The budget is the "
-        f"epoch of seed {first}'s lowest validation loss, within the ~45-minute cap of one pretraining.",
+        f"epoch of seed {first}'s lowest validation loss, within the ~45-minute cap of one pretraining. "
+        "Wall: the run's timing.json, as it ran (alone or beside another run); a run killed and "
+        "resumed before the timing was written at checkpoints has only its resumed part timed.",
         "",
         "| seed | " + " | ".join(f"epoch {e}" for e in epochs) + " | lowest at | wall (min) |",
         "|---" * (len(epochs) + 3) + "|",
@@ -69,9 +87,6 @@ def stage1_curve_table(folders: dict[int, Path]) -> tuple[str, int | None]:
             for e in epochs
         ]
         best = min(curve, key=lambda e: curve[e]["val/loss"])
-        wall = _wall_minutes(folders[seed])
-        lines.append(
-            f"| {seed} | " + " | ".join(cells) + f" | {best} | {'-' if wall is None else f'{wall:.1f}'} |"
-        )
+        lines.append(f"| {seed} | " + " | ".join(cells) + f" | {best} | {wall_cell(folders[seed])} |")
     lines += ["", f"Chosen: **{chosen} epochs** (seed {first}'s lowest validation loss)."]
     return "\n".join(lines), chosen
