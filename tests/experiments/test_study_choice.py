@@ -232,6 +232,17 @@ def test_a_study_over_fewer_seeds_keeps_every_finished_pretraining_in_the_stage1
         line.split(" | ")[0] for line in text.splitlines() if line.startswith("| ") and "epoch" not in line
     ]
     assert rows == ["| 0", "| 1", "| 5"]  # the finished seed 5 stays; the unfinished seed 6 is not a row
+    # a stage I retrained beside its record (``-s0-1``, as on a fresh machine) does not replace the
+    # record's curve or wall time in the table
+    timing = lambda wall: json.dumps({"total": {"wall": wall, "counts": {"train_steps": 99}}})  # noqa: E731
+    (pretrain / "pretrain-metaworld-mt45-s0" / "timing.json").write_text(timing(600.0))
+    rerun = pretrain / "pretrain-metaworld-mt45-s0-1"
+    (rerun / "checkpoints").mkdir(parents=True)
+    (rerun / "checkpoints" / "prise_stage1.ckpt").write_bytes(b"")
+    (rerun / "metrics.csv").write_text("step,epoch,val/loss\n99,0,0.5\n")
+    (rerun / "timing.json").write_text(timing(1800.0))
+    (rerun / "study_settings.json").write_text("{}")
+    assert "| 0 | 0.2500 (nan) | 1 | 10.0 |" in write_table(plan, job)
 
 
 def test_a_study_over_some_methods_reports_every_finished_run_of_its_root(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from prise.experiments.ablations import ABLATIONS, ablation_table
 from prise.experiments.choices import CHOICES, choice_table
 from prise.experiments.plan import Job, Plan
 from prise.experiments.settings import SETTINGS_FILE
-from prise.experiments.stage1_budget import stage1_curve_table
+from prise.experiments.stage1_budget import stage1_curve_table, validation_curve
 from prise.report.tables import report
 from prise.study.layout import folder_of
 from prise.training.tracking.run_naming import RunName
@@ -26,17 +26,26 @@ def _zeta(folder: Path) -> list[float]:
     return [float(zeta)] if zeta is not None else []
 
 
+def _record_of(plan: Plan, job_id: str) -> Path:
+    """A pretraining's first record: its own folder where that logged a validation curve (the run,
+    or its record restored from the archive), else the newest. A stage I retrained beside its
+    record (``-1``) reproduces it or is archived beside it with a warning; either way the table
+    keeps the record's curve and wall time, not the retrain's."""
+    first = plan.root / job_id
+    return first if validation_curve(first) else folder_of(plan, job_id)
+
+
 def _finished_pretrainings(plan: Plan, rows: dict[str, str]) -> dict[int, Path]:
-    """Each seed's pretraining folder: the table's own seeds, and every other seed of the same
-    pretraining already finished under the root (run before, or restored from the archive), so a
-    study over fewer seeds does not shrink an archived table to its own."""
-    folders = {int(s): folder_of(plan, r) for s, r in rows.items()}
+    """Each seed's pretraining record (`_record_of`): the table's own seeds, and every other seed
+    of the same pretraining already finished under the root (run before, or restored from the
+    archive), so a study over fewer seeds does not shrink an archived table to its own."""
+    folders = {int(s): _record_of(plan, r) for s, r in rows.items()}
     for job_id in rows.values():
         group = Path(job_id).name.rsplit("-s", 1)[0]
         for settings in (plan.root / job_id).parent.glob(f"{group}-s*/{SETTINGS_FILE}"):
             seed = RunName.seed_in(settings.parent.name, group)
             if seed is not None and seed not in folders:
-                folders[seed] = folder_of(plan, str(Path(job_id).parent / f"{group}-s{seed}"))
+                folders[seed] = _record_of(plan, str(Path(job_id).parent / f"{group}-s{seed}"))
     return folders
 
 
