@@ -78,6 +78,11 @@ def _call(cmd: list[str], cwd: Path, log: Path, folder: Path | None = None) -> N
 
 
 def run_fit(plan: Plan, job: Job) -> None:
+    drain = drain_file(plan.root)
+    if drain.is_file():  # the job fails; Snakemake lets the running ones finish, then ends
+        raise SystemExit(
+            f"{job.id}: not started: the study is draining ({drain}); start prise-study again to go on"
+        )
     folder = folder_of(plan, job.id)
     wanted = settings(plan, job)
     if folder.is_dir() and finished(folder, job):
@@ -118,13 +123,6 @@ def run_tokenize(plan: Plan, job: Job) -> None:
 def run(plan: Plan, job_id: str) -> None:
     """Do one job, then write its marker (Snakemake's output)."""
     job = plan[job_id]
-    if (
-        job.kind == "fit" and drain_file(plan.root).is_file()
-    ):  # Snakemake finishes the running jobs, then ends
-        raise SystemExit(
-            f"{job_id}: not started: the study is draining ({drain_file(plan.root)}); "
-            "start prise-study again to go on"
-        )
     if job.kind == "fit":
         run_fit(plan, job)
     elif job.kind == "demos":

@@ -13,14 +13,18 @@ This callback saves the torch, numpy and Python generators' states in every chec
 them back when a checkpoint is restored (before the sanity check, which Lightning runs in an
 isolated random state, and before the training loader's first iterator is made). A checkpoint
 written at an epoch's end, as stage I's ``last.ckpt`` is, then continues the uninterrupted run's
-random stream exactly (the test trains 4 epochs straight and 2 + 2 with a resume, and compares
-weights). A checkpoint written mid-epoch restarts its epoch's loader (Lightning's loaders are not
-stateful), so its batches differ anyway; the state is restored all the same.
+random stream exactly (`tests/training/test_resume.py` kills a stage I after an epoch, resumes it,
+and compares its losses and weights with the same run made without a stop). A checkpoint written
+mid-epoch restarts its epoch's loader (Lightning's loaders are not stateful), so its batches
+differ anyway (measured on a toy stage I: all 65 weight tensors differ); the state is restored all
+the same.
 
 With several processes (DDP), each rank has its own state and the checkpoint is written by rank 0
 alone; the state is then not restored (a warning says so) rather than copying rank 0's to every
 rank. The shuffle there comes from `DistributedSampler`, seeded by the epoch, and resumes as it is.
-States are stored as tensors and plain numbers, so ``torch.load(weights_only=True)`` reads them.
+States are stored as tensors and plain numbers, so ``torch.load(weights_only=True)`` reads them;
+that is why this is not Lightning's private ``_collect_rng_states``, whose numpy state holds an
+ndarray that such a load refuses (and `prise fit` reads a ``--ckpt_path`` that way first).
 """
 
 from __future__ import annotations
@@ -33,8 +37,6 @@ import numpy as np
 import torch
 
 from prise.core.user_warning import warn_user
-
-STATE_KEYS = ("torch", "numpy", "python")
 
 
 def collect_random_state() -> dict[str, Any]:
