@@ -26,7 +26,7 @@ ABLATION_SEEDS ?= 0 1
 # give each fidelity fix's before / after.
 STUDY_SEEDS ?= 0 1 2 3 4 5 6 7
 FIDELITY_ABLATIONS ?= token_set act_encoder loss_form demo_draw
-# The study's results without checkpoints (prise.study.archive): a folder to commit, restored first.
+# The study's results and stage Is, no other checkpoint (prise.study.archive): a folder to commit, restored first.
 RESULTS ?= results/$(SCALE)
 
 .PHONY: setup test quickstart reproduce-metaworld reproduce-cpu-study reproduce-ablations compare-representations reproduce-libero lint format bench clean

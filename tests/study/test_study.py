@@ -20,10 +20,10 @@ from filelock import FileLock
 
 from prise.cli.study import build_parser, main, plan_of
 from prise.core.suites import DEMO_SUFFIX, HELDOUT5, LIBERO10_FEWSHOT8, METAWORLD_SUITES
-from prise.eval.results import ResultsFile
 from prise.experiments.plan import Plan
 from prise.experiments.scales import QUICKSTART_PRETRAIN_TASKS, SCALES
 from prise.study.engine import StudyBusy, run
+from prise.study.job import finished
 from prise.study.layout import DRAINED, drain_file
 
 ROOT = Path(__file__).parents[2]
@@ -195,8 +195,10 @@ def test_a_drained_study_finishes_its_running_run_and_starts_no_other(
     assert study.wait(timeout=120) == DRAINED
     calls = _calls(record)
     assert len(calls) == 2  # nothing started after the drain
-    running = plan.root / "fewshot" / calls[1]["run"]
-    assert ResultsFile.read(running / "eval" / "results.json").finished  # it ran to its end, not killed
+    # the run that was training: a few-shot run or, where Snakemake started one that needs no stage
+    # I first (BC from scratch), the stage I
+    running = Path(calls[1]["root"]) / calls[1]["run"]
+    assert finished(running, plan[f"{running.parent.name}/{running.name}"])  # ran to its end, not killed
     monkeypatch.setenv("FAKE_FIT_SECONDS", "0")
     assert run(plan, threads=1) == 0  # the next start lifts the drain and does the rest, resuming nothing
     assert not drain_file(plan.root).exists()

@@ -107,8 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--results",
         metavar="DIR",
-        help="an archive of the study's results without checkpoints, to commit (prise.study.archive): "
-        "restored into the root first (its runs count as finished), each finished run copied into it",
+        help="an archive of the study's results and stage Is (no other checkpoint), to commit "
+        "(prise.study.archive): restored into the root first (its runs and stage Is count as "
+        "finished), each finished run copied into it",
     )
     parser.add_argument(
         "--dry_run",
