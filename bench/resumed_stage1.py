@@ -33,7 +33,9 @@ import sys
 import time
 from pathlib import Path
 
-import torch
+from prise.core.phase_clock import TIMING_FILE
+from prise.experiments.stage1_budget import last_step
+from prise.training.checkpoint_file import CheckpointFileError, load_checkpoint
 
 ARCHIVE = Path("results/cpu/pretrain")
 COMPARED = ("metrics.csv", "skill_vocabulary_stats.json")
@@ -41,22 +43,20 @@ COMPARED = ("metrics.csv", "skill_vocabulary_stats.json")
 
 def resumed_from(record: Path) -> int:
     """The step an archived resumed stage I went on from: its steps in all less those of its timing."""
-    timing = json.loads((record / "timing.json").read_text())
-    config = (record / "config.yaml").read_text()
-    if "ckpt_path: last" not in config:
+    timing = json.loads((record / TIMING_FILE).read_text())
+    if "ckpt_path: last" not in (record / "config.yaml").read_text():
         raise SystemExit(f"{record}: not a resumed run (its config.yaml has no `ckpt_path: last`)")
-    metrics = (record / "metrics.csv").read_text().splitlines()
-    header = metrics[0].split(",")
-    steps = [int(row.split(",")[header.index("step")]) for row in metrics[1:] if row]
-    total = max(steps)  # the last row, stage II's, is logged at the final global step
+    total = last_step(record)
+    if total is None:
+        raise SystemExit(f"{record}: its metrics.csv logged no step")
     return total - int(timing["total"]["counts"]["train_steps"])
 
 
 def checkpoint_step(path: Path) -> int | None:
     """``global_step`` of the checkpoint at ``path``, or ``None`` while there is none."""
     try:
-        return int(torch.load(path, map_location="cpu", weights_only=False)["global_step"])
-    except (OSError, EOFError, RuntimeError, KeyError):
+        return int(load_checkpoint(path)["global_step"])
+    except (CheckpointFileError, KeyError):  # not written yet (it is written atomically)
         return None
 
 

@@ -35,7 +35,9 @@ def validation_curve(folder: Path) -> dict[int, dict[str, float]]:
     return curve
 
 
-def _last_step(folder: Path) -> int | None:
+def last_step(folder: Path) -> int | None:
+    """The last step a run's ``metrics.csv`` logged (stage II's row, at the final global step of
+    a pretraining), or ``None`` where it has none."""
     try:
         with (folder / "metrics.csv").open(newline="") as f:
             return max((int(float(r["step"])) for r in csv.DictReader(f) if r.get("step")), default=None)
@@ -52,7 +54,7 @@ def wall_cell(folder: Path) -> str:
         wall, timed = float(total["wall"]) / 60, int(total.get("counts", {}).get("train_steps", 0))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return "-"
-    last = _last_step(folder)
+    last = last_step(folder)
     if last and timed and timed < 0.99 * last:
         return f"{wall:.1f} (timed: {timed:,} of {last:,} steps)"
     return f"{wall:.1f}"

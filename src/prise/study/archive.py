@@ -36,7 +36,8 @@ from prise.core.atomic_write import atomic_path
 from prise.core.phase_clock import TIMING_FILE
 from prise.core.user_warning import warn_user
 from prise.experiments.settings import SETTINGS_FILE
-from prise.study.stage1_archive import archived_stage1, stage1_file
+from prise.study.layout import stage1_file
+from prise.study.stage1_archive import archived_stage1
 
 # per finished run (a folder holding SETTINGS_FILE, which the study writes when a run finishes)
 RUN_FILES = ("eval/results.json", SETTINGS_FILE, "skill_vocabulary_stats.json")
@@ -132,7 +133,7 @@ def _sync(src_root: Path, dst_root: Path, into_study: bool) -> list[Path]:
     copied = []
     for run in _finished_runs(src_root):
         if not into_study and (base := _rerun_of(run, src_root, dst_root)) is not None:
-            if _same_training(run, base) and _copy_stage1(run, base, into_study):
+            if _same_training(run, base) and _copy_stage1(run, base, into_study=False):
                 copied.append(stage1_file(base))
             continue
         target = dst_root / run.relative_to(src_root)

@@ -22,8 +22,7 @@ from prise.eval.results import RESULTS_FILE, ResultsError, ResultsFile
 from prise.experiments.choices import choice_finished
 from prise.experiments.plan import STAGE1, Job, Plan
 from prise.experiments.settings import run_settings, settings_changes, write_settings
-from prise.study.layout import drain_file, folder_of, marker, stage1_checkpoint
-from prise.training.tracking.run_naming import STAGE1_CKPT
+from prise.study.layout import drain_file, folder_of, marker, stage1_checkpoint, stage1_file
 
 
 def finished(folder: Path, job: Job) -> bool:
@@ -32,7 +31,7 @@ def finished(folder: Path, job: Job) -> bool:
     if job.metric is not None:
         return choice_finished(folder, *job.metric)
     if job.pretraining:
-        return (folder / "checkpoints" / STAGE1_CKPT).is_file()
+        return stage1_file(folder).is_file()
     try:
         return ResultsFile.read(folder / "eval" / RESULTS_FILE).finished
     except ResultsError:

@@ -29,9 +29,14 @@ def folder_of(plan: Plan, job_id: str) -> Path:
     return run_folder(path.parent, path.name, resume=True)
 
 
+def stage1_file(run: Path) -> Path:
+    """Where a pretraining run folder keeps its finished stage I (in a root and in its archive)."""
+    return run / "checkpoints" / STAGE1_CKPT
+
+
 def stage1_checkpoint(plan: Plan, job_id: str) -> Path:
     """The stage-I checkpoint a pretraining or tokenize job makes, there or not."""
     job = plan[job_id]
     if job.kind == "tokenize":
         return plan.root / f"{job_id}.ckpt"
-    return folder_of(plan, job_id) / "checkpoints" / STAGE1_CKPT
+    return stage1_file(folder_of(plan, job_id))
