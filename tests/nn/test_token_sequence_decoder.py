@@ -70,3 +70,30 @@ def test_length_buckets_give_the_same_loss_and_gradient_as_one_padded_batch() ->
     assert sum(projected) == int(lengths.sum()) + 13  # every token and every row's end, nothing else
     with pytest.raises(ValueError, match="length_buckets=0"):
         TokenSequenceDecoder(8, 11, 12, length_buckets=0)
+
+
+@pytest.mark.parametrize("depth", [1, 3])
+def test_cached_generation_gives_the_full_passes_sequences(depth: int) -> None:
+    torch.manual_seed(1)
+    decoder = TokenSequenceDecoder(8, 6, 9, width=16, depth=depth, heads=4).eval()
+    with torch.no_grad():
+        decoder.out.bias[decoder.eos] = -0.5  # some rows end early, some run to the cap
+    z = 3 * torch.randn(24, 8)
+    got = decoder.generate(z)
+    assert got == decoder.generate(z, use_cache=False)
+    assert {0, 9} < {len(seq) for seq in got}  # rows end at once, in between and at the cap
+    with torch.no_grad():  # the cached step's logits are the full pass's at every position
+        tokens = torch.tensor([seq + [0] * (9 - len(seq)) for seq in got])
+        cache: list[tuple[torch.Tensor, torch.Tensor]] = []
+        x = decoder.prefix(z)[:, None] + decoder.position[:1]
+        full = decoder(z, tokens)
+        for step in range(10):
+            cached = decoder.out(decoder.norm(decoder._cached_step(x, cache)))[:, -1]
+            assert torch.allclose(cached, full[:, step], atol=1e-5)
+            if step < 9:
+                x = decoder.embed(tokens[:, step : step + 1]) + decoder.position[step + 1 : step + 2]
+    # sampling draws one token per step in the same order, so one seed gives one set of rows
+    torch.manual_seed(7)
+    sampled = decoder.generate(z, sample=True)
+    torch.manual_seed(7)
+    assert sampled == decoder.generate(z, sample=True, use_cache=False)

@@ -14,6 +14,12 @@ the positions that have a target. The loss and its gradient are the same sums (t
 A FAST-shaped step (128x2, batch 128, lengths 1-20) took 187 ms in 4 groups against 242 ms in one
 (`bench/token_decoder.py`, `results/bench/token-decoder-buckets-2026-12-18.json`); real FAST chunks
 are shorter than that bench's (7 tokens on average), which leaves more padding to skip.
+
+Generation keeps each layer's keys and values (a KV cache) and runs only the newest position per
+token, where a full pass over the prefix would redo every earlier one: bins' 32-token plan for 40
+envs took 1,009 ms by full passes, 32 passes over up to 33 positions (`bench/token_decoder.py
+--generate`). The cached step is the same layer arithmetic (pre-norm, GELU, the layer's own
+weights), so its logits equal the full pass's to float rounding (tested).
 """
 
 from __future__ import annotations
@@ -122,22 +128,54 @@ class TokenSequenceDecoder(nn.Module):
 
     @torch.no_grad()
     def generate(
-        self, z: torch.Tensor, sample: bool = False, max_tokens: int | None = None
+        self,
+        z: torch.Tensor,
+        sample: bool = False,
+        max_tokens: int | None = None,
+        use_cache: bool = True,
     ) -> list[list[int]]:
         """Each row's token sequence, up to EOS or ``max_tokens`` (default: the decoder's cap):
-        greedy, or sampled from the softmax with ``sample``."""
+        greedy, or sampled from the softmax with ``sample``. Runs one position per token on
+        cached keys and values (`_cached_step`); ``use_cache=False``: a full pass over the
+        prefix per token (the reference the cache is tested and timed against)."""
         cap = min(self.max_tokens, max_tokens or self.max_tokens)
         n = z.shape[0]
-        tokens = torch.zeros(n, 0, dtype=torch.long, device=z.device)
+        tokens = torch.zeros(n, cap, dtype=torch.long, device=z.device)
         done = torch.zeros(n, dtype=torch.bool, device=z.device)
         lengths = torch.full((n,), cap, dtype=torch.long, device=z.device)
+        cache: list[tuple[torch.Tensor, torch.Tensor]] = []
+        x = self.prefix(z)[:, None] + self.position[:1]
         for step in range(cap):
-            logits = self.forward(z, tokens)[:, -1].float()
+            if use_cache:
+                logits = self.out(self.norm(self._cached_step(x, cache)))[:, -1].float()
+            else:
+                logits = self.forward(z, tokens[:, :step])[:, -1].float()
             nxt = torch.multinomial(torch.softmax(logits, -1), 1)[:, 0] if sample else logits.argmax(-1)
             ended = (nxt == self.eos) & ~done
             lengths[ended] = step
             done |= ended
             if bool(done.all()):
                 break
-            tokens = torch.cat([tokens, nxt.clamp(max=self.vocab_size - 1)[:, None]], dim=1)
+            tokens[:, step] = nxt.clamp(max=self.vocab_size - 1)
+            x = self.embed(tokens[:, step : step + 1]) + self.position[step + 1 : step + 2]
         return [tokens[i, : int(lengths[i])].tolist() for i in range(n)]
+
+    def _cached_step(self, x: torch.Tensor, cache: list[tuple[torch.Tensor, torch.Tensor]]) -> torch.Tensor:
+        """The transformer's output ``(N, 1, width)`` at the newest position ``x`` ``(N, 1, width)``
+        given the earlier positions' keys and values in ``cache`` (one pair per layer, extended
+        here): each `nn.TransformerEncoderLayer`'s pre-norm arithmetic on its own weights."""
+        for i, layer in enumerate(self.blocks.layers):
+            attention = layer.self_attn
+            n, width = x.shape[0], attention.embed_dim
+            qkv = nn.functional.linear(layer.norm1(x), attention.in_proj_weight, attention.in_proj_bias)
+            # (N, 1, 3 * width) -> 3 x (N, heads, 1, width / heads)
+            q, k, v = qkv.reshape(n, 1, 3, attention.num_heads, -1).permute(2, 0, 3, 1, 4)
+            if i < len(cache):
+                k, v = torch.cat([cache[i][0], k], dim=2), torch.cat([cache[i][1], v], dim=2)
+                cache[i] = (k, v)
+            else:
+                cache.append((k, v))
+            mixed = nn.functional.scaled_dot_product_attention(q, k, v)  # the newest sees all before it
+            x = x + attention.out_proj(mixed.transpose(1, 2).reshape(n, 1, width))
+            x = x + layer.linear2(layer.activation(layer.linear1(layer.norm2(x))))
+        return x
