@@ -25,6 +25,7 @@ from prise.data.demo_dataset import (
 from prise.data.demo_file import DemoFileError, read_instruction
 from prise.data.demo_reader import DemoReader
 from prise.data.folder_formats import demo_folder_of
+from prise.data.resumable_loader import ResumableDataLoader, ResumableRandomSampler
 from prise.data.task_embedding import TaskEmbeddingKind, task_embeddings
 from prise.data.task_files import resolve_task_files
 
@@ -278,24 +279,25 @@ class DemoDataModule(pl.LightningDataModule):
         return self.train_episodes if split == "train" else self.val_episodes
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
-        if self.step_indices_only:
-            return DataLoader(
-                StepIndexDataset(self.windows(split)),
-                batch_size=self.batch_size,
-                shuffle=shuffle,
-                collate_fn=identity_collate,
-                drop_last=False,
-            )
-        return DataLoader(
-            self.windows(split),
+        dataset = StepIndexDataset(self.windows(split)) if self.step_indices_only else self.windows(split)
+        workers = 0 if self.step_indices_only else self.num_workers
+        # shuffled: a loader whose epoch a mid-epoch checkpoint resumes exactly (`resumable_loader`)
+        loader_class: type[DataLoader] = ResumableDataLoader if shuffle else DataLoader
+        order = {"sampler": ResumableRandomSampler(dataset)} if shuffle else {}
+        loader = loader_class(
+            dataset,
             batch_size=self.batch_size,
-            shuffle=shuffle,
             collate_fn=identity_collate,  # `DemoWindowDataset.__getitems__` builds whole batches
-            num_workers=self.num_workers,
-            pin_memory=self.pin_memory,
-            persistent_workers=self.num_workers > 0,
+            num_workers=workers,
+            pin_memory=self.pin_memory and not self.step_indices_only,
+            persistent_workers=workers > 0,
             drop_last=False,
+            **order,
         )
+        trainer = getattr(self, "trainer", None)
+        if isinstance(loader, ResumableDataLoader) and trainer is not None:
+            loader.batches_done = lambda: trainer.fit_loop.epoch_loop.batch_progress.current.processed
+        return loader
 
     def train_dataloader(self) -> DataLoader:
         return self._loader("train", shuffle=True)

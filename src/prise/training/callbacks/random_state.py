@@ -15,9 +15,10 @@ isolated random state, and before the training loader's first iterator is made).
 written at an epoch's end, as stage I's ``last.ckpt`` is, then continues the uninterrupted run's
 random stream exactly (`tests/training/test_resume.py` kills a stage I after an epoch, resumes it,
 and compares its losses and weights with the same run made without a stop). A checkpoint written
-mid-epoch restarts its epoch's loader (Lightning's loaders are not stateful), so its batches
-differ anyway (measured on a toy stage I: all 65 weight tensors differ); the state is restored all
-the same.
+mid-epoch also needs the epoch's shuffle where it stopped: `DemoDataModule`'s training loader
+(`data/resumable_loader.py`) keeps that, so such a resume is exact too
+(`tests/data/test_resumable_loader.py`; with a plain loader all 65 weight tensors of a toy stage I
+differed).
 
 With several processes (DDP), each rank has its own state and the checkpoint is written by rank 0
 alone; the state is then not restored (a warning says so) rather than copying rank 0's to every
