@@ -44,7 +44,7 @@ def test_loader_state_counts_trained_batches_not_fetched_ones() -> None:
     loader = ResumableDataLoader(data, batch_size=8, sampler=ResumableRandomSampler(data))
     assert loader.state_dict() == {}  # no progress source: nothing to resume
     done = 0
-    loader.batches_done = lambda: done
+    loader.batches_done, loader.epoch_batches = lambda: done, lambda: 7
     it = iter(loader)
     batches = [next(it), next(it), next(it)]  # three fetched (one ahead of the two trained)
     done = 2
@@ -55,6 +55,8 @@ def test_loader_state_counts_trained_batches_not_fetched_ones() -> None:
     resumed = list(fresh)
     assert torch.equal(resumed[0], batches[2]) and sum(len(b) for b in resumed) == 50 - 16
     done = 7  # the epoch's last batch trained: the next epoch draws its own seed
+    assert loader.state_dict() == {}
+    done, loader.epoch_batches = 3, lambda: 3  # an epoch cut short (limit_train_batches): its end too
     assert loader.state_dict() == {}
 
 

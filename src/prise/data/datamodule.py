@@ -297,6 +297,7 @@ class DemoDataModule(pl.LightningDataModule):
         trainer = getattr(self, "trainer", None)
         if isinstance(loader, ResumableDataLoader) and trainer is not None:
             loader.batches_done = lambda: trainer.fit_loop.epoch_loop.batch_progress.current.processed
+            loader.epoch_batches = lambda: trainer.num_training_batches
         return loader
 
     def train_dataloader(self) -> DataLoader:

@@ -73,24 +73,26 @@ class ResumableDataLoader(DataLoader):
     """A `DataLoader` over a `ResumableRandomSampler` whose state Lightning keeps in checkpoints.
 
     ``batches_done`` (set after construction) returns how many batches of the current epoch the
-    training steps have finished; without it, or with another sampler (DDP), the state is empty
-    and a resume restarts the epoch's shuffle, as a plain loader does.
+    training steps have finished, and ``epoch_batches`` how many the epoch has (fewer than the
+    loader's under ``limit_train_batches``); without them, or with another sampler (DDP), the
+    state is empty and a resume restarts the epoch's shuffle, as a plain loader does.
     """
 
     batches_done: Callable[[], int] | None = None
+    epoch_batches: Callable[[], float] | None = None
 
     def state_dict(self) -> dict[str, int]:
         """``{"epoch_seed", "consumed"}`` mid-epoch; empty at an epoch's end (the next epoch draws
         its seed from the restored global generator, as the uninterrupted run's did)."""
-        sampler = self.sampler
-        if not isinstance(sampler, ResumableRandomSampler) or self.batches_done is None:
+        sampler, batches_done, epoch_batches = self.sampler, self.batches_done, self.epoch_batches
+        if not isinstance(sampler, ResumableRandomSampler) or batches_done is None or epoch_batches is None:
             return {}
         if sampler.epoch_seed is None or self.batch_size is None:
             return {}
-        consumed = self.batches_done() * self.batch_size
-        if consumed <= 0 or consumed >= len(sampler.data_source):
+        done = batches_done()
+        if done <= 0 or done >= epoch_batches():
             return {}
-        return {"epoch_seed": sampler.epoch_seed, "consumed": consumed}
+        return {"epoch_seed": sampler.epoch_seed, "consumed": done * self.batch_size}
 
     def __iter__(self) -> Any:
         if not (isinstance(self.sampler, ResumableRandomSampler) and self.sampler.resuming):
