@@ -10,7 +10,9 @@ Lightning saves and restores the state of a training loader that has ``state_dic
 first iterator). This loader's state is its epoch's permutation seed and how many windows the
 training steps have consumed. Consumed, not fetched: Lightning fetches one batch ahead (and
 workers more), so what the sampler has yielded is not what was trained on. The count comes from
-the trainer's batch progress (``batches_done``, set by the datamodule). The resumed iterator then
+the trainer's batch progress (``batches_done``, set by the datamodule). That is why this is not
+torchdata's ``StatefulDataLoader``: its state counts the batches its iterator yielded, one ahead
+of training under Lightning's prefetch, and it patches torch's samplers on import. The resumed iterator then
 replays the same permutation from the next unconsumed window, and is made without a draw from the
 global generator: a DataLoader iterator draws its workers' base seed when it is made, which the
 uninterrupted run did at its epoch's start, before the checkpoint kept the random state (measured:
