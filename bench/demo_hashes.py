@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from prise.core.atomic_write import write_text_atomic
-from prise.eval.provenance import code_version, cpu_model, package_versions
+from prise.eval.provenance import code_version, cpu_id, cpu_model, package_versions
 
 REPO = Path(__file__).parents[1]
 VARIANTS: dict[str, dict[str, str]] = {
@@ -104,17 +104,9 @@ def this_machine() -> dict:
         info["boot_id"] = boot_id.read_text().strip()
         uptime = float(Path("/proc/uptime").read_text().split()[0])
         info["booted_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(time.time() - uptime))
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        fields = dict(
-            line.split(":", 1) for line in cpuinfo.read_text().split("\n\n")[0].splitlines() if ":" in line
-        )
-        info["cpu_id"] = {k.strip(): fields[k].strip() for k in fields if k.strip() in CPU_FIELDS}
+    info["cpu_id"] = cpu_id()
     info["packages"] = package_versions()
     return info
-
-
-CPU_FIELDS = ("vendor_id", "cpu family", "model", "stepping", "microcode")
 
 
 def main() -> None:

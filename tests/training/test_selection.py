@@ -14,6 +14,7 @@ import torch
 
 import prise.training.callbacks.rollout_evaluation as rollout_evaluation
 from prise.core.config_error import ConfigError
+from prise.eval.provenance import cpu_id
 from prise.eval.stage1_identity import weights_hash
 from prise.policies.prise.skill_policy import SkillPolicy
 from prise.training.callbacks.rollout_evaluation import RolloutEvaluation
@@ -90,6 +91,9 @@ def test_the_selected_and_final_weights_play_the_test_episodes(
     stage1 = torch.load(stage1_checkpoint(stage1_run), map_location="cpu", weights_only=False)
     assert provenance["stage1_weights"] == weights_hash(stage1["state_dict"], stage1["skill_vocabulary"])
     assert provenance["versions"]["torch"] == torch.__version__
+    # the CPU generation, which a VM's model name ("AMD EPYC") hides
+    assert provenance["machine"]["cpu_id"] == cpu_id()
+    assert "cpu family" in cpu_id() or not Path("/proc/cpuinfo").exists()
 
 
 def test_the_pick_is_the_earliest_best_and_a_copy() -> None:

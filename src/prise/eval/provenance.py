@@ -11,7 +11,7 @@ settings in one table.
     {"data": {"hand-insert-v3.hdf5": "sha256:..."}, "stage1_checkpoint": "sha256:...",
      "stage1_weights": "sha256:...",
      "code": {"commit": "5ed92d1...", "dirty": false}, "versions": {"torch": "2.13.0", ...},
-     "machine": {"cpu": "AMD EPYC ...", "cores": 2, "torch_threads": 1},
+     "machine": {"cpu": "AMD EPYC", "cpu_id": {"cpu family": "23", "model": "49", ...}, "cores": 2, ...},
      "evaluation": {"episodes_per_task": 40, "seed": 1000, "test_episodes_per_task": 40,
                     "test_seed": 2000, "max_steps": null, "agent_options": {}, "envs": {...}}}
 """
@@ -77,10 +77,33 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+# What tells one CPU generation from another where a VM masks the model name ("AMD EPYC" is both
+# Zen 2, family 23 model 49, and Zen 3, family 25 model 1, on this project's machines).
+CPU_ID_FIELDS = ("vendor_id", "cpu family", "model", "stepping", "microcode")
+
+
+def cpu_id() -> dict[str, str]:
+    """The first CPU's vendor, family, model, stepping and microcode (Linux's /proc/cpuinfo; ``{}``
+    elsewhere)."""
+    try:
+        first = Path("/proc/cpuinfo").read_text().split("\n\n")[0]
+    except OSError:
+        return {}
+    fields = (line.split(":", 1) for line in first.splitlines() if ":" in line)
+    found = {key.strip(): value.strip() for key, value in fields}
+    return {key: found[key] for key in CPU_ID_FIELDS if key in found}
+
+
 def machine() -> dict[str, Any]:
-    """The CPU, its cores, torch's thread count and the GPU when one is used."""
+    """The CPU (name and id), its cores, torch's thread count and the GPU when one is used."""
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
-    return {"cpu": cpu_model(), "cores": os.cpu_count(), "torch_threads": torch.get_num_threads(), "gpu": gpu}
+    return {
+        "cpu": cpu_model(),
+        "cpu_id": cpu_id(),
+        "cores": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "gpu": gpu,
+    }
 
 
 def run_provenance(
