@@ -57,6 +57,15 @@ def test_the_report_and_a_docs_block_show_the_paired_table(tmp_path: Path, capsy
     assert block_text("prise-report", args, tmp_path) == text
 
 
+def test_one_paired_seed_calls_no_difference(tmp_path: Path) -> None:
+    # its bootstrap resamples nothing: the interval is a point, -20 [-20, -20], and is no evidence
+    _archive(tmp_path / "hidden", {"prise": 0.0, "bc_pretrained": -0.2}, range(1))
+    _archive(tmp_path / "full", {"prise": 0.0, "bc_pretrained": 0.0})
+    text = report([tmp_path / "hidden"], reps=300, against=[tmp_path / "full"], against_labels=("a", "b"))
+    assert "| BC pretrained | 1 | 20.0 / 20.0 | 40.0 / 40.0 | -20.0 [-20.0, -20.0] |" in text
+    assert "- BC pretrained: not called (one seed)." in text and "a scores lower" not in text
+
+
 def test_labels_without_against_and_a_second_run_in_one_archive_are_refused(tmp_path: Path, capsys) -> None:
     _archive(tmp_path / "hidden", {"prise": 0.0, "bc_pretrained": 0.0})
     with pytest.raises(SystemExit):

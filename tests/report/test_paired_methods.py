@@ -37,6 +37,10 @@ def test_the_table_states_its_difference_in_points_and_words() -> None:
     assert "| PRISE - BC pretrained | +10.0 [+10.0, +10.0] | 3 |" in text
     assert "- PRISE against BC pretrained (3 shared seeds): higher under best." in text
     assert paired_methods_markdown(ScoreGrid([], {}, {"best": {}}, ("best",)), {}) == ""
+    one = _grid()
+    one.seeds["bc_pretrained"] = [0]  # one shared seed: its point interval is no evidence
+    one.scores["best"]["bc_pretrained"] = one.scores["best"]["bc_pretrained"][:1]
+    assert "(1 shared seeds): not called (one seed) under best." in paired_methods_markdown(one, {}, reps=500)
 
 
 def _run(method: str, seed: int, task: str, stage1: str | None, demos: str = "d") -> RunResult:

@@ -14,11 +14,17 @@ from prise.report.runs import PROTOCOL_LABELS
 from prise.report.statistics import Interval
 
 HIGHER, LOWER, UNDECIDED = "higher", "lower", "no difference detected"
+# A bootstrap over seeds resamples nothing from one seed, so its interval is a point (or, against
+# a method with more seeds, holds only the other side's spread): it cannot call a difference.
+UNCALLED = "not called (one seed)"
 
 
-def verdict(estimate: Interval, null: float = 0.5) -> str:
+def verdict(estimate: Interval, null: float = 0.5, seeds: int | None = None) -> str:
     """``higher`` where the interval lies above ``null`` (0.5 for a probability of improvement, 0
-    for a difference), ``lower`` below it, else undecided."""
+    for a difference), ``lower`` below it, else undecided; with ``seeds`` (the fewest either side
+    had) under 2, `UNCALLED`."""
+    if seeds is not None and seeds < 2:
+        return UNCALLED
     if estimate.low > null:
         return HIGHER
     if estimate.high < null:
@@ -53,14 +59,15 @@ def plain_reading(
     for x, y in pairs:
         by_verdict: dict[str, list[str]] = {}
         for p in protocols:
-            by_verdict.setdefault(verdict(poi[p][(x, y)]), []).append(p)
+            fewest = min(len(seeds[x]), len(seeds[y]))
+            by_verdict.setdefault(verdict(poi[p][(x, y)], seeds=fewest), []).append(p)
         parts = []
-        for word in (HIGHER, LOWER, UNDECIDED):
+        for word in (HIGHER, LOWER, UNDECIDED, UNCALLED):
             figures = by_verdict.get(word, [])
             if not figures:
                 continue
             named = join_words([PROTOCOL_LABELS[p] for p in figures])
-            if word == UNDECIDED:
+            if word in (UNDECIDED, UNCALLED):
                 parts.append(f"{word} under {named}")
             else:
                 given = ", ".join(poi[p][(x, y)].probability() for p in figures)

@@ -6,7 +6,8 @@ archives. Per figure (best / selected / final) the table gives each archive's me
 their difference, the mean over the paired (seed, task) cells of ``this - that``, with a 95%
 stratified bootstrap interval (seeds resampled with replacement within each task, both archives
 with the same draw, so the seed's shared randomness cancels), as `prise.report.statistics` does
-for one archive. A difference is called only where its interval excludes 0.
+for one archive. A difference is called only where its interval excludes 0, and never from one
+seed (whose bootstrap resamples nothing).
 
     prise-report results/cpu_goal_hidden/fewshot --against results/cpu/fewshot \\
         --labels "goal hidden" "full state"
@@ -18,7 +19,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from prise.report.findings import HIGHER, LOWER, join_words, verdict
+from prise.report.findings import HIGHER, LOWER, UNCALLED, join_words, verdict
 from prise.report.runs import PROTOCOL_LABELS, RunResult, protocols_of
 from prise.report.statistics import (
     BOOTSTRAP_REPS,
@@ -98,6 +99,9 @@ def paired_markdown(
         cells = [by_protocol[p][2].points() for p in protocols]
         name = method_labels.get(m, m)
         lines.append(f"| {name} | {len(seeds[m])} | {ours} | {theirs} | " + " | ".join(cells) + " |")
+        if len(seeds[m]) < 2:
+            reading.append(f"- {name}: {UNCALLED}.")
+            continue
         called = {
             word: [PROTOCOL_LABELS[p] for p in protocols if verdict(by_protocol[p][2], 0.0) == word]
             for word in (LOWER, HIGHER)

@@ -117,7 +117,9 @@ def paired_methods_markdown(
         lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + " |")
         words: dict[str, list[str]] = {}
         for p in protocols:
-            words.setdefault(verdict(diffs[p][(x, y)], null=0.0), []).append(PROTOCOL_LABELS[p])
+            words.setdefault(verdict(diffs[p][(x, y)], null=0.0, seeds=len(seeds)), []).append(
+                PROTOCOL_LABELS[p]
+            )
         said = [f"{word} under {join_words(figures)}" for word, figures in words.items()]
         reading.append(f"- {name(x)} against {name(y)} ({len(seeds)} shared seeds): " + "; ".join(said) + ".")
     notes = (
