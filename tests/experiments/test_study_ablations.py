@@ -227,3 +227,29 @@ def test_an_ablation_values_mean_holds_only_its_seeds_with_every_task(tmp_path: 
         _results(folders[-1], "prise", seed, [{task: rate}])
     on = ablation_table("dynamics", "with or without loss_dyn", {"on": folders}, reps=200).splitlines()[4]
     assert on.split(" | ")[1] == "30.0 / 30.0" and on.endswith("| 1 of 2 | 3 |")  # seed 0's mean only
+
+
+def test_each_value_is_paired_with_the_default_by_seed_even_under_another_method_name(tmp_path: Path) -> None:
+    from prise.experiments.ablations import ablation_table
+    from tests.report.test_report import _results
+
+    rows: dict[str, list[Path]] = {}
+    # the fix (frozen) and the earlier choice (finetuned, its runs renamed), each seed's luck shared
+    for value, method, shift in (
+        ("frozen", "act_pretrained", 0.0),
+        ("finetuned", "act_pretrained_finetuned", -0.2),
+    ):
+        rows[value] = []
+        for seed in (0, 1, 2):
+            for task, base in (("a-v3", 0.5), ("b-v3", 0.7)):
+                rate = base + 0.1 * seed + shift
+                folder = tmp_path / value / f"{task}-s{seed}"
+                _results(folder, method, seed, [{task: rate - 0.1}, {task: rate}])
+                rows[value].append(folder)
+    text = ablation_table(
+        "act_encoder", "frozen or fine-tuned", rows, "act_pretrained", reps=300, default="frozen"
+    )
+    # every paired cell differs by -0.2: the seeds' luck cancels, so the interval is a point
+    assert "| finetuned - frozen | -20.0 [-20.0, -20.0] | -20.0 [-20.0, -20.0] | 3 | 2 |" in text
+    assert "- finetuned against frozen (3 shared seeds): lower under best and final." in text
+    assert "paired by seed" not in ablation_table("act_encoder", "x", rows, "act_pretrained", reps=300)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from prise.report.paired_values import paired_values_markdown
 from prise.report.runs import (
     PROTOCOL_LABELS,
     complete_seeds,
@@ -239,11 +240,14 @@ def ablation_table(
     method: str = "prise",
     zetas: dict[str, list[float]] | None = None,
     reps: int = BOOTSTRAP_REPS,
+    default: str | None = None,
 ) -> str:
     """One row per value: mean success over tasks (mean ± std over seeds), the IQM over seeds x
     tasks with its 95% stratified bootstrap interval (`prise.report.statistics`), best and final, and
     with ``zetas`` the stage-I code-collapse zeta of each value (mean over its seeds); then, for
-    up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds)."""
+    up to `MAX_TASK_COLUMNS` tasks, each value's success per task (mean ± std over seeds); then,
+    with ``default`` (the study's value), each other value against it paired by seed
+    (`prise.report.paired_values`)."""
     loaded = {value: [load_run(f) for f in find_results(folders)] for value, folders in rows.items()}
     protocols = protocols_of([r for runs in loaded.values() for r in runs])
     labels = [PROTOCOL_LABELS[p] for p in protocols]
@@ -257,9 +261,11 @@ def ablation_table(
     ]
     lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
+    methods: dict[str, str] = {}
     for value, runs in loaded.items():
         # a value may rename the method (a frozen BC encoder is `bc_pretrained_frozen`): its runs'
         method = method if not runs or any(r.method == method for r in runs) else runs[0].method
+        methods[value] = method
         _, value_tasks, stats = summarize(runs, protocols)
         seeds = seed_count(
             {r.seed for r in runs if r.method == method}, complete_seeds(runs, value_tasks).get(method, [])
@@ -285,4 +291,5 @@ def ablation_table(
             ]
             lines.append(f"| {value} | " + " | ".join(cells) + " |")
         lines += ["", f"Per task: success %, {protocols_phrase(protocols)}, mean ± std over seeds."]
-    return "\n".join(lines)
+    paired = paired_values_markdown(name, loaded, methods, default, protocols, reps) if default else ""
+    return "\n".join(lines) + ("\n\n" + paired if paired else "")

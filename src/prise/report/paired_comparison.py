@@ -37,13 +37,7 @@ def _paired_scores(
     this: ScoreGrid, that: ScoreGrid, method: str, tasks: Sequence[str], protocol: str
 ) -> tuple[list[int], np.ndarray, np.ndarray]:
     seeds = sorted(set(this.seeds.get(method, [])) & set(that.seeds.get(method, [])))
-
-    def take(grid: ScoreGrid) -> np.ndarray:
-        rows = [grid.seeds[method].index(s) for s in seeds]
-        cols = [grid.tasks.index(t) for t in tasks]
-        return grid.scores[protocol][method][np.ix_(rows, cols)]
-
-    return seeds, take(this), take(that)
+    return seeds, this.cells(method, seeds, tasks, protocol), that.cells(method, seeds, tasks, protocol)
 
 
 def paired_differences(

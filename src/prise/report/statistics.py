@@ -111,6 +111,12 @@ class ScoreGrid:
     def methods(self) -> list[str]:
         return list(self.seeds)
 
+    def cells(self, method: str, seeds: Sequence[int], tasks: Sequence[str], protocol: str) -> np.ndarray:
+        """``method``'s (seeds, tasks) scores under ``protocol``, in the order given (for pairing)."""
+        rows = [self.seeds[method].index(s) for s in seeds]
+        cols = [self.tasks.index(t) for t in tasks]
+        return self.scores[protocol][method][np.ix_(rows, cols)]
+
 
 def stratified_resample(scores: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
     """``reps`` stratified bootstrap samples of a seeds x tasks matrix, ``(reps, seeds, tasks)``:

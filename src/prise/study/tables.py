@@ -71,6 +71,7 @@ def write_table(plan: Plan, job: Job) -> str:
             rows,
             table["method"],
             zetas if table["method"] == "prise" else None,
+            default=ablation.default,
         )
         out = plan.root / "ablations" / f"{table['name']}.md"
         write_text_atomic(out, text + "\n")
