@@ -1,13 +1,13 @@
 """An ablation's values against its default, paired by seed: what one setting moved, with its interval.
 
 An ablation's rows are unpaired summaries (each value's mean and IQM over its own seeds). The
-value's effect is sharper paired: each seed gives every value the same demos (and the same stage I
-where the value keeps it), so ``value - default`` over the (seed, task) cells both finished, with
-a stratified bootstrap interval (seeds resampled within each task, the same draw for both), cancels
-the seed's luck, as `prise.report.paired_methods` does for two methods. A value may rename the
-method (ACT pretrained fine-tuned is ``act_pretrained_finetuned``), so each value names its own.
-This is the before / after of issue 32's fidelity fixes: the earlier choice is a value, the fix
-the default.
+value's effect is sharper paired: each seed gives every value the same stage I, demos and
+training randomness except what the value itself changes (its own stage I, its demo draw), so
+``value - default`` over the (seed, task) cells both finished, with a stratified bootstrap
+interval (seeds resampled within each task, the same draw for both), cancels the seed's luck, as
+`prise.report.paired_methods` does for two methods. A value may rename the method (ACT
+pretrained fine-tuned is ``act_pretrained_finetuned``), so each value names its own. This is the
+before / after of issue 32's fidelity fixes: the earlier choice is a value, the fix the default.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def paired_values_markdown(
     note = (
         "Paired difference: the mean over the (seed, task) cells both values finished of value - "
         f"{default}, in points of success, [95% stratified bootstrap CI] with the same seed draw for "
-        f"both (each seed gives both the same demos, and the same stage I where the value keeps it); "
+        f"both (a seed gives both its stage I and demos, except what the value itself changes); "
         f"{reps} replications. Read plainly (called only where the interval excludes 0):"
     )
     return "\n".join(lines) + "\n\n" + note + "\n\n" + "\n".join(reading)
