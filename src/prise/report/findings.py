@@ -37,6 +37,15 @@ def join_words(words: Sequence[str]) -> str:
     return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
+def differences_in_words(intervals: Mapping[str, Interval], seeds: int) -> str:
+    """Paired differences (``[protocol]``, success fractions; null 0) as ``lower under best; no
+    difference detected under final (test)``: the figures grouped by `verdict`, in their order."""
+    words: dict[str, list[str]] = {}
+    for p, estimate in intervals.items():
+        words.setdefault(verdict(estimate, null=0.0, seeds=seeds), []).append(PROTOCOL_LABELS[p])
+    return "; ".join(f"{word} under {join_words(figures)}" for word, figures in words.items())
+
+
 def plain_reading(
     poi: Mapping[str, Mapping[tuple[str, str], Interval]],
     labels: Mapping[str, str],
@@ -58,8 +67,8 @@ def plain_reading(
     lines = []
     for x, y in pairs:
         by_verdict: dict[str, list[str]] = {}
+        fewest = min(len(seeds[x]), len(seeds[y]))
         for p in protocols:
-            fewest = min(len(seeds[x]), len(seeds[y]))
             by_verdict.setdefault(verdict(poi[p][(x, y)], seeds=fewest), []).append(p)
         parts = []
         for word in (HIGHER, LOWER, UNDECIDED, UNCALLED):

@@ -93,12 +93,12 @@ def paired_markdown(
         cells = [by_protocol[p][2].points() for p in protocols]
         name = method_labels.get(m, m)
         lines.append(f"| {name} | {len(seeds[m])} | {ours} | {theirs} | " + " | ".join(cells) + " |")
-        if len(seeds[m]) < 2:
+        verdicts = {p: verdict(by_protocol[p][2], 0.0, seeds=len(seeds[m])) for p in protocols}
+        if set(verdicts.values()) == {UNCALLED}:
             reading.append(f"- {name}: {UNCALLED}.")
             continue
         called = {
-            word: [PROTOCOL_LABELS[p] for p in protocols if verdict(by_protocol[p][2], 0.0) == word]
-            for word in (LOWER, HIGHER)
+            word: [PROTOCOL_LABELS[p] for p in protocols if verdicts[p] == word] for word in (LOWER, HIGHER)
         }
         said = [f"{word} under {join_words(f)}" for word, f in called.items() if f]
         reading.append(

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from prise.report.findings import join_words, verdict
+from prise.report.findings import differences_in_words
 from prise.report.runs import PROTOCOL_LABELS, RunResult
 from prise.report.statistics import (
     BOOTSTRAP_REPS,
@@ -49,8 +49,7 @@ def paired_method_differences(
             continue
         shared[(x, y)] = seeds
         for p in grid.protocols:
-            a = grid.scores[p][x][[grid.seeds[x].index(s) for s in seeds]]
-            b = grid.scores[p][y][[grid.seeds[y].index(s) for s in seeds]]
+            a, b = grid.cells(x, seeds, grid.tasks, p), grid.cells(y, seeds, grid.tasks, p)
             out[p][(x, y)] = paired_difference(a, b, reps, seed)
     return shared, out
 
@@ -115,13 +114,8 @@ def paired_methods_markdown(
         if runs is not None:
             cells.append(shared_inputs(runs, x, y, seeds, grid.tasks))
         lines.append(f"| {name(x)} - {name(y)} | " + " | ".join(cells) + " |")
-        words: dict[str, list[str]] = {}
-        for p in protocols:
-            words.setdefault(verdict(diffs[p][(x, y)], null=0.0, seeds=len(seeds)), []).append(
-                PROTOCOL_LABELS[p]
-            )
-        said = [f"{word} under {join_words(figures)}" for word, figures in words.items()]
-        reading.append(f"- {name(x)} against {name(y)} ({len(seeds)} shared seeds): " + "; ".join(said) + ".")
+        said = differences_in_words({p: diffs[p][(x, y)] for p in protocols}, len(seeds))
+        reading.append(f"- {name(x)} against {name(y)} ({len(seeds)} shared seeds): {said}.")
     notes = (
         "Paired difference: the mean over the (seed, task) cells both methods finished of X - Y, in "
         "points of success, [95% stratified bootstrap CI] with the same seed draw for both (each seed "

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from prise.report.findings import join_words, verdict
+from prise.report.findings import differences_in_words
 from prise.report.runs import PROTOCOL_LABELS, RunResult
 from prise.report.statistics import BOOTSTRAP_REPS, BOOTSTRAP_SEED, Interval, ScoreGrid, paired_difference
 
@@ -85,12 +85,7 @@ def paired_values_markdown(
     for value, (seeds, tasks, by_protocol) in diffs.items():
         cells = [by_protocol[p].points() for p in protocols]
         lines.append(f"| {value} - {default} | " + " | ".join(cells) + f" | {len(seeds)} | {len(tasks)} |")
-        words: dict[str, list[str]] = {}
-        for p in protocols:
-            words.setdefault(verdict(by_protocol[p], null=0.0, seeds=len(seeds)), []).append(
-                PROTOCOL_LABELS[p]
-            )
-        said = "; ".join(f"{word} under {join_words(figures)}" for word, figures in words.items())
+        said = differences_in_words({p: by_protocol[p] for p in protocols}, len(seeds))
         reading.append(f"- {value} against {default} ({len(seeds)} shared seeds): {said}.")
     note = (
         "Paired difference: the mean over the (seed, task) cells both values finished of value - "
