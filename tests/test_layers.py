@@ -1,6 +1,7 @@
 """The layering of docs/ARCHITECTURE.md, checked on the source: torch modules import only torch,
-data/ and envs/ never import each other, only data/'s readers open HDF5, torch modules run no DDP
-collectives, nothing lives at the package root, and no module imports itself back (no circle)."""
+data/ and envs/ never import each other, experiments/ imports no report, only data/'s readers open
+HDF5, torch modules run no DDP collectives, nothing lives at the package root, and no module
+imports itself back (no circle)."""
 
 from __future__ import annotations
 
@@ -76,6 +77,13 @@ def test_core_imports_nothing_of_the_framework() -> None:
         assert all(not n.startswith("prise.") or n.startswith("prise.core") for n in _imports(path)), (
             path.name
         )
+
+
+def test_the_studies_as_data_import_no_report() -> None:
+    """experiments/ holds the studies as data: every study job imports it, and the report's
+    statistics would bring scipy.stats (about a second) into each job's start."""
+    for path in _files("experiments"):
+        assert not any(n.startswith("prise.report") for n in _imports(path)), path.name
 
 
 def test_only_the_demo_file_modules_open_hdf5() -> None:

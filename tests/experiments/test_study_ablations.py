@@ -101,7 +101,7 @@ def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:
 
 
 def test_the_ablation_table_has_intervals_and_zeta(tmp_path: Path) -> None:
-    from prise.experiments.ablations import ablation_table
+    from prise.report.ablation_table import ablation_table
     from tests.report.test_report import _results
 
     rows: dict[str, list[Path]] = {}
@@ -218,7 +218,7 @@ def test_the_loss_form_ablation_pretrains_its_own_stage_one(tmp_path: Path) -> N
 
 
 def test_an_ablation_values_mean_holds_only_its_seeds_with_every_task(tmp_path: Path) -> None:
-    from prise.experiments.ablations import ablation_table
+    from prise.report.ablation_table import ablation_table
     from tests.report.test_report import _results
 
     folders = []
@@ -230,7 +230,7 @@ def test_an_ablation_values_mean_holds_only_its_seeds_with_every_task(tmp_path: 
 
 
 def test_each_value_is_paired_with_the_default_by_seed_even_under_another_method_name(tmp_path: Path) -> None:
-    from prise.experiments.ablations import ablation_table
+    from prise.report.ablation_table import ablation_table
     from tests.report.test_report import _results
 
     rows: dict[str, list[Path]] = {}

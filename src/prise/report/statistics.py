@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.stats import trim_mean
 
 from prise.report.runs import PROTOCOL_LABELS, RunResult, complete_seeds, protocols_of
 
@@ -128,8 +129,6 @@ def stratified_resample(scores: np.ndarray, reps: int, rng: np.random.Generator)
 def iqm(samples: np.ndarray) -> np.ndarray:
     """Interquartile mean over all but the first axis (`rliable.metrics.aggregate_iqm`: scipy's
     25% trimmed mean of the flattened scores)."""
-    from scipy.stats import trim_mean  # here: a study job imports this module; scipy.stats costs ~1 s
-
     return trim_mean(samples.reshape(len(samples), -1), 0.25, axis=1)
 
 

@@ -7,11 +7,12 @@ import json
 from pathlib import Path
 
 from prise.core.atomic_write import write_text_atomic
-from prise.experiments.ablations import ABLATIONS, ablation_table
+from prise.experiments.ablations import ABLATIONS
 from prise.experiments.choices import CHOICES, choice_table
 from prise.experiments.plan import Job, Plan
 from prise.experiments.settings import SETTINGS_FILE
 from prise.experiments.stage1_budget import stage1_curve_table, validation_curve
+from prise.report.ablation_table import ablation_table
 from prise.report.tables import report
 from prise.study.layout import folder_of
 from prise.training.tracking.run_naming import RunName
