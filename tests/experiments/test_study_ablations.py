@@ -96,7 +96,8 @@ def test_the_chosen_k_is_the_cpu_configs_and_its_main_runs(plan) -> None:
     )
     calls = plan("act_chunk", [k, "10"])
     fewshot = [c for c in calls if c[0] == "fewshot"]
-    assert {c[1] for c in fewshot if f"--model.init_args.chunk_size={k}" in c[3]} == {"study"}  # main runs
+    main_runs = [c for c in fewshot if c[1] == "study"]  # k's row: the main runs, on the config's k
+    assert len(main_runs) == 2 and not any("chunk_size" in a for c in main_runs for a in c[3])
     assert {c[1] for c in fewshot if "--model.init_args.chunk_size=10" in c[3]} == {"act_chunk-10"}
 
 
@@ -253,3 +254,18 @@ def test_each_value_is_paired_with_the_default_by_seed_even_under_another_method
     assert "| finetuned - frozen | -20.0 [-20.0, -20.0] | -20.0 [-20.0, -20.0] | 3 | 2 |" in text
     assert "- finetuned against frozen (3 shared seeds): lower under best and final." in text
     assert "paired by seed" not in ablation_table("act_encoder", "x", rows, "act_pretrained", reps=300)
+
+
+@pytest.mark.parametrize(
+    "name", ["bc_encoder", "act_encoder", "act_chunk", "token_set", "horizon", "demo_draw"]
+)
+def test_the_default_values_row_is_the_main_studys_runs_as_they_ran(tmp_path: Path, name: str) -> None:
+    # bc_encoder's default, "finetuned", names freeze_encoder=false, a class default BC's config
+    # leaves unset: naming it in the main runs changed their settings, and a study reran all ten
+    scale = dataclasses.replace(SCALES["cpu"], root=str(tmp_path))
+    builder = PlanBuilder(scale, [0, 1], ["hand-insert-v3"])
+    main_runs = {j.id: j for j in builder.study() if j.kind == "fit"}
+    default = [j for j in builder.ablation(name) if j.id.startswith("fewshot/")]
+    assert len(default) == 2
+    for job in default:
+        assert job.args == main_runs[job.id].args

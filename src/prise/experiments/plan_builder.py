@@ -299,8 +299,12 @@ class PlanBuilder:
                     )
                     jobs.append(vocab)
                     stage1 = vocab.id
+                # the default value's row is the main study's runs as they ran: the value's override
+                # there is the config's own setting, or a class default the config leaves unset,
+                # which a run's record lacks (so naming it would rerun the main study's runs)
+                overrides = ablation.fewshot(value) if base else ()
                 for task in self.tasks:
-                    run = self.fewshot(runs_as, task, seed, base, ablation.fewshot(value), stage1)
+                    run = self.fewshot(runs_as, task, seed, base, overrides, stage1)
                     jobs.append(run)
                     rows[value].append(run.id)
         by_id = {j.id: j for j in jobs}  # stage Is shared by values, once
