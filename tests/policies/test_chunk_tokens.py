@@ -229,3 +229,21 @@ def test_loss_ft_decoder_is_the_l1_of_the_demo_chunk_decoded_from_its_own_tokens
     expected = ((decoded - demo).abs().mean(-1) * valid).sum() / valid.sum()
     assert torch.allclose(logged["loss_ft_decoder"], expected, atol=1e-6)
     assert torch.allclose(loss, policy.decoder.loss(z, tokens, lengths) + 2.0 * expected, atol=1e-5)
+
+
+def test_a_learned_representation_is_measured_as_fitted_also_after_fine_tuning(
+    stage1_run, pretrain_data: Path
+) -> None:
+    # a run resumed from a checkpoint starts fit with RVQ's offset head fine-tuned on the task
+    spec = state_datamodule(pretrain_data).data_spec
+    policy = chunk_token_policy(stage1_run, "rvq", H, {"fit_steps": 30}, data_spec=spec)
+    episodes = state_datamodule(pretrain_data).episodes("train")
+    as_fitted = policy.measure_representation(episodes)
+    with torch.no_grad():
+        for p in policy.actions.finetuned_parameters():
+            p.add_(0.5)
+    moved = policy._as_fitted[0]
+    policy._as_fitted[0] = policy.actions  # what the measurement read before: the module's own
+    assert policy.measure_representation(episodes)["reconstruction_l1"] != as_fitted["reconstruction_l1"]
+    policy._as_fitted[0] = moved
+    assert policy.measure_representation(episodes) == as_fitted

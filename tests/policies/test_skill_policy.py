@@ -274,3 +274,20 @@ def test_an_unreadable_results_file_is_kept_beside(pretrain_data: Path, tmp_path
     assert Path(trainer.log_dir) == junk.parent.parent
     assert (junk.parent / "results.unreadable.json").read_text() == "{ not json"  # the user's file, kept
     assert json.loads(junk.read_text())["method"] == "bc_scratch"
+
+
+def test_the_representation_is_measured_as_stage_one_left_it_also_after_fine_tuning(
+    stage1_run, pretrain_data: Path
+) -> None:
+    # a run resumed from a checkpoint starts fit with psi fine-tuned: results.json once reported
+    # that psi's reconstruction (0.007-0.035 against 0.25-0.34 for the same stage I and demos)
+    policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
+    episodes = state_datamodule(pretrain_data).episodes("train")
+    as_stage1 = policy.measure_representation(episodes)
+    z, codes = torch.zeros(2, policy.encoder.latent_dim), torch.zeros(2, dtype=torch.long)
+    decoded = policy.decode(z, codes)
+    with torch.no_grad():
+        for p in policy.actions.finetuned_parameters():  # as few-shot fine-tuning moves psi
+            p.add_(0.5)
+    assert not torch.allclose(policy.decode(z, codes), decoded)
+    assert policy.measure_representation(episodes) == as_stage1

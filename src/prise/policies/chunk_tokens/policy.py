@@ -24,6 +24,7 @@ sample.
 from __future__ import annotations
 
 import contextlib
+import copy
 import time
 from typing import Any
 
@@ -150,6 +151,10 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
                 p.requires_grad_(True)
         self.hparams["representation_state"] = self.actions.state()
         self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
+        # the representation as fitted, which that measurement reads: a run resumed from a
+        # checkpoint starts fit with its decoder already fine-tuned (a list keeps it out of the
+        # module tree: not saved, trained or counted)
+        self._as_fitted: list[ChunkRepresentation] = [copy.deepcopy(self.actions)]
         self.tables: ChunkStepTables | None = None  # per-step z_t and targets (cache_latents)
         self.decoder = TokenSequenceDecoder(
             self.encoder.latent_dim,
@@ -273,21 +278,23 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
     def measure_representation(self, episodes: Any) -> dict[str, Any]:
         """Compression and reconstruction on demos the representation was not fitted on: each
         demo cut into the chunks a rollout plays (every H steps), encoded and decoded (on the
-        demo's own latents where the representation reads the state)."""
+        demo's own latents where the representation reads the state), by the representation as
+        fitted, before the task fine-tunes it, also in a resumed run."""
         h, tokens, steps, error, malformed, chunks_seen = self.hparams.horizon, 0, 0, 0.0, 0, 0
+        representation = self._as_fitted[0].to(self.device)
         self.encoder.eval()
         for ep in episodes:
             actions = np.asarray(ep["actions"], dtype=np.float64)
             chunks = episode_chunks(actions, h, stride=h)
             z = None
-            if self.actions.conditioned:
+            if representation.conditioned:
                 obs = {k: v.to(self.device) for k, v in ep["obs"].items()}
                 emb = ep.get("task_emb")
                 z = self.encoder.episode_latents(obs, None if emb is None else emb.to(self.device))[::h]
-            sequences = self.actions.encode(chunks)
-            decoded = self.actions.decode(sequences, z)
+            sequences = representation.encode(chunks)
+            decoded = representation.decode(sequences, z)
             played = (
-                decoded.actions.cpu().double().numpy().reshape(-1, self.actions.action_dim)[: len(actions)]
+                decoded.actions.cpu().double().numpy().reshape(-1, representation.action_dim)[: len(actions)]
             )
             tokens += sum(len(q) for q in sequences)
             steps += len(actions)
@@ -296,7 +303,7 @@ class ChunkTokenPolicy(FrozenEncoderActing, PriseLightningModule):
             chunks_seen += len(chunks)
         return {
             "tokens_per_step": tokens / max(steps, 1),
-            "reconstruction_l1": error / max(steps * self.actions.action_dim, 1),
+            "reconstruction_l1": error / max(steps * representation.action_dim, 1),
             "malformed_chunks": malformed,
             "chunks": chunks_seen,
             "steps": steps,

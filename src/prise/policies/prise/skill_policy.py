@@ -20,6 +20,7 @@ at a fraction of the cost.
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Literal
 
 import numpy as np
@@ -140,6 +141,10 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
             for p in self.actions.finetuned_parameters():
                 p.requires_grad_(True)
         self.representation_metrics: dict[str, Any] = {}  # measured at fit start, into results.json
+        # the representation as stage I left it, which that measurement reads: a run resumed from
+        # a checkpoint starts fit with psi already fine-tuned (a list keeps it out of the module
+        # tree: not saved, trained or counted)
+        self._as_stage1: list[ActionRepresentation] = [copy.deepcopy(self.actions)]
         self.demos: DemoLatents | None = None  # per-step targets (and latents), built once per run
         self.future = 0  # K of the datamodule's windows (cached-latent batches are rebuilt to it)
 
@@ -167,13 +172,13 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
         """Compression and reconstruction on demos stage I and II never saw: each demo's step
         codes tokenized left to right (tokens per action step, as a rollout would play them), and
         every step's action decoded from its own code on its own latent (the L1 per action dimension),
-        as the chunk representations are measured (`ChunkTokenPolicy.measure_representation`)."""
+        as the chunk representations are measured (`ChunkTokenPolicy.measure_representation`).
+        The decoder is stage I's psi, before few-shot fine-tunes it, also in a resumed run."""
         tokens, steps, error, width = 0, 0, 0.0, 1
-        for ep, codes, z in encode_episodes(
-            self.encoder, self.actions, episodes, self.device, "measuring", True
-        ):
+        stage1 = self._as_stage1[0].to(self.device)
+        for ep, codes, z in encode_episodes(self.encoder, stage1, episodes, self.device, "measuring", True):
             assert z is not None
-            decoded = self.decode(
+            decoded = stage1.decode(
                 torch.as_tensor(z, device=self.device), torch.as_tensor(codes, device=self.device)
             )
             actions = ep["actions"].to(self.device).float()
