@@ -155,7 +155,7 @@ class ActPolicy(PriseLightningModule):
         """L1 (mean over action dimensions) of the test-time chunk's first action against a_t.
 
         Unlike ``loss_act_chunk`` it does not depend on k or on the style posterior, so it is the
-        validation number to compare chunk sizes by (docs/results.md: ACT's chunk size k)."""
+        validation number to compare chunk sizes by (docs/results_budgets.md: ACT's chunk size k)."""
         obs = {k: v[:, : self.history] for k, v in batch["obs"].items()}
         first = self.chunk_from_tokens(self.step_tokens(obs, batch.get("task_emb")))[:, 0]
         return (first.float() - batch["actions"][:, 0].float()).abs().mean()

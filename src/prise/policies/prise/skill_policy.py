@@ -298,7 +298,7 @@ class SkillPolicy(FrozenEncoderActing, PriseLightningModule):
     def first_action_l1(self, batch: dict[str, Any]) -> torch.Tensor:
         """L1 (mean over action dimensions) of the action a rollout would play at step t against
         a_t: psi(z_t, first code of argmax pi(z_t)). The same number as BC's and ACT's, so the
-        few-shot budget can be chosen on validation demos for all of them (docs/results.md)."""
+        few-shot budget can be chosen on validation demos for all of them (docs/results_budgets.md)."""
         z, actions, _ = self.batch_latents(batch)
         first_code = self.codes_table[self.pick_tokens(z[:, 0]), 0]
         played = self.decode(z[:, 0], first_code)
