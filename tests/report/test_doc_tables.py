@@ -85,3 +85,19 @@ def test_a_figure_block_writes_its_figures_links_them_and_refuses_someone_elses(
     with pytest.raises(DocTableError, match=r"other.md:1: .*mine_intervals.png, which no report links"):
         update_docs([other], tmp_path)
     assert (tmp_path / "docs" / "mine_intervals.png").read_bytes() == b"mine"
+
+
+def test_the_main_studys_table_names_its_methods() -> None:
+    # issue 33's runs are archived in the same results/cpu/fewshot: a block without --methods
+    # would take them into the method table of the paper's comparison
+    from prise.experiments.methods import FEWSHOT_TABLE
+
+    line = next(
+        line
+        for line in (ROOT / "docs" / "results.md").read_text().splitlines()
+        if line.startswith("<!-- prise-report: results/cpu/fewshot ")
+    )
+    args = line.removeprefix("<!-- prise-report:").removesuffix("-->").split()
+    start = args.index("--methods") + 1
+    end = next((i for i in range(start, len(args)) if args[i].startswith("--")), len(args))
+    assert tuple(args[start:end]) == FEWSHOT_TABLE
