@@ -26,27 +26,29 @@ import platform
 import tempfile
 from pathlib import Path
 
+import yaml
+
 from prise.core.atomic_write import write_text_atomic
 from prise.eval.provenance import code_version, cpu_model
 from prise.eval.stage1_identity import stage1_weights_hash
+from prise.study.layout import stage1_file
 
 METHODS = ("prise", "prise_nobpe")
 DROPPED = ("ckpt_path", "weights_only")  # `fit`'s own keys, not the CLI's without a subcommand
 
 
-def measure(run: Path, stage1: Path) -> dict:
-    """The representation measurement of ``run``'s config with ``stage1`` as its stage I."""
+def measure(config: dict, stage1: Path) -> dict:
+    """The representation measurement of a run's ``config`` with ``stage1`` as its stage I."""
     from prise.cli.fit import PriseCLI
 
-    lines = (run / "config.yaml").read_text().splitlines()
     with tempfile.TemporaryDirectory() as tmp:
-        config = Path(tmp) / "config.yaml"
-        config.write_text("\n".join(line for line in lines if not line.startswith(DROPPED)) + "\n")
+        path = Path(tmp) / "config.yaml"
+        path.write_text(yaml.safe_dump({k: v for k, v in config.items() if k not in DROPPED}))
         cli = PriseCLI(
             run=False,
             args=[
                 "--config",
-                str(config),
+                str(path),
                 f"--model.init_args.pretrained={stage1}",
                 "--trainer.logger=false",
                 "--trainer.callbacks=[]",
@@ -68,17 +70,13 @@ def main() -> None:
         run, recorded = results.parent.parent, json.loads(results.read_text())
         if recorded["method"] not in args.methods or not recorded.get("representation"):
             continue
-        seed = int(recorded["seed"])
-        stage1 = (
-            args.archive
-            / "pretrain"
-            / f"pretrain-metaworld-mt45-s{seed}"
-            / "checkpoints"
-            / "prise_stage1.ckpt"
-        )
+        seed, config = int(recorded["seed"]), yaml.safe_load((run / "config.yaml").read_text())
+        # the archive's stage I of the seed, under its record's name (a stage I retrained in
+        # `<name>-1` is archived as the record's, so the run's own path may name another folder)
+        stage1 = stage1_file(args.archive / "pretrain" / f"pretrain-metaworld-mt45-s{seed}")
         stage1s.setdefault(seed, stage1_weights_hash(stage1))
-        got, want = measure(run, stage1), recorded["representation"]
-        resumed = "ckpt_path: last" in (run / "config.yaml").read_text()
+        got, want = measure(config, stage1), recorded["representation"]
+        resumed = config.get("ckpt_path") == "last"
         rows.append(
             {
                 "run": run.name,
