@@ -11,6 +11,7 @@ from typing import Any
 import lightning.pytorch as pl
 import pytest
 import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
 
 import prise.training.callbacks.rollout_evaluation as rollout_evaluation
 from prise.core.config_error import ConfigError
@@ -94,6 +95,47 @@ def test_the_selected_and_final_weights_play_the_test_episodes(
     # the CPU generation, which a VM's model name ("AMD EPYC") hides
     assert provenance["machine"]["cpu_id"] == cpu_id()
     assert "cpu family" in cpu_id() or not Path("/proc/cpuinfo").exists()
+
+
+class _KilledAtTheEnd(pl.Callback):
+    """Stops the process's fit where a session's end can: after the last checkpoint, before the
+    test episodes (its on_train_end runs before RolloutEvaluation's)."""
+
+    def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
+        raise RuntimeError("killed")
+
+
+def test_a_run_killed_after_its_last_checkpoint_plays_its_test_episodes_when_resumed(
+    stage1_run, pretrain_data: Path, tmp_path: Path
+) -> None:
+    # Lightning skips the training loop of a run resumed at max_steps, on_train_end included, so
+    # such a run never finished (a study's job failed on it, 2026-12-25)
+    def fit(*first: pl.Callback, ckpt_path: str | None = None) -> RolloutEvaluation:
+        pl.seed_everything(0)
+        evaluation = RolloutEvaluation(
+            episodes_per_task=2, test_episodes_per_task=3, every_n_steps=2, num_envs=1, workers=0,
+            max_steps=4, video=False,
+        )  # fmt: skip
+        every = ModelCheckpoint(
+            tmp_path / "checkpoints", every_n_train_steps=2, save_top_k=-1, save_last=True
+        )
+        trainer = quiet_trainer(tmp_path, max_steps=6, callbacks=[*first, evaluation, every])
+        policy = SkillPolicy(stage1_checkpoint(stage1_run), mode="fewshot")
+        trainer.fit(policy, datamodule=state_datamodule(pretrain_data, batch_size=64), ckpt_path=ckpt_path)
+        return evaluation
+
+    with pytest.raises(RuntimeError, match="killed"):
+        fit(_KilledAtTheEnd())
+    killed = json.loads((tmp_path / "eval" / "results.json").read_text())
+    assert not killed["finished"] and [e["step"] for e in killed["evaluations"]] == [2, 4, 6]
+
+    fit(ckpt_path=str(tmp_path / "checkpoints" / "last.ckpt"))
+    results = json.loads((tmp_path / "eval" / "results.json").read_text())
+    assert results["finished"] and results["test_seed"] == 2000 and results["test_episodes_per_task"] == 3
+    fit_steps = [e["step"] for e in results["evaluations"] if e["source"] == "fit"]
+    tests = {e["source"]: e["step"] for e in results["evaluations"] if e["source"].startswith("test_")}
+    assert fit_steps == [2, 4, 6]  # no training and no evaluation again: only the end
+    assert tests == {"test_final": 6, "test_selected": 2}
 
 
 def test_the_pick_is_the_earliest_best_and_a_copy() -> None:
