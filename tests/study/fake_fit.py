@@ -2,7 +2,7 @@
 final files into the folder the study names (``PRISE_STUDY_FOLDER``) at once, records each call
 in ``FAKE_FIT_RECORD`` (one JSON line, with the threads Snakemake gave it), and with
 ``FAKE_FIT_SECONDS`` it first sleeps, holding a ``last.ckpt`` as a real run would, so that a test
-can kill it halfway."""
+can kill it halfway; the run named ``FAKE_FIT_FAIL`` fails, leaving no results."""
 
 from __future__ import annotations
 
@@ -36,6 +36,8 @@ def main(args: list[str]) -> int:
     (folder / "checkpoints").mkdir(parents=True, exist_ok=True)
     (folder / "checkpoints" / "last.ckpt").write_text("training")
     time.sleep(float(os.environ.get("FAKE_FIT_SECONDS", "0")))
+    if folder.name == os.environ.get("FAKE_FIT_FAIL"):
+        return 1
     if pretraining:
         (folder / "checkpoints" / "prise_stage1.ckpt").write_text("stage I")
         (folder / "skill_vocabulary_stats.json").write_text(json.dumps({"zeta": 0.5}))

@@ -165,6 +165,24 @@ def test_a_killed_study_resumes_only_what_is_unfinished(
     assert len({c["run"] for c in before + after}) == len(before) - 1 + len(after) == QUICKSTART_RUNS
 
 
+def test_a_failed_run_stops_no_other_run(
+    tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a study runs unattended for days: one failed run must not leave the others unstarted (one at a
+    # time, Snakemake starts this BC run first, and without --keep-going started nothing after it)
+    plan = _plan(tmp_path)
+    runs = {j.id.split("/")[-1] for j in plan.jobs if j.id.startswith(("fewshot/", "pretrain/"))}
+    failing = "bc_scratch-metaworld-pick-place-wall-s0"
+    assert failing in runs and len(runs) == QUICKSTART_RUNS
+    monkeypatch.setenv("FAKE_FIT_FAIL", failing)
+    assert run(plan) != 0
+    assert {c["run"] for c in _calls(record)} == runs  # every other run was trained
+    before = len(_calls(record))
+    monkeypatch.delenv("FAKE_FIT_FAIL")
+    assert run(plan) == 0  # the next start trains what failed, and only that
+    assert [c["run"] for c in _calls(record)[before:]] == [failing]
+
+
 @pytest.mark.slow
 def test_two_studies_never_train_the_same_run(
     tmp_path: Path, record: Path, monkeypatch: pytest.MonkeyPatch

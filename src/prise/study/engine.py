@@ -137,6 +137,7 @@ def snakemake_command(
         "--cores",
         str(threads * processes),
         "--rerun-incomplete",
+        "--keep-going",  # a failed run stops only what needs it; the study still ends non-zero
         "--rerun-triggers",
         "mtime",
         "params",
