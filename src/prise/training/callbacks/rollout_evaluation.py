@@ -124,7 +124,6 @@ class RolloutEvaluation(pl.Callback):
         self.finished = False
         self._seconds = 0.0  # wall time of the last evaluation's rollouts (logged as eval/seconds)
         self._loaded: tuple[int, int] | None = None  # (epoch, step) of a checkpoint given to validate
-        self._trained = False  # this fit ran its training loop (on_train_start)
 
     # --- settings the module's tasks decide, checked before training ---------------------------
     def on_fit_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -181,24 +180,21 @@ class RolloutEvaluation(pl.Callback):
         if self.every_n_steps and step % self.every_n_steps == 0 and self.last_evaluated_step != step:
             self.evaluate(trainer, pl_module)
 
-    def on_train_start(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
-        self._trained = True
-
     def on_train_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         self._finish(trainer, pl_module)
 
     def on_fit_end(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         # A run killed after its last checkpoint but before its end (the test episodes, results.json's
         # `finished`) resumes at max_steps, where Lightning skips the training loop, on_train_end
-        # included: its end is played here, on the device the strategy's teardown took it off
-        if not self._trained and self.history and not self.finished:
+        # included (which would have set `finished`): its end is played here, on the device the
+        # strategy's teardown took it off
+        if self.history and not self.finished:
             device = pl_module.device
             pl_module.to(trainer.strategy.root_device)
             try:
                 self._finish(trainer, pl_module)
             finally:
                 pl_module.to(device)
-        self._trained = False
 
     def _finish(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
         """The end of training: the last evaluation, the test episodes, results.json finished."""
