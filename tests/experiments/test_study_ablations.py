@@ -230,6 +230,16 @@ def test_an_ablation_values_mean_holds_only_its_seeds_with_every_task(tmp_path: 
     assert on.split(" | ")[1] == "30.0 / 30.0" and on.endswith("| 1 of 2 | 3 |")  # seed 0's mean only
 
 
+def test_an_ablations_title_ends_in_one_stop(tmp_path: Path) -> None:
+    from prise.report.ablation_table import ablation_table
+    from tests.report.test_report import _results
+
+    _results(tmp_path / "a-v3-s0", "prise", 0, [{"a-v3": 0.5}])
+    for about, title in (("with or without loss_dyn", "loss_dyn."), ("frozen or not?", "not?")):
+        text = ablation_table("dynamics", about, {"on": [tmp_path / "a-v3-s0"]}, reps=20)
+        assert text.splitlines()[0] == f"Ablation `dynamics`: {about.rsplit(' ', 1)[0]} {title}"
+
+
 def test_each_value_is_paired_with_the_default_by_seed_even_under_another_method_name(tmp_path: Path) -> None:
     from prise.report.ablation_table import ablation_table
     from tests.report.test_report import _results

@@ -51,7 +51,8 @@ def ablation_table(
         "seeds",
         "runs",
     ]
-    lines = [f"Ablation `{name}`: {about}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    title = about if about.endswith((".", "?", "!")) else f"{about}."
+    lines = [f"Ablation `{name}`: {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     per_task: dict[str, dict] = {}  # value -> task -> protocol -> per-seed values
     methods: dict[str, str] = {}
     for value, runs in loaded.items():
