@@ -65,6 +65,8 @@ reproduce-cpu-study: setup
 	$(BIN)/prise-study cpu --seeds $(SEEDS) --methods bc_scratch act --results results/cpu --processes $(PROCS)
 	$(BIN)/prise-study cpu_goal_hidden --seeds $(ABLATION_SEEDS) --methods prise prise_nobpe bc_pretrained bc_scratch \
 		--results results/cpu_goal_hidden --processes $(PROCS)
+	$(BIN)/prise-study cpu_goal_hidden --ablation bc_encoder --seeds $(ABLATION_SEEDS) \
+		--results results/cpu_goal_hidden --processes $(PROCS)
 	$(BIN)/prise-study cpu --ablation $(FIDELITY_ABLATIONS) --seeds $(ABLATION_SEEDS) --results results/cpu \
 		--processes $(PROCS)
 
