@@ -235,9 +235,12 @@ def test_an_ablations_title_ends_in_one_stop(tmp_path: Path) -> None:
     from tests.report.test_report import _results
 
     _results(tmp_path / "a-v3-s0", "prise", 0, [{"a-v3": 0.5}])
-    for about, title in (("with or without loss_dyn", "loss_dyn."), ("frozen or not?", "not?")):
+    for about, title in (
+        ("with or without loss_dyn", "with or without loss_dyn."),
+        ("frozen or not?", "frozen or not?"),
+    ):
         text = ablation_table("dynamics", about, {"on": [tmp_path / "a-v3-s0"]}, reps=20)
-        assert text.splitlines()[0] == f"Ablation `dynamics`: {about.rsplit(' ', 1)[0]} {title}"
+        assert text.splitlines()[0] == f"Ablation `dynamics`: {title}"
 
 
 def test_each_value_is_paired_with_the_default_by_seed_even_under_another_method_name(tmp_path: Path) -> None:
