@@ -45,6 +45,16 @@ def test_a_block_is_filled_from_the_archive_and_a_hand_edit_is_named(tmp_path: P
     )
 
 
+def test_a_block_reads_only_the_seeds_it_names(tmp_path: Path) -> None:
+    _run(tmp_path / "results" / "a", 0, [0.3])
+    _run(tmp_path / "results" / "b", 1, [0.7])
+    doc = tmp_path / "doc.md"
+    doc.write_text("<!-- prise-report: results --reps 200 --seeds 1 -->\n<!-- /prise-report -->\n")
+    update_docs([doc], tmp_path)
+    text = doc.read_text()
+    assert "**70.0 / 70.0**" in text and "1 runs (seed 1);" in text
+
+
 def test_a_block_without_its_files_names_the_doc_and_line(tmp_path: Path) -> None:
     doc = tmp_path / "doc.md"
     doc.write_text("intro\n<!-- include: results/gone.md -->\n<!-- /include -->\n")

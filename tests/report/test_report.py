@@ -158,3 +158,24 @@ def test_the_mean_holds_only_seeds_that_finished_every_task(tmp_path: Path) -> N
         " (no seed has all 2 tasks yet) | 2 |"
     )
     assert 'seeds "k of n": k of the n seeds with runs so far' in text
+
+
+def test_seeds_reads_every_method_on_the_same_seeds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for seed, rate in [(0, 0.4), (1, 0.6), (2, 1.0)]:  # PRISE ran a third seed, BC did not
+        _results(tmp_path / f"prise-{seed}", "prise", seed, [{"t1-v3": rate}])
+    for seed in (0, 1):
+        _results(tmp_path / f"bc-{seed}", "bc_scratch", seed, [{"t1-v3": 0.5}])
+    every = report([tmp_path], reps=200)
+    assert "| PRISE | 66.7 ± 24.9 / 66.7 ± 24.9 | **66.7 ± 24.9 / 66.7 ± 24.9** | 3 |" in every
+    assert "5 runs (seeds 0-2);" in every
+    same = report([tmp_path], reps=200, seeds=[0, 1])
+    assert "| PRISE | 50.0 ± 10.0 / 50.0 ± 10.0 | **50.0 ± 10.0 / 50.0 ± 10.0** | 2 |" in same
+    assert "4 runs (seeds 0, 1);" in same
+    with pytest.raises(ValueError, match=r"--seeds 5: no run of it under"):
+        report([tmp_path], reps=200, seeds=[0, 5])
+    assert main([str(tmp_path), "--reps", "200", "--seeds", "0", "1"]) == 0
+    assert "4 runs (seeds 0, 1);" in capsys.readouterr().out
+    assert main([str(tmp_path), "--seeds", "7"]) == 1
+    assert "--seeds 7: no run of it under" in capsys.readouterr().err

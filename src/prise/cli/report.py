@@ -1,10 +1,11 @@
 """`prise-report RUN_DIRS...`: the paper's table from runs' ``eval/results.json`` files.
 
 Rows are methods, columns tasks and their mean; each cell is the success rate in percent, mean
-± std over seeds, under the two protocols side by side: the *best* evaluated checkpoint (the
-paper's figure) / the *final* one. The best checkpoint of a run is its evaluation with the
-highest mean success; its per-task rates are read there. The mean column holds the seeds that
-have finished every task (the seeds column says "k of n" while only k of n have).
+± std over seeds, under three figures side by side: the *best* evaluated checkpoint, picked and
+scored on the validation episodes (the paper's figure) / the checkpoint they *selected* and the
+*final* one, both scored on test episodes (runs scored on validation episodes only show best /
+final). The mean column holds the seeds that have finished every task (the seeds column says
+"k of n" while only k of n have).
 
 Then the statistics (`prise.report.statistics`, rliable): mean and IQM over seeds x tasks with 95%
 stratified bootstrap intervals, and the probability that PRISE improves on its alternatives.
@@ -13,7 +14,8 @@ report must have run the same protocol (episodes, evaluation seed, evaluated che
 
     prise-report runs/metaworld_cpu/fewshot --out runs/metaworld_cpu/report.md
 
-With ``--cost``, what each method costs (`prise.report.cost_table`); ``--methods`` picks rows.
+With ``--cost``, what each method costs (`prise.report.cost_table`); ``--methods`` picks rows,
+``--seeds`` the seeds (every method of a table on the same seeds, where some ran more).
 With ``--against DIR``, each method's success beside another archive's of the same protocol,
 paired by seed and task, and the difference with its interval (`prise.report.paired_comparison`):
 
@@ -77,6 +79,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="only these methods' runs (default: every method found)",
     )
     parser.add_argument(
+        "--seeds",
+        nargs="+",
+        type=int,
+        metavar="SEED",
+        help="only these seeds' runs (default: every seed found): every method on the same seeds "
+        "where some ran more",
+    )
+    parser.add_argument(
         "--cost",
         action="store_true",
         help="add what each method costs: the representation's fit (s), training and rollout steps/s, "
@@ -128,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.pretrain,
                 against=args.against,
                 against_labels=tuple(args.labels or DEFAULT_LABELS),
+                seeds=args.seeds,
             )
         )
     except (FileNotFoundError, ValueError) as err:

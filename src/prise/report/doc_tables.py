@@ -68,6 +68,7 @@ def _report_parser() -> argparse.ArgumentParser:
     parser.add_argument("--paper", choices=sorted(PAPER))
     parser.add_argument("--reps", type=int, default=BOOTSTRAP_REPS)
     parser.add_argument("--methods", nargs="+")
+    parser.add_argument("--seeds", nargs="+", type=int)
     parser.add_argument("--cost", action="store_true")
     parser.add_argument("--pretrain", nargs="+", default=[])
     parser.add_argument("--figures")
@@ -98,6 +99,7 @@ def block_text(
         paper=parsed.paper,
         reps=parsed.reps,
         methods=parsed.methods,
+        seeds=parsed.seeds,
         cost=parsed.cost,
         pretrain=[root / p for p in parsed.pretrain],
         against=[root / a for a in parsed.against],

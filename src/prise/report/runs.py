@@ -86,6 +86,20 @@ def seed_count(seeds: Sequence[int] | set[int], complete: Sequence[int]) -> str:
     return f"{len(complete)} of {len(seeds)}" if complete and len(complete) < len(seeds) else str(len(seeds))
 
 
+def seeds_phrase(seeds: Iterable[int]) -> str:
+    """``seeds 0-3``, ``seeds 0, 1, 5`` or ``seed 5``: the seeds a report read, three or more
+    consecutive seeds as a range."""
+    values = sorted(set(seeds))
+    groups: list[list[int]] = []
+    for v in values:
+        if groups and v == groups[-1][-1] + 1:
+            groups[-1].append(v)
+        else:
+            groups.append([v])
+    parts = [f"{g[0]}-{g[-1]}" if len(g) > 2 else ", ".join(map(str, g)) for g in groups]
+    return ("seeds " if len(values) > 1 else "seed ") + ", ".join(parts)
+
+
 def find_results(paths: Iterable[str | Path]) -> list[Path]:
     """``eval/results.json`` files in or under each path (a run folder or any folder above),
     sorted and each once: the order the folders come in (a study's plan, a shell glob) would

@@ -30,6 +30,7 @@ from prise.report.runs import (
     protocols_of,
     protocols_phrase,
     seed_count,
+    seeds_phrase,
 )
 from prise.report.statistics import BOOTSTRAP_REPS, ScoreGrid, aggregates, improvements, statistics_markdown
 
@@ -132,20 +133,24 @@ def markdown_table(runs: Sequence[RunResult], paper: str | None = None) -> str:
     return "\n".join(lines) + legend
 
 
-def _load_runs(paths: Iterable[str | Path], methods: Sequence[str] | None) -> list[RunResult]:
-    """The runs of every results file under ``paths`` (only ``methods``' when given, each of which
-    must have one)."""
+def _load_runs(
+    paths: Iterable[str | Path], methods: Sequence[str] | None, seeds: Sequence[int] | None = None
+) -> list[RunResult]:
+    """The runs of every results file under ``paths`` (only ``methods``' and ``seeds``' when given,
+    each of which must have one)."""
     paths = list(paths)
     files = find_results(paths)
     if not files:
         raise FileNotFoundError(f"no eval/{RESULTS_FILE} under {', '.join(map(str, paths))}")
     runs = [load_run(f) for f in files]
-    if methods is not None:
-        unknown = sorted(set(methods) - {r.method for r in runs})
+    where = ", ".join(map(str, paths))
+    for option, key, wanted in (("--methods", "method", methods), ("--seeds", "seed", seeds)):
+        if wanted is None:
+            continue
+        unknown = sorted(set(wanted) - {getattr(r, key) for r in runs})
         if unknown:
-            where = ", ".join(map(str, paths))
-            raise ValueError(f"--methods {' '.join(unknown)}: no run of it under {where}")
-        runs = [r for r in runs if r.method in methods]
+            raise ValueError(f"{option} {' '.join(map(str, unknown))}: no run of it under {where}")
+        runs = [r for r in runs if getattr(r, key) in wanted]
     return runs
 
 
@@ -209,6 +214,7 @@ def report(
     root: Path = Path("."),
     against: Sequence[str | Path] = (),
     against_labels: tuple[str, str] = DEFAULT_LABELS,
+    seeds: Sequence[int] | None = None,
 ) -> str:
     """The markdown report of every results file under ``paths``: the per-task table, then
     rliable's aggregates (`prise.report.statistics`) when a method has finished runs on every task.
@@ -231,13 +237,15 @@ def report(
         against: another archive of the same methods: add the paired comparison of the runs with
             it (`prise.report.paired_comparison`), under the same evaluation settings.
         against_labels: with ``against``, what the runs and that archive are.
+        seeds: only these seeds' runs (default: every seed found), so that every method of a
+            table is read on the same seeds where some ran more.
     """
     linked = figures is not None
     if out is not None:
         check_out_is_ours(out)
         figures = FigureFiles.beside(out)
-    runs = _load_runs(paths, methods)
-    others = _load_runs(against, methods) if against else []
+    runs = _load_runs(paths, methods, seeds)
+    others = _load_runs(against, methods, seeds) if against else []
     check_protocol(runs)
     if others:  # the two archives: each one run per cell, and together one protocol
         check_protocol(others)
@@ -250,7 +258,8 @@ def report(
     checkpoints = sorted({r.evaluations for r in runs if r.finished})
     text += (
         f"\n\nSuccess %, {protocols_phrase(protocols_of(runs))}, mean ± std over seeds; "
-        f"{len(runs)} runs, episodes per task and evaluation: {', '.join(map(str, episodes))}; "
+        f"{len(runs)} runs ({seeds_phrase(r.seed for r in runs)}); "
+        f"episodes per task and evaluation: {', '.join(map(str, episodes))}; "
         f"evaluated checkpoints per finished run: {', '.join(map(str, checkpoints)) or '-'}."
     )
     tested = [r for r in runs if r.tested]
