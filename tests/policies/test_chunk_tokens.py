@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,9 @@ def test_a_chunk_token_policy_trains_rolls_out_and_reloads(
     results = json.loads((Path(trainer.log_dir) / "eval" / "results.json").read_text())
     task = results["evaluations"][0]["tasks"][FEWSHOT_TASK]
     assert results["method"] == representation and task["episodes"] == 1 and 1 <= task["mean_length"] <= 40
+    # its rollout counted its plans, one per H steps played, and those it could not decode whole
+    assert task["plans"] == math.ceil(task["mean_length"] / H)
+    assert 0 <= task["malformed_plans"] <= task["plans"]
     # compression and reconstruction on the few-shot demos, which the representation was not fitted on
     measured = results["representation"]
     assert measured["steps"] > 0 and measured["chunks"] >= measured["steps"] / H
@@ -193,6 +197,12 @@ def test_a_tiny_comparison_runs_and_reports(
     for other in ("bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"):
         assert f"PRISE > {other}" in text
     assert "tokens per step" in text  # the representations' compression, beside their success
+    compression = text.splitlines().index(
+        "| method | tokens per step | reconstruction L1 | malformed plans % | runs |"
+    )
+    rows = [row.split(" | ") for row in text.splitlines()[compression + 2 : compression + 7]]
+    malformed = {row[0][2:]: row[3] for row in rows}
+    assert malformed["PRISE"] == "-" and all(0 <= float(malformed[m]) <= 100 for m in ("bins", "FAST"))
     head = text.splitlines().index("| method | fit (s) | train steps/s | rollout steps/s | vs bare | runs |")
     rows = {row.split(" | ")[0][2:]: row.split(" | ") for row in text.splitlines()[head + 2 : head + 7]}
     assert set(rows) == {"PRISE", "bins", "FAST", "FSQ (QueST)", "RVQ (VQ-BeT)"}

@@ -33,11 +33,15 @@ def _agent_options(args: argparse.Namespace) -> dict[str, int]:
 
 
 def table(result: Evaluation) -> str:
-    """The evaluation as a markdown table (never wrapped or truncated)."""
-    lines = ["| task | success % | episodes | mean length |", "|---|---|---|---|"]
+    """The evaluation as a markdown table (never wrapped or truncated); a chunk planner's also
+    says how many of its planned chunks decoded from malformed token sequences."""
+    planned = any(r.plans is not None for r in result.tasks.values())
+    extra = " malformed plans |" if planned else ""
+    lines = [f"| task | success % | episodes | mean length |{extra}", "|---|---|---|---|" + "---|" * planned]
     for task, r in result.tasks.items():
-        lines.append(f"| {task} | {100 * r.success_rate:.1f} | {r.episodes} | {r.mean_length:.1f} |")
-    lines.append(f"| **mean** | **{100 * result.mean_success:.1f}** | | |")
+        row = f"| {task} | {100 * r.success_rate:.1f} | {r.episodes} | {r.mean_length:.1f} |"
+        lines.append(row + (f" {r.malformed_plans} of {r.plans} |" if planned else ""))
+    lines.append(f"| **mean** | **{100 * result.mean_success:.1f}** | | |" + " |" * planned)
     return "\n".join(lines)
 
 
@@ -97,9 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileNotFoundError, ValueError, NotImplementedError, PretrainedFolderError) as err:
         print(f"prise: error: {err}", file=sys.stderr)
         return 1
-    result = Evaluation(
-        int(checkpoint.get("epoch", 0)), step, {t: TaskResult.of(rollouts.episodes[t]) for t in names}, "eval"
-    )
+    tasks = {t: TaskResult.of(rollouts.episodes[t], rollouts.plans.get(t)) for t in names}
+    result = Evaluation(int(checkpoint.get("epoch", 0)), step, tasks, "eval")
     if args.pretrained is not None:  # the folder's own eval/
         ckpt = (args.pretrained / WEIGHTS).resolve()
         run = args.pretrained.resolve()

@@ -8,6 +8,7 @@ callback (writes), `prise eval` (writes beside it), `prise-report` and `prise-st
      "evaluations": [{"epoch": 19, "step": 60, "source": "fit", "mean_success": 0.5,
                       "tasks": {"hand-insert-v3": {"success_rate": 0.5, "episodes": 10,
                                                    "successes": 5, "mean_length": 212.3}}}, ...,
+                     # a chunk-token policy's tasks also hold "plans" and "malformed_plans"
                      {"step": 60, "source": "test_selected", ...}, {"step": 90, "source": "test_final", ...}],
      "provenance": {...}}
 
@@ -42,21 +43,33 @@ class ResultsError(ValueError):
 
 @dataclass(frozen=True)
 class TaskResult:
-    """One task's episodes in one evaluation."""
+    """One task's episodes in one evaluation; for a policy that plans chunks of tokens, also how
+    many chunks its episodes planned and how many of those decoded from a malformed sequence
+    (`prise.actions.chunk_representation`: one that is not a whole chunk; ``None`` for others)."""
 
     success_rate: float
     episodes: int
     successes: int
     mean_length: float
+    plans: int | None = None
+    malformed_plans: int | None = None
 
     @staticmethod
-    def of(rows: Sequence[tuple[int, bool, int]]) -> TaskResult:
-        """From ``(episode, success, length)`` rows."""
+    def of(rows: Sequence[tuple[int, bool, int]], plans: tuple[int, int] | None = None) -> TaskResult:
+        """From ``(episode, success, length)`` rows and the ``(plans, malformed)`` counts."""
         n = len(rows)
         successes = sum(bool(s) for _, s, _ in rows)
         return TaskResult(
-            successes / n if n else 0.0, n, successes, sum(length for _, _, length in rows) / n if n else 0.0
+            successes / n if n else 0.0,
+            n,
+            successes,
+            sum(length for _, _, length in rows) / n if n else 0.0,
+            *(plans or (None, None)),
         )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Its fields, without the plan counts of a policy that plans none."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
 
 
 @dataclass(frozen=True)
@@ -79,7 +92,11 @@ class Evaluation:
     def from_dict(e: Mapping[str, Any]) -> Evaluation:
         tasks = {
             t: TaskResult(
-                float(r["success_rate"]), int(r["episodes"]), int(r["successes"]), float(r["mean_length"])
+                float(r["success_rate"]),
+                int(r["episodes"]),
+                int(r["successes"]),
+                float(r["mean_length"]),
+                *(None if r.get(k) is None else int(r[k]) for k in ("plans", "malformed_plans")),
             )
             for t, r in e["tasks"].items()
         }
@@ -98,7 +115,7 @@ class Evaluation:
             "step": self.step,
             "source": self.source,
             "mean_success": self.mean_success,
-            "tasks": {k: asdict(v) for k, v in self.tasks.items()},
+            "tasks": {k: v.to_dict() for k, v in self.tasks.items()},
         }
 
 

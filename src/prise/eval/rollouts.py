@@ -92,11 +92,13 @@ class TaskEnvs:
 
 @dataclass
 class Rollouts:
-    """What `evaluate` played: per task, ``(episode, success, length)`` rows in episode order, and
-    the recorded episodes (frames, success, length) when asked for."""
+    """What `evaluate` played: per task, ``(episode, success, length)`` rows in episode order, the
+    recorded episodes (frames, success, length) when asked for, and, for an agent that plans
+    chunks (`ChunkTokenAgent`), the chunks it planned and how many decoded from malformed sequences."""
 
     episodes: dict[str, list[EpisodeRow]] = field(default_factory=dict)
     videos: dict[str, list[EpisodeResult]] = field(default_factory=dict)
+    plans: dict[str, tuple[int, int]] = field(default_factory=dict)
 
 
 def evaluate(
@@ -156,7 +158,23 @@ def evaluate(
         out.episodes[task.name] = [(ep, r.success, r.length) for ep, r in zip(episodes, results, strict=True)]
         if recorded:
             out.videos[task.name] = list(results[:recorded])
+        if hasattr(agent, "malformed"):  # a chunk planner counts what it could not decode whole
+            out.plans[task.name] = (int(agent.plans), int(agent.malformed))
     return out
+
+
+def gather_plans(local: dict[str, tuple[int, int]], world: int) -> dict[str, tuple[int, int]]:
+    """Every rank's ``(plans, malformed)`` counts, summed per task (every rank gets the sums)."""
+    if world == 1 or not (dist.is_available() and dist.is_initialized()):
+        return local
+    parts: list[Any] = [None] * world
+    dist.all_gather_object(parts, local)
+    summed: dict[str, tuple[int, int]] = {}
+    for part in parts:
+        for task, (plans, malformed) in part.items():
+            before = summed.get(task, (0, 0))
+            summed[task] = (before[0] + plans, before[1] + malformed)
+    return summed
 
 
 def gather_episodes(local: dict[str, list[EpisodeRow]], world: int) -> dict[str, list[EpisodeRow]]:

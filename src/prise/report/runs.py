@@ -50,6 +50,8 @@ class RunResult:
     stage1: str | None = None  # content hash of the stage-I checkpoint it started from (provenance)
     stage1_weights: str | None = None  # and of its weights and vocabulary (`eval/stage1_identity.py`)
     data: dict = field(default_factory=dict)  # demo file -> content hash (provenance)
+    # a chunk planner's (plans, malformed) over every evaluation's rollouts; None where none counted
+    plans: tuple[int, int] | None = None
 
     @property
     def tested(self) -> bool:
@@ -142,7 +144,18 @@ def load_run(path: Path) -> RunResult:
         stage1=results.provenance.get("stage1_checkpoint"),
         stage1_weights=results.provenance.get("stage1_weights"),
         data=dict(results.provenance.get("data", {})),
+        plans=planned_chunks(results),
     )
+
+
+def planned_chunks(results: ResultsFile) -> tuple[int, int] | None:
+    """The chunks a chunk-token policy planned in all of a run's rollouts (every evaluation, on
+    validation and test episodes) and how many decoded from malformed sequences; ``None`` for a
+    run that counted none (another policy, or one from before the count, 2026-12-25)."""
+    counted = [r for e in results.evaluations for r in e.tasks.values() if r.plans is not None]
+    if not counted:
+        return None
+    return sum(r.plans or 0 for r in counted), sum(r.malformed_plans or 0 for r in counted)
 
 
 def run_timing(run: Path) -> dict[str, Any]:

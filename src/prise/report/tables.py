@@ -329,8 +329,10 @@ def tokens_per_step(runs: Sequence[RunResult], methods: Sequence[str]) -> dict[s
 
 def representation_table(runs: Sequence[RunResult], methods: Sequence[str]) -> str:
     """Each token method's compression and reconstruction on its runs' own few-shot demos
-    (results.json's ``representation``, means over runs), as markdown; empty when no run has them."""
+    (results.json's ``representation``, means over runs), and, where a method plans chunks of
+    tokens, how many of its rollouts' plans were malformed, as markdown; empty when no run has them."""
     labels = method_labels()
+    chunked = any(_plans_chunks(r) for r in runs)
     rows = []
     for method in methods:
         measured = [r.representation for r in runs if r.method == method and r.representation]
@@ -338,23 +340,47 @@ def representation_table(runs: Sequence[RunResult], methods: Sequence[str]) -> s
             continue
         tokens = sum(m["tokens_per_step"] for m in measured) / len(measured)
         l1 = sum(m["reconstruction_l1"] for m in measured) / len(measured)
-        chunks = sum(m.get("chunks", 0) for m in measured)
-        bad = sum(m.get("malformed_chunks", 0) for m in measured)
-        malformed = f"{100 * bad / chunks:.1f}" if chunks else "-"
+        malformed = f" {_malformed_plans([r for r in runs if r.method == method])} |" if chunked else ""
         rows.append(
-            f"| {labels.get(method, method)} | {tokens:.3f} | {l1:.4f} | {malformed} | {len(measured)} |"
+            f"| {labels.get(method, method)} | {tokens:.3f} | {l1:.4f} |{malformed} {len(measured)} |"
         )
     if not rows:
         return ""
+    note = (
+        " Malformed plans: of the chunks the policy planned in its rollouts (every evaluation, validation "
+        "and test episodes), the share whose token sequence did not decode to a whole chunk, repaired as "
+        "the representation's docstring says; summed over the runs that counted them (runs from before "
+        "2026-12-25 did not: the cell says where some did not)."
+    )
     return "\n".join(
         [
-            "| method | tokens per step | reconstruction L1 | malformed chunks % | runs |",
-            "|---|---|---|---|---|",
+            "| method | tokens per step | reconstruction L1 |"
+            + (" malformed plans % |" if chunked else "")
+            + " runs |",
+            "|---|---|---|" + ("---|" if chunked else "") + "---|",
             *rows,
             "",
             "Measured on each run's own few-shot demos, which its representation was not fitted on: tokens "
             "per action step as a rollout plays them, and the L1 per action dimension of the demo's actions "
             "decoded from their own tokens (on the demo's own states where the representation reads the "
-            "state); mean over runs.",
+            "state); mean over runs." + (note if chunked else ""),
         ]
     )
+
+
+def _plans_chunks(run: RunResult) -> bool:
+    """A run of a policy that plans chunks of tokens (it counts malformed ones on its demos)."""
+    return run.plans is not None or "malformed_chunks" in run.representation
+
+
+def _malformed_plans(runs: Sequence[RunResult]) -> str:
+    """The share of planned chunks that were malformed, over the runs that counted them ("-" for
+    a method that plans no chunks)."""
+    if not any(_plans_chunks(r) for r in runs):
+        return "-"
+    counted = [r.plans for r in runs if r.plans is not None]
+    plans, bad = sum(p for p, _ in counted), sum(b for _, b in counted)
+    if not plans:
+        return "not counted"
+    share = f"{100 * bad / plans:.1f}"
+    return share if len(counted) == len(runs) else f"{share} ({len(counted)} of {len(runs)} runs)"

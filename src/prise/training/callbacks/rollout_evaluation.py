@@ -31,7 +31,7 @@ from prise.envs.factory import check_step_limit
 from prise.eval.provenance import run_provenance
 from prise.eval.results import RESULTS_FILE, TEST_SOURCES, Evaluation, ResultsError, ResultsFile, TaskResult
 from prise.eval.rollout_progress import RolloutProgress, evaluation_line
-from prise.eval.rollouts import TaskEnvs, evaluate, gather_episodes
+from prise.eval.rollouts import TaskEnvs, evaluate, gather_episodes, gather_plans
 from prise.eval.videos import save_video
 from prise.training.callbacks.plots import line_plot, log_image
 from prise.training.callbacks.run_folder import run_dir
@@ -305,8 +305,8 @@ class RolloutEvaluation(pl.Callback):
         finally:
             pl_module.train(was_training)
         self._seconds = progress.seconds
-        rows = gather_episodes(rollouts.episodes, world)
-        return {t: TaskResult.of(rows.get(t, [])) for t in names}, rollouts.videos
+        rows, plans = gather_episodes(rollouts.episodes, world), gather_plans(rollouts.plans, world)
+        return {t: TaskResult.of(rows.get(t, []), plans.get(t)) for t in names}, rollouts.videos
 
     @torch.no_grad()
     def _score_on_test(self, trainer: pl.Trainer, pl_module: pl.LightningModule) -> None:
@@ -355,6 +355,8 @@ class RolloutEvaluation(pl.Callback):
         for task, r in result.tasks.items():
             metrics[f"eval/success/{task}"] = r.success_rate
             metrics[f"eval/length/{task}"] = r.mean_length
+            if r.plans:  # a chunk planner's share of chunks decoded from malformed sequences
+                metrics[f"eval/malformed/{task}"] = (r.malformed_plans or 0) / r.plans
         for logger in trainer.loggers:
             logger.log_metrics(metrics, step=result.step)
         self._plot(trainer, out)
