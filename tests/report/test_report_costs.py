@@ -74,3 +74,14 @@ def test_methods_picks_the_rows_and_an_unknown_one_is_named(tmp_path: Path) -> N
     assert "| PRISE | " in text and "| BC scratch | " not in text and "1 runs" in text
     with pytest.raises(ValueError, match=r"--methods fast: no run of it under"):
         report([tmp_path], reps=200, methods=["prise", "fast"])
+
+
+def test_stage_i_is_timed_on_the_report_runs_own_seeds(tmp_path: Path) -> None:
+    runs, pretrain = tmp_path / "fewshot", tmp_path / "pretrain"
+    _timed_run(runs / "fast-0", "fast", 0, train_s=100, eval_s=40, fit_s=12.0)
+    _pretraining(pretrain / "s0", wall=1200, stage2=0)  # 20 min
+    _pretraining(pretrain / "s5", wall=6000, stage2=0)  # a seed no run of the report started from
+    (pretrain / "s0" / "study_settings.json").write_text(json.dumps({"seed_everything": 0}))
+    (pretrain / "s5" / "config.yaml").write_text("seed_everything: 5\n")
+    text = report([runs], reps=200, cost=True, pretrain=[pretrain], root=tmp_path)
+    assert "a median of 20 min per seed (1 pretraining runs)" in text

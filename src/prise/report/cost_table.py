@@ -16,9 +16,12 @@ the bare environments (issue 33's cost figures).
 
 from __future__ import annotations
 
+import json
 import statistics
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
+
+import yaml
 
 from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.methods import method_labels
@@ -51,19 +54,36 @@ def _cell(value: float | None, digits: int) -> str:
     return "-" if value is None else f"{value:,.{digits}f}"
 
 
-def pretraining_seconds(pretrain: Sequence[Path]) -> tuple[float | None, float | None, int]:
+def pretraining_seconds(
+    pretrain: Sequence[Path], seeds: Collection[int] | None = None
+) -> tuple[float | None, float | None, int]:
     """Median seconds of stage I (the run's wall time less stage II) and of stage II over the
-    pretraining runs in ``pretrain`` (folders holding run folders), and how many were timed."""
+    pretraining runs in ``pretrain`` (folders holding run folders), only those of ``seeds`` where
+    a run says its seed (the report's runs' own stage Is), and how many were timed."""
     stage1, stage2 = [], []
     for folder in pretrain:
         for timing_file in sorted(Path(folder).glob(f"*/{TIMING_FILE}")):
             timing = run_timing(timing_file.parent)
-            if not timing:
+            seed = _training_seed(timing_file.parent)
+            if not timing or (seeds is not None and seed is not None and seed not in seeds):
                 continue
             bpe = float(timing.get("phases", {}).get("stage II", 0.0))
             stage1.append(float(timing["wall"]) - bpe)
             stage2.append(bpe)
     return _median(stage1), _median(stage2), len(stage1)
+
+
+def _training_seed(run: Path) -> int | None:
+    """The seed a run folder trained with (``seed_everything`` of its study_settings.json or its
+    config.yaml), or ``None`` where neither says."""
+    for name, read in (("study_settings.json", json.loads), ("config.yaml", yaml.safe_load)):
+        try:
+            seed = read((run / name).read_text()).get("seed_everything")
+        except (OSError, ValueError, AttributeError, yaml.YAMLError):
+            continue
+        if isinstance(seed, int) and not isinstance(seed, bool):
+            return seed
+    return None
 
 
 def cost_table(
@@ -74,7 +94,7 @@ def cost_table(
     labels = method_labels()
     bench = bare_rates(root)
     bare = statistics.median(env for env, _ in bench[1].values()) if bench and bench[1] else None
-    stage1, stage2, pretrained = pretraining_seconds(pretrain)
+    stage1, stage2, pretrained = pretraining_seconds(pretrain, {r.seed for r in runs})
     rows = []
     for method in methods:
         timed = [r for r in runs if r.method == method and r.timing]
