@@ -64,3 +64,24 @@ def test_prise_eval_shows_the_counts_only_for_a_chunk_planner() -> None:
         "| 65.0 | 3 of 20 |"
     )
     assert "malformed" not in table(Evaluation(0, 10, {"t1-v3": TaskResult.of(rows)}, "eval"))
+
+
+def _gather_on_rank(rank: int, store: str, out: str) -> None:
+    import torch.distributed as dist
+
+    from prise.eval.rollouts import gather_plans
+
+    dist.init_process_group("gloo", init_method=f"file://{store}", rank=rank, world_size=2)
+    try:
+        local = {"t1-v3": (rank + 1, rank)} | ({"t2-v3": (5, 2)} if rank == 0 else {})
+        Path(f"{out}.{rank}").write_text(json.dumps(gather_plans(local, 2)))
+    finally:
+        dist.destroy_process_group()
+
+
+def test_the_ranks_counts_are_summed_on_every_rank(tmp_path: Path) -> None:
+    import torch.multiprocessing as mp
+
+    mp.spawn(_gather_on_rank, args=(str(tmp_path / "store"), str(tmp_path / "out")), nprocs=2)
+    for rank in (0, 1):  # rank 0 planned 1 (0 malformed) and rank 1 2 (1) on t1; only rank 0 played t2
+        assert json.loads((tmp_path / f"out.{rank}").read_text()) == {"t1-v3": [3, 1], "t2-v3": [5, 2]}
