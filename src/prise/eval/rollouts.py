@@ -163,14 +163,19 @@ def evaluate(
     return out
 
 
-def gather_plans(local: dict[str, tuple[int, int]], world: int) -> dict[str, tuple[int, int]]:
-    """Every rank's ``(plans, malformed)`` counts, summed per task (every rank gets the sums)."""
+def _from_every_rank(local: Any, world: int) -> list[Any]:
+    """Every rank's ``local``, in rank order (only this one outside DDP)."""
     if world == 1 or not (dist.is_available() and dist.is_initialized()):
-        return local
+        return [local]
     parts: list[Any] = [None] * world
     dist.all_gather_object(parts, local)
+    return parts
+
+
+def gather_plans(local: dict[str, tuple[int, int]], world: int) -> dict[str, tuple[int, int]]:
+    """Every rank's ``(plans, malformed)`` counts, summed per task (every rank gets the sums)."""
     summed: dict[str, tuple[int, int]] = {}
-    for part in parts:
+    for part in _from_every_rank(local, world):
         for task, (plans, malformed) in part.items():
             before = summed.get(task, (0, 0))
             summed[task] = (before[0] + plans, before[1] + malformed)
@@ -179,12 +184,8 @@ def gather_plans(local: dict[str, tuple[int, int]], world: int) -> dict[str, tup
 
 def gather_episodes(local: dict[str, list[EpisodeRow]], world: int) -> dict[str, list[EpisodeRow]]:
     """Every rank's rows, merged and sorted by episode (every rank gets all of them)."""
-    if world == 1 or not (dist.is_available() and dist.is_initialized()):
-        return local
-    parts: list[Any] = [None] * world
-    dist.all_gather_object(parts, local)
     merged: dict[str, list[EpisodeRow]] = {}
-    for part in parts:
+    for part in _from_every_rank(local, world):
         for task, rows in part.items():
             merged.setdefault(task, []).extend(rows)
     return {t: sorted(rows) for t, rows in merged.items()}

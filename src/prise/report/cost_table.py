@@ -25,6 +25,7 @@ import yaml
 
 from prise.core.phase_clock import TIMING_FILE
 from prise.experiments.methods import method_labels
+from prise.experiments.settings import SETTINGS_FILE
 from prise.report.bench_rates import bare_rates
 from prise.report.runs import RunResult, run_timing
 
@@ -76,7 +77,7 @@ def pretraining_seconds(
 def _training_seed(run: Path) -> int | None:
     """The seed a run folder trained with (``seed_everything`` of its study_settings.json or its
     config.yaml), or ``None`` where neither says."""
-    for name, read in (("study_settings.json", json.loads), ("config.yaml", yaml.safe_load)):
+    for name, read in ((SETTINGS_FILE, json.loads), ("config.yaml", yaml.safe_load)):
         try:
             seed = read((run / name).read_text()).get("seed_everything")
         except (OSError, ValueError, AttributeError, yaml.YAMLError):
